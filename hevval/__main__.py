@@ -1,0 +1,3 @@
+from hevval.cli import main
+
+main()

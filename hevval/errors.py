@@ -1,0 +1,23 @@
+"""The one error type for bad input.
+
+Anything a user hands to hevval (a log, a mapping, a vehicle directory, a gate
+file, a drive cycle) that cannot be used raises :class:`HevvalInputError`.
+The CLI turns it into one line ``<path>: <what>`` and exit code 2; library
+callers can catch it like any exception.
+"""
+
+from __future__ import annotations
+
+import os
+
+
+class HevvalInputError(Exception):
+    """Bad user input: ``path`` names the file, ``what`` says what is wrong."""
+
+    def __init__(self, path: str | os.PathLike | None, what: str):
+        self.path = None if path is None else os.fspath(path)
+        self.what = what
+        super().__init__(str(self))
+
+    def __str__(self) -> str:
+        return f"{self.path}: {self.what}" if self.path else self.what

@@ -1,0 +1,191 @@
+"""Mapping files: how a source layout becomes canonical channels.
+
+A mapping is a TOML file.  Every format uses the same one; only the *source
+names* differ by format (a CSV column, an MCAP ``topic.field`` path, a CAN
+``Message.Signal``, an MDF channel name)::
+
+    [time]
+    source = "Time_ms"        # CSV: the time column (default "t")
+    unit = "ms"               # s (default), ms, us, ns; or "datetime" for ISO stamps
+    # rate_hz = 20            # instead of a column: time = row index / rate
+
+    [channels]
+    "engine.speed"    = { source = "EngSpeed", unit = "rpm" }
+    "vehicle.speed"   = { source = "VehSpd", unit = "km/h" }
+    "battery.current" = { source = "PackCurrent", unit = "A", sign = -1 }  # logger: + = discharge
+    "engine.fuel_rate" = { source = "FuelFlow", unit = "L/h", density = 832.0 }
+    "amt.gear"        = { source = "GearActual", kind = "discrete" }
+
+Keys per channel: ``source`` (required), ``unit`` (default: already SI),
+``sign`` (+1 or -1), ``scale`` and ``offset`` (applied to the raw value before
+the unit: ``(raw * scale + offset)``, for raw counts), ``kind``
+(``continuous``/``discrete``, for channels outside the canonical table) and
+``density`` [kg/m^3] for volume-to-mass fuel flows (default
+:data:`hevval.units.DIESEL_DENSITY`).
+
+Format-specific sections (``[mcap]``, ``[can]``, ...) are kept in
+:attr:`Mapping.sections` for the reader that needs them.
+"""
+
+from __future__ import annotations
+
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from hevval import units
+from hevval.channels import CHANNELS, CONTINUOUS, DISCRETE, unit_of
+from hevval.errors import HevvalInputError
+from hevval.ingest.raw import RawLog
+from hevval.run import Signal
+
+TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+
+
+@dataclass(frozen=True)
+class ChannelMap:
+    channel: str
+    source: str
+    unit: str | None = None
+    sign: float = 1.0
+    scale: float = 1.0
+    offset: float = 0.0
+    kind: str | None = None
+    density: float = units.DIESEL_DENSITY
+
+
+@dataclass(frozen=True)
+class Mapping:
+    channels: tuple[ChannelMap, ...] = ()
+    time_source: str | None = None
+    time_unit: str = "s"
+    time_rate: float | None = None
+    path: str | None = None
+    sections: dict = field(default_factory=dict)
+
+    def for_channel(self, name: str) -> ChannelMap | None:
+        return next((c for c in self.channels if c.channel == name), None)
+
+    @property
+    def sources(self) -> list[str]:
+        return [c.source for c in self.channels]
+
+
+def load(path: str | os.PathLike) -> Mapping:
+    """Read and check a mapping file; errors name the file and the offending key."""
+    path = Path(path)
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise HevvalInputError(path, "mapping file not found") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise HevvalInputError(path, f"not a valid TOML mapping: {e}") from None
+    return from_dict(doc, path=str(path))
+
+
+def from_dict(doc: dict, path: str | None = None) -> Mapping:
+    def bad(what):
+        return HevvalInputError(path, what)
+
+    time = doc.get("time", {})
+    if not isinstance(time, dict):
+        raise bad("[time] must be a table")
+    time_unit = time.get("unit", "s")
+    if time_unit not in TIME_UNITS and time_unit != "datetime":
+        raise bad(f"[time] unit '{time_unit}' unknown (use s, ms, us, ns or datetime)")
+    rate = time.get("rate_hz")
+    if rate is not None and not (isinstance(rate, (int, float)) and rate > 0):
+        raise bad(f"[time] rate_hz must be a positive number, got {rate!r}")
+
+    chans = []
+    table = doc.get("channels", {})
+    if not isinstance(table, dict):
+        raise bad("[channels] must be a table")
+    for name, spec in table.items():
+        if isinstance(spec, str):
+            spec = {"source": spec}
+        if not isinstance(spec, dict) or "source" not in spec:
+            raise bad(f"channel '{name}': needs a 'source'")
+        unknown = set(spec) - {"source", "unit", "sign", "scale", "offset", "kind", "density"}
+        if unknown:
+            raise bad(f"channel '{name}': unknown key(s) {', '.join(sorted(unknown))}")
+        unit = spec.get("unit")
+        target = unit_of(name)
+        if unit is not None:
+            try:
+                if target is not None:
+                    units.factor(unit, target)
+                else:
+                    units.si_unit(unit)
+            except units.UnitError as e:
+                raise bad(f"channel '{name}': {e}") from None
+        sign = spec.get("sign", 1)
+        if sign not in (1, -1):
+            raise bad(f"channel '{name}': sign must be 1 or -1, got {sign!r}")
+        kind = spec.get("kind")
+        if kind not in (None, CONTINUOUS, DISCRETE):
+            raise bad(f"channel '{name}': kind must be '{CONTINUOUS}' or '{DISCRETE}'")
+        if "." not in name:
+            raise bad(f"channel '{name}': canonical names look like 'subsystem.quantity'")
+        chans.append(ChannelMap(
+            channel=name, source=str(spec["source"]), unit=unit, sign=float(sign),
+            scale=float(spec.get("scale", 1.0)), offset=float(spec.get("offset", 0.0)), kind=kind,
+            density=float(spec.get("density", units.DIESEL_DENSITY)),
+        ))
+    sections = {k: v for k, v in doc.items() if k not in ("time", "channels")}
+    return Mapping(channels=tuple(chans), time_source=time.get("source"), time_unit=time_unit,
+                   time_rate=None if rate is None else float(rate), path=path, sections=sections)
+
+
+def apply(raw: RawLog, mapping: Mapping | None, path: str | os.PathLike | None = None) -> dict[str, Signal]:
+    """Canonical signals from a raw log.
+
+    Without a mapping the log is taken to be in the native layout: every signal
+    keeps its name (canonical names are expected; others pass through as extra
+    channels).  With a mapping, mapped signals are renamed and converted to SI,
+    canonical names the mapping does not override pass through, and other
+    source signals are dropped.
+    """
+    if mapping is None:
+        return dict(raw.signals)
+    out: dict[str, Signal] = {}
+    targeted = {c.channel for c in mapping.channels}
+    used = set()
+    for c in mapping.channels:
+        s = raw.signals.get(c.source)
+        if s is None:
+            have = ", ".join(sorted(raw.signals)[:12]) + (" ..." if len(raw.signals) > 12 else "")
+            raise HevvalInputError(mapping.path or path,
+                                   f"channel '{c.channel}': source signal '{c.source}' not in {path} (it has: {have})")
+        target = unit_of(c.channel)
+        v = s.v * c.scale + c.offset
+        if c.unit is not None:
+            v = v * (units.factor(c.unit, target, c.density) if target else units.UNITS[c.unit][1])
+        out[c.channel] = Signal(s.t, c.sign * v, c.kind or s.kind)
+        used.add(c.source)
+    for name, s in raw.signals.items():
+        if name in CHANNELS and name not in targeted and name not in used:
+            out[name] = s
+    return out
+
+
+def time_from_column(values, unit: str, path) -> tuple[np.ndarray, float | None]:
+    """Seconds from a time column in ``unit``; returns (t [s], POSIX start or None).
+
+    Numeric times are kept as given (their origin may be anything); ISO date
+    strings (``unit = "datetime"``) become seconds from the first stamp.
+    """
+    if unit == "datetime":
+        import pandas as pd
+
+        try:
+            ts = pd.to_datetime(values, utc=True)
+        except (ValueError, TypeError) as e:
+            raise HevvalInputError(path, f"time column is not a date-time: {e}") from None
+        ns = ts.asi8 if hasattr(ts, "asi8") else ts.astype("int64").to_numpy()
+        ns = np.asarray(ns, dtype=np.int64)
+        return (ns - ns[0]) / 1e9, ns[0] / 1e9
+    return np.asarray(values, dtype=float) * TIME_UNITS[unit], None

@@ -1,0 +1,45 @@
+"""Parquet logs: native layout only (column ``t`` [s] plus canonical names), as
+written by ``hevval ingest -o run.parquet``; other layouts through a mapping."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from hevval.errors import HevvalInputError
+from hevval.ingest.mapping import Mapping
+from hevval.ingest.raw import RawLog
+from hevval.run import Run, Signal
+
+
+def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, **_) -> RawLog:
+    import pyarrow.parquet as pq
+
+    try:
+        table = pq.read_table(path)
+    except Exception as e:  # pyarrow raises several types for a broken file
+        raise HevvalInputError(path, f"not a readable Parquet file: {e}") from None
+    time_col = (mapping.time_source if mapping else None) or "t"
+    if time_col not in table.column_names:
+        raise HevvalInputError(path, f"no time column '{time_col}'")
+    t = table[time_col].to_numpy().astype(float)
+    signals = {}
+    for name in table.column_names:
+        if name != time_col:
+            try:
+                signals[name] = Signal(t, table[name].to_numpy().astype(float))
+            except (TypeError, ValueError):
+                raise HevvalInputError(path, f"column '{name}' is not numeric") from None
+    return RawLog(signals=signals, format="parquet")
+
+
+def write(run: Run, path: str | os.PathLike) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from hevval.atomic import atomic_path
+
+    cols = {"t": run.t, **{n: np.asarray(run[n]) for n in run.names}}
+    with atomic_path(path) as tmp:
+        pq.write_table(pa.table(cols), tmp)

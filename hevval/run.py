@@ -1,0 +1,222 @@
+"""The canonical run: one log on one uniform time base, in SI units.
+
+A :class:`Run` is what every reader returns and what the simulator and the
+emulator produce.  Readers first collect :class:`Signal` objects (each with its
+own timestamps, at whatever rate the source logged it); the one resampler,
+:meth:`Run.from_signals`, puts them on a common grid:
+
+* continuous channels: linear interpolation;
+* discrete channels (gears, states, modes): previous-value hold.
+
+The grid spans the interval in which *every* channel has data (the overlap),
+so no channel is ever extrapolated.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from dataclasses import dataclass, field, replace
+from typing import Iterable, Mapping
+
+import numpy as np
+
+from hevval.channels import DISCRETE, kind_of
+from hevval.errors import HevvalInputError
+
+DEFAULT_RATE = 20.0  # Hz, as on the paper's bench
+
+
+@dataclass(frozen=True)
+class Signal:
+    """One logged signal: sample times [s] (any origin shared by the log) and values."""
+
+    t: np.ndarray
+    v: np.ndarray
+    kind: str | None = None  # None: derived from the channel name
+
+    def __post_init__(self):
+        object.__setattr__(self, "t", np.asarray(self.t, dtype=float))
+        object.__setattr__(self, "v", np.asarray(self.v, dtype=float))
+
+
+@dataclass(frozen=True)
+class RunMeta:
+    source: str | None = None  # path of the file the run came from
+    sha256: str | None = None  # of that file
+    start_time: float | None = None  # POSIX time [s] of t = 0, when the source knows it
+    extra: dict = field(default_factory=dict)  # reader-specific facts (format, topics, ...)
+
+
+def file_sha256(path: str | os.PathLike) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _check_signal(path, name: str, s: Signal) -> None:
+    if s.t.ndim != 1 or s.t.shape != s.v.shape:
+        raise HevvalInputError(path, f"channel '{name}': times and values differ in length")
+    if s.t.size < 2:
+        raise HevvalInputError(path, f"channel '{name}': fewer than 2 samples")
+    if not np.all(np.isfinite(s.t)):
+        raise HevvalInputError(path, f"channel '{name}': non-finite timestamp")
+    dt = np.diff(s.t)
+    if np.any(dt <= 0):
+        i = int(np.argmax(dt <= 0))
+        how = "duplicated" if dt[i] == 0 else "not increasing"
+        raise HevvalInputError(path, f"channel '{name}': timestamps {how} at sample {i + 1} (t={s.t[i + 1]:.6g} s)")
+    bad = ~np.isfinite(s.v)
+    if np.any(bad):
+        i = int(np.argmax(bad))
+        raise HevvalInputError(path, f"channel '{name}': NaN or infinite value at sample {i} (t={s.t[i]:.6g} s)")
+
+
+def _hold_index(ts: np.ndarray, grid: np.ndarray, tol: float) -> np.ndarray:
+    """Index of the last sample at or before each grid point (``tol`` absorbs rounding)."""
+    return np.clip(np.searchsorted(ts, grid + tol, side="right") - 1, 0, ts.size - 1)
+
+
+@dataclass(frozen=True)
+class Run:
+    """A log on a uniform time base.
+
+    ``t`` is time in seconds from the start of the run, ``data`` maps channel
+    names to arrays of the same length, in the SI units of
+    :mod:`hevval.channels`; ``kinds`` gives each channel's kind.
+    """
+
+    t: np.ndarray
+    data: Mapping[str, np.ndarray]
+    kinds: Mapping[str, str]
+    meta: RunMeta = RunMeta()
+
+    # -- construction ---------------------------------------------------------------
+    @classmethod
+    def from_signals(
+        cls,
+        signals: Mapping[str, Signal],
+        rate: float = DEFAULT_RATE,
+        meta: RunMeta = RunMeta(),
+        path: str | os.PathLike | None = None,
+    ) -> "Run":
+        """Resample ``signals`` onto one grid at ``rate`` [Hz] over their common span.
+
+        Raises :class:`HevvalInputError` (naming ``path``) on empty input,
+        non-increasing or duplicated timestamps, NaN values, or channels that
+        do not overlap in time.
+        """
+        path = path if path is not None else meta.source
+        if not rate > 0:
+            raise HevvalInputError(path, f"resampling rate must be positive, got {rate}")
+        if not signals:
+            raise HevvalInputError(path, "no channels to read")
+        for name, s in signals.items():
+            _check_signal(path, name, s)
+        origin = min(s.t[0] for s in signals.values())
+        # Times relative to the log's origin, rounded to the nanosecond, so that the
+        # same log stored as decimal seconds (CSV) or integer nanoseconds (MCAP)
+        # lands on exactly the same numbers.
+        rel = {n: np.round((s.t - origin) * 1e9) / 1e9 for n, s in signals.items()}
+        t0 = max(t[0] for t in rel.values())
+        t1 = min(t[-1] for t in rel.values())
+        if t1 - t0 < 1.0 / rate:
+            raise HevvalInputError(path, "channels do not overlap in time")
+        n = int(np.floor((t1 - t0) * rate + 1e-6)) + 1
+        grid = t0 + np.arange(n) / rate
+        tol = 1e-6 / rate
+        data, kinds = {}, {}
+        for name, s in signals.items():
+            kind = s.kind or kind_of(name)
+            ts = rel[name]
+            if kind == DISCRETE:
+                data[name] = s.v[_hold_index(ts, grid, tol)]
+            else:
+                data[name] = np.interp(grid, ts, s.v)
+            kinds[name] = kind
+        # meta.start_time, when known, is the POSIX time of the log's origin
+        start = None if meta.start_time is None else meta.start_time + t0
+        return cls(t=grid - t0, data=data, kinds=kinds, meta=replace(meta, start_time=start))
+
+    @classmethod
+    def from_arrays(cls, t, data: Mapping[str, Iterable[float]], meta: RunMeta = RunMeta(),
+                    kinds: Mapping[str, str] | None = None) -> "Run":
+        """A run from arrays already on one uniform time base ``t`` [s] (as the simulator makes)."""
+        t = np.asarray(t, dtype=float)
+        arrays = {k: np.asarray(v, dtype=float) for k, v in data.items()}
+        for k, v in arrays.items():
+            if v.shape != t.shape:
+                raise ValueError(f"channel {k}: {v.shape} samples, time has {t.shape}")
+        kinds = {k: (kinds or {}).get(k) or kind_of(k) for k in arrays}
+        return cls(t=t - t[0], data=arrays, kinds=kinds, meta=meta)
+
+    # -- access -------------------------------------------------------------------------
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self.data[name]
+        except KeyError:
+            raise KeyError(f"run has no channel '{name}'") from None
+
+    def __contains__(self, name: object) -> bool:
+        return name in self.data
+
+    def get(self, name: str, default=None):
+        return self.data.get(name, default)
+
+    @property
+    def names(self) -> list[str]:
+        return sorted(self.data)
+
+    def missing(self, names: Iterable[str]) -> list[str]:
+        return [n for n in names if n not in self.data]
+
+    def __len__(self) -> int:
+        return int(self.t.size)
+
+    @property
+    def rate(self) -> float:
+        """Sample rate [Hz] of the uniform grid."""
+        return (self.t.size - 1) / (self.t[-1] - self.t[0]) if self.t.size > 1 else float("nan")
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1] - self.t[0]) if self.t.size else 0.0
+
+    # -- derived runs -------------------------------------------------------------------
+    def signals(self) -> dict[str, Signal]:
+        return {n: Signal(self.t, v, self.kinds[n]) for n, v in self.data.items()}
+
+    def resample(self, rate: float) -> "Run":
+        """The same run on a grid at ``rate`` [Hz] (same rules as :meth:`from_signals`)."""
+        meta = self.meta
+        run = Run.from_signals(self.signals(), rate=rate, meta=replace(meta, start_time=None))
+        return replace(run, meta=meta)
+
+    def window(self, t0: float, t1: float) -> "Run":
+        """The part of the run with ``t0 <= t <= t1`` [s]; time restarts at 0."""
+        sel = (self.t >= t0 - 1e-12) & (self.t <= t1 + 1e-12)
+        if sel.sum() < 2:
+            raise ValueError(f"window [{t0}, {t1}] s holds fewer than 2 samples")
+        start = None if self.meta.start_time is None else self.meta.start_time + float(self.t[sel][0])
+        return Run(t=self.t[sel] - self.t[sel][0], data={k: v[sel] for k, v in self.data.items()},
+                   kinds=dict(self.kinds), meta=replace(self.meta, start_time=start))
+
+    def with_channels(self, data: Mapping[str, np.ndarray], kinds: Mapping[str, str] | None = None) -> "Run":
+        """A copy with channels added or replaced (arrays on this run's grid)."""
+        new = dict(self.data)
+        new_kinds = dict(self.kinds)
+        for k, v in data.items():
+            v = np.asarray(v, dtype=float)
+            if v.shape != self.t.shape:
+                raise ValueError(f"channel {k}: {v.shape} samples, run has {self.t.shape}")
+            new[k] = v
+            new_kinds[k] = (kinds or {}).get(k) or kind_of(k)
+        return replace(self, data=new, kinds=new_kinds)
+
+    def to_frame(self):
+        """A pandas DataFrame with column ``t`` and one column per channel (sorted)."""
+        import pandas as pd
+
+        return pd.DataFrame({"t": self.t, **{n: self.data[n] for n in self.names}})
