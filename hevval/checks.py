@@ -1,0 +1,135 @@
+"""The six subsystem checks of the paper's Table 2, written as data.
+
+Each :class:`Check` names the measured channels that drive its model
+(``inputs``, plus ``initial``: channels of which only the first sample is
+used), the model function, and the measured channel its output is compared
+with.  The model sees the run only through :class:`Inputs`, which refuses any
+channel the check does not declare, so a check cannot quietly use more of the
+measurement than Table 2 allows.  Adding a check is adding an entry to
+:data:`CHECKS`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from hevval.models.params import Vehicle
+from hevval.run import Run
+
+#: cutoff [Hz] of the zero-phase low-pass applied before differentiating a
+#: measured speed for an inertial torque (J dw/dt)
+DERIVATIVE_CUTOFF = 2.0
+
+
+class Inputs:
+    """Read-only view of the declared input channels of one check."""
+
+    def __init__(self, run: Run, inputs: tuple[str, ...], initial: tuple[str, ...]):
+        self._run, self._inputs, self._initial = run, inputs, initial
+        self.t = run.t
+        self.rate = run.rate
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name not in self._inputs:
+            raise KeyError(f"channel '{name}' is not an input of this check")
+        return self._run[name]
+
+    def initial(self, name: str) -> float:
+        if name not in self._initial:
+            raise KeyError(f"channel '{name}' is not an initial value of this check")
+        return float(self._run[name][0])
+
+
+@dataclass(frozen=True)
+class Check:
+    name: str
+    title: str
+    inputs: tuple[str, ...]
+    initial: tuple[str, ...]
+    output: str
+    model: Callable[[Inputs, Vehicle], np.ndarray]
+    equations: str
+    verifies: str  # which parameters a good fit vouches for
+
+    @property
+    def required(self) -> tuple[str, ...]:
+        return tuple(dict.fromkeys(self.inputs + self.initial + (self.output,)))
+
+
+# -- the models behind each check --------------------------------------------------
+
+def _battery_voltage(x: Inputs, v: Vehicle) -> np.ndarray:
+    from hevval.models import battery
+
+    i = x["battery.current"]
+    soc = battery.soc_from_current(x.t, i, x.initial("battery.soc"), v.battery)
+    return battery.terminal_voltage(i, soc, v.battery)
+
+
+def _battery_current(x: Inputs, v: Vehicle) -> np.ndarray:
+    from hevval.models import motor
+
+    p_el = motor.electric_power(x["motor.torque"], x["motor.speed"], v.motor) + v.battery.aux_power
+    # the bus draws p_el from the pack; with + = charging, I = -P / V_b
+    return -p_el / x["battery.voltage"]
+
+
+def _soc(x: Inputs, v: Vehicle) -> np.ndarray:
+    from hevval.models import battery
+
+    return battery.soc_from_current(x.t, x["battery.current"], x.initial("battery.soc"), v.battery)
+
+
+def _fuel_rate(x: Inputs, v: Vehicle) -> np.ndarray:
+    from hevval.models import engine
+
+    w = x["engine.speed"]
+    return engine.fuel_rate(engine.torque(x["engine.throttle"], w, v.engine), w, v.engine)
+
+
+def _amt_torque(x: Inputs, v: Vehicle) -> np.ndarray:
+    from hevval.models import amt, clutch, engine
+    from hevval.signal import derivative
+
+    w_e = x["engine.speed"]
+    t_e = engine.torque(x["engine.throttle"], w_e, v.engine)
+    alpha_e = derivative(w_e, x.rate, DERIVATIVE_CUTOFF)
+    # What the engine side offers the clutch: its torque less what accelerates its own inertia.
+    demand = t_e - v.engine.inertia * alpha_e
+    t_c, state = clutch.transmitted_torque(demand, x["clutch.position"], v.clutch)
+    # While locked the input shaft turns with the engine, so its and the rotor's inertia
+    # load the shaft too; while slipping the input-shaft speed is not an input of the
+    # check and their (small) inertial torque is left out.
+    j_in = v.amt.input_inertia + v.motor.inertia
+    t_in = t_c + x["motor.torque"] - np.where(state == clutch.LOCK, j_in * alpha_e, 0.0)
+    return amt.output_torque(t_in, x["amt.gear"], v.amt)
+
+
+def _vehicle_speed(x: Inputs, v: Vehicle) -> np.ndarray:
+    from hevval.models import vehicle
+
+    return vehicle.speed_from_output_torque(x.t, x["amt.output_torque"], x["vehicle.brake_torque"],
+                                            x.initial("vehicle.speed"), v.body)
+
+
+CHECKS: tuple[Check, ...] = (
+    Check("battery_voltage", "Battery voltage", ("battery.current",), ("battery.soc",), "battery.voltage",
+          _battery_voltage, "(8), (9), (11)", "open-circuit voltage and charge/discharge resistance vs SOC"),
+    Check("battery_current", "Battery current", ("motor.torque", "motor.speed", "battery.voltage"), (),
+          "battery.current", _battery_current, "(6), (7), (10)", "motor/inverter electric power map"),
+    Check("soc", "State of charge", ("battery.current",), ("battery.soc",), "battery.soc",
+          _soc, "(11)", "capacity and coulombic efficiency"),
+    Check("fuel_rate", "Fuel rate", ("engine.throttle", "engine.speed"), (), "engine.fuel_rate",
+          _fuel_rate, "(2), (3)", "engine torque and fuel maps"),
+    Check("amt_torque", "AMT output torque",
+          ("engine.throttle", "engine.speed", "clutch.position", "motor.torque", "amt.gear"), (),
+          "amt.output_torque", _amt_torque, "(2), (13)-(16)",
+          "engine torque map, inertias, clutch torque curve, gear ratios and efficiencies"),
+    Check("vehicle_speed", "Vehicle speed", ("amt.output_torque", "vehicle.brake_torque"), ("vehicle.speed",),
+          "vehicle.speed", _vehicle_speed, "(23)-(27)", "final drive, wheel radius, mass, road load"),
+)
+
+BY_NAME = {c.name: c for c in CHECKS}

@@ -1,0 +1,41 @@
+"""``hevval validate RUN``: the six subsystem checks, their fit metrics and gates."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from hevval.cli._common import EXIT_GATE_FAILED, EXIT_OK, guarded
+
+
+def register(app: typer.Typer) -> None:
+    app.command("validate")(validate)
+
+
+@guarded
+def validate(
+    run: Path = typer.Argument(..., help="Bench log: .csv, .mcap, .parquet, CAN (.log/.asc/.blf/.trc) or .mf4."),
+    mapping: Optional[Path] = typer.Option(None, "--mapping", "-m", help="Mapping TOML for a non-native layout."),
+    dbc: Optional[list[Path]] = typer.Option(None, "--dbc", help="DBC file(s) for raw CAN logs (repeatable)."),
+    vehicle: Optional[Path] = typer.Option(None, "--vehicle", help="Vehicle directory (default: the reference bus)."),
+    gates: Optional[Path] = typer.Option(None, "--gates", help="Gate TOML (default: datasets/gates/default.toml)."),
+    rate: float = typer.Option(20.0, "--rate", help="Common time base [Hz]."),
+    json_out: Optional[Path] = typer.Option(None, "--json", help="Write all metrics and verdicts as JSON."),
+    traces: Optional[Path] = typer.Option(None, "--traces", help="Write aligned series (.csv or .parquet)."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No table on the terminal."),
+    verbose: bool = typer.Option(False, "--verbose", "-v", help="Also list each check's inputs and equations."),
+) -> None:
+    """Validate the subsystem models against a bench run; exit 1 if a gate fails."""
+    from hevval.validate import validate_file
+
+    result = validate_file(run, mapping=mapping, dbc=dbc or None, vehicle_dir=vehicle, gates_path=gates, rate=rate)
+    from hevval.report import write_outputs
+
+    write_outputs(result, json=json_out, traces=traces)
+    if not quiet:
+        from hevval.report import terminal
+
+        terminal.render(result, verbose=verbose)
+    raise typer.Exit(EXIT_OK if result.passed else EXIT_GATE_FAILED)

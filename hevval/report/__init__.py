@@ -1,0 +1,26 @@
+"""Reporters: each reads only a :class:`~hevval.result.ValidationResult` (or a
+comparison result) and writes one output; none computes a metric.
+
+* :mod:`terminal` -- the Table-3-like table (rich)
+* :mod:`json` -- every metric, gate verdict and the provenance
+* :mod:`traces` -- the aligned experiment/simulation series (CSV or Parquet)
+"""
+
+
+def write_outputs(result, **paths) -> None:
+    """Write each requested report: ``paths`` maps a reporter module name
+    (``json``, ``traces``, ...) to an output path or None.
+
+    Paths are checked before anything is written, so a bad suffix leaves no
+    partial set of outputs behind.
+    """
+    import importlib
+
+    chosen = {name: p for name, p in paths.items() if p is not None}
+    modules = {name: importlib.import_module(f"hevval.report.{name}") for name in chosen}
+    for name, p in chosen.items():
+        check = getattr(modules[name], "check_path", None)
+        if check is not None:
+            check(p)
+    for name, p in chosen.items():
+        modules[name].write(result, p)

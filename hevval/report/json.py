@@ -1,0 +1,52 @@
+"""Machine-readable result: every metric, gate verdict and the provenance."""
+
+from __future__ import annotations
+
+import json as _json
+import math
+import os
+
+from hevval.result import ValidationResult
+
+
+def _clean(x):
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    return x
+
+
+def to_dict(result: ValidationResult) -> dict:
+    """The result as plain JSON-able data (NaN becomes null)."""
+    return _clean({
+        "hevval_version": result.hevval_version,
+        "input": {"path": result.source, "sha256": result.sha256, "start_time": result.start_time},
+        "vehicle": {"name": result.vehicle_name, "path": result.vehicle_path},
+        "rate_hz": result.rate,
+        "duration_s": float(result.t[-1]) if result.t.size else 0.0,
+        "created": result.created,
+        "passed": result.passed,
+        "gates_source": result.gates_source,
+        "checks": [{
+            "name": c.name, "title": c.title, "status": c.status, "reason": c.reason,
+            "inputs": list(c.inputs), "initial": list(c.initial), "output": c.output, "unit": c.unit,
+            "equations": c.equations,
+            "metrics": None if c.metrics is None else c.metrics.as_dict(),
+        } for c in result.checks],
+        "gates": [{"check": g.check, "metric": g.metric, "min": g.min, "max": g.max, "value": g.value,
+                   "status": g.status, "message": g.message} for g in result.gates],
+        "extras": {k: (v.as_dict() if hasattr(v, "as_dict") else v) for k, v in result.extras.items()},
+    })
+
+
+def dumps(result: ValidationResult) -> str:
+    return _json.dumps(to_dict(result), indent=2, allow_nan=False)
+
+
+def write(result: ValidationResult, path: str | os.PathLike) -> None:
+    from hevval.atomic import write_text
+
+    write_text(path, dumps(result) + "\n")

@@ -1,0 +1,61 @@
+"""The terminal table, laid out like the paper's Table 3."""
+
+from __future__ import annotations
+
+import math
+
+from hevval.metrics.gates import FAIL, PASS
+from hevval.result import OK, ValidationResult
+
+
+def _f(x: float, digits: int = 4) -> str:
+    return "-" if x is None or math.isnan(x) else f"{x:.{digits}g}"
+
+
+def render(result: ValidationResult, console=None, verbose: bool = False) -> None:
+    """Print the checks table and the gate summary with rich."""
+    from rich.console import Console
+    from rich.table import Table
+
+    if console is None:
+        console = Console()
+        if not console.is_terminal:  # piped or in CI: no terminal width to respect, keep rows whole
+            console = Console(width=max(console.width, 130))
+    title = f"hevval validate: {result.source}  (vehicle {result.vehicle_name}, {result.rate:g} Hz, {result.t[-1]:.0f} s)"
+    table = Table(title=title, title_justify="left")
+    for col, just in [("check", "left"), ("unit", "left"), ("slope a", "right"), ("offset b", "right"),
+                      ("R²", "right"), ("SDFE", "right"), ("RMSE", "right"), ("FIT %", "right"),
+                      ("lag s", "right"), ("gates", "left")]:
+        table.add_column(col, justify=just)
+    by_check: dict[str, list] = {}
+    for g in result.gates:
+        by_check.setdefault(g.check, []).append(g)
+    for c in result.checks:
+        gates = by_check.get(c.name, [])
+        fails = [g for g in gates if g.status == FAIL]
+        verdict = ("[red]FAIL " + ", ".join(g.metric for g in fails) + "[/]") if fails else (
+            "[green]pass[/]" if gates and all(g.status == PASS for g in gates) else "-")
+        unit = c.unit if c.unit not in ("", "1") else "-"
+        if c.status != OK:
+            table.add_row(c.name, unit, *(["-"] * 7), f"[yellow]skipped[/]: {c.reason}" + (f"; {verdict}" if fails else ""))
+            continue
+        m = c.metrics
+        table.add_row(c.name, unit, _f(m.slope), _f(m.offset), _f(m.r2), _f(m.sdfe), _f(m.rmse),
+                      _f(m.fit_percent, 3), _f(m.lag_s, 3), verdict)
+    console.print(table)
+    if verbose:
+        for c in result.checks:
+            initial = tuple(f"{n}(t=0)" for n in c.initial)
+            console.print(f"  {c.name}: {', '.join(c.inputs + initial)} -> {c.output}   eq. {c.equations}")
+    for c in result.checks:
+        if c.status == OK and c.metrics.reason:
+            console.print(f"  [yellow]{c.name}[/]: {c.metrics.reason}")
+    failed = result.failed_gates
+    if not result.gates:
+        console.print("no gates applied")
+    elif failed:
+        console.print(f"[red bold]{len(failed)} of {len(result.gates)} gates failed[/] ({result.gates_source}):")
+        for g in failed:
+            console.print(f"  {g.check}: {g.message}")
+    else:
+        console.print(f"[green bold]all {len(result.gates)} gates passed[/] ({result.gates_source})")

@@ -1,0 +1,70 @@
+"""What a validation found: the one object every reporter reads.
+
+A :class:`ValidationResult` holds, per check, the aligned measured and
+simulated series and their metrics, the gate verdicts, the provenance (input
+file and its SHA-256, vehicle, hevval version) and the run itself, so that a
+report can draw context channels (speed, gear, clutch state) without reading
+any file again.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hevval.metrics.fit import FitMetrics
+from hevval.metrics.gates import FAIL, GateResult
+from hevval.run import Run
+
+OK, SKIPPED = "ok", "skipped"
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    name: str
+    title: str
+    inputs: tuple[str, ...]
+    initial: tuple[str, ...]
+    output: str
+    unit: str
+    equations: str
+    verifies: str
+    status: str  # OK or SKIPPED
+    reason: str | None = None
+    experiment: np.ndarray | None = None
+    simulation: np.ndarray | None = None
+    metrics: FitMetrics | None = None
+
+    @property
+    def residual(self) -> np.ndarray | None:
+        return None if self.experiment is None else self.simulation - self.experiment
+
+
+@dataclass(frozen=True)
+class ValidationResult:
+    source: str | None
+    sha256: str | None
+    start_time: float | None
+    hevval_version: str
+    vehicle_name: str
+    vehicle_path: str | None
+    rate: float
+    created: str  # ISO 8601, UTC
+    t: np.ndarray
+    checks: list[CheckResult]
+    gates: list[GateResult]
+    gates_source: str | None
+    run: Run
+    extras: dict = field(default_factory=dict)  # further figures (drivability, ...) by name
+
+    @property
+    def passed(self) -> bool:
+        return not any(g.status == FAIL for g in self.gates)
+
+    @property
+    def failed_gates(self) -> list[GateResult]:
+        return [g for g in self.gates if g.status == FAIL]
+
+    def check(self, name: str) -> CheckResult:
+        return next(c for c in self.checks if c.name == name)
