@@ -32,7 +32,7 @@ def engine(maps: Path) -> None:
     fl[["engine_speed_rpm", "max_torque_Nm", "motoring_torque_Nm"]].rename(
         columns={"engine_speed_rpm": "speed_rpm"}).to_csv(OUT / "engine_full_load.csv", index=False)
     fm = pd.read_csv(maps / "engine_165kW_scaled_from_vecto175kW_fuel_map.csv")
-    torques = np.arange(-120.0, 940.0 + 1e-9, 20.0)
+    torques = np.arange(-120.0, 940.0 + 1e-9, 10.0)
     rows = []
     slope = None
     for n, g in fm.groupby("engine_speed_rpm"):

@@ -53,7 +53,7 @@ def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, **_) -> Ra
             continue
         v = _numeric(path, name, df[name])
         signals[name] = Signal(t, v)
-    if not signals:
+    if len(df.columns) < 2:
         raise HevvalInputError(path, "no signal columns besides time")
     return RawLog(signals=signals, start_time=start, format="csv")
 

@@ -63,14 +63,12 @@ def lag_seconds(x: np.ndarray, y: np.ndarray, dt: float, max_lag_s: float | None
     Positive when ``y`` is a delayed copy of ``x``.  The search is limited to
     +-``max_lag_s`` so that periodic signals do not pick a far-away peak.
     """
-    from scipy.signal import correlate, correlation_lags
-
     xc, yc = x - x.mean(), y - y.mean()
-    c = correlate(yc, xc, mode="full", method="auto")
-    lags = correlation_lags(y.size, x.size, mode="full")
-    if max_lag_s is not None:
-        keep = np.abs(lags) * dt <= max_lag_s + 1e-12
-        c, lags = c[keep], lags[keep]
+    n = x.size
+    k_max = n - 1 if max_lag_s is None else min(n - 1, int(np.floor(max_lag_s / dt + 1e-9)))
+    lags = np.arange(-k_max, k_max + 1)
+    # c[k] = sum_j y[j + k] x[j]: direct dot products over the allowed lags only
+    c = np.array([yc[k:] @ xc[:n - k] if k >= 0 else yc[:n + k] @ xc[-k:] for k in lags])
     return float(lags[int(np.argmax(c))] * dt)
 
 

@@ -52,8 +52,7 @@ def soc_from_current(t, current, soc0: float, p: BatteryParams) -> np.ndarray:
     ``t`` [s], ``current`` [A, + charging]; the coulombic efficiency eta_c
     applies to charging current only (discharge counts fully).
     """
-    from scipy.integrate import cumulative_trapezoid
-
     i = np.asarray(current, dtype=float)
     i_eff = np.where(i > 0, p.coulombic_efficiency * i, i)
-    return soc0 + cumulative_trapezoid(i_eff, np.asarray(t, dtype=float), initial=0.0) / p.capacity
+    charge = np.concatenate([[0.0], np.cumsum(0.5 * (i_eff[1:] + i_eff[:-1]) * np.diff(np.asarray(t, dtype=float)))])
+    return soc0 + charge / p.capacity

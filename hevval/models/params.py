@@ -156,24 +156,37 @@ class _Section:
 
 
 def _read_table(csv: Path, columns: list[str]) -> dict[str, np.ndarray]:
-    import pandas as pd
+    """Named numeric columns of a small CSV map (stdlib csv: maps are small and
+    pandas would dominate the start-up time of a validation)."""
+    import csv as _csv
 
     try:
-        df = pd.read_csv(csv, comment="#")
+        with open(csv, newline="", encoding="utf-8") as f:
+            rows = [r for r in _csv.reader(f) if r and not r[0].lstrip().startswith("#")]
     except FileNotFoundError:
         raise HevvalInputError(csv, "map file not found") from None
-    except (pd.errors.EmptyDataError, pd.errors.ParserError, UnicodeDecodeError) as e:
-        raise HevvalInputError(csv, f"not a readable CSV map: {str(e).strip().splitlines()[-1]}") from None
+    except (UnicodeDecodeError, _csv.Error) as e:
+        raise HevvalInputError(csv, f"not a readable CSV map: {e}") from None
+    if not rows:
+        raise HevvalInputError(csv, "empty map file")
+    header = [h.strip() for h in rows[0]]
+    body = rows[1:]
+    if len(body) < 2:
+        raise HevvalInputError(csv, "a map needs at least 2 rows")
     out = {}
     for c in columns:
-        if c not in df.columns:
-            raise HevvalInputError(csv, f"missing column '{c}' (has: {', '.join(map(str, df.columns))})")
-        col = pd.to_numeric(df[c], errors="coerce")
-        if col.isna().any():
-            raise HevvalInputError(csv, f"column '{c}' has a missing or non-numeric value at data row {int(col.isna().to_numpy().argmax()) + 1}")
-        out[c] = col.to_numpy(dtype=float)
-    if len(df) < 2:
-        raise HevvalInputError(csv, "a map needs at least 2 rows")
+        if c not in header:
+            raise HevvalInputError(csv, f"missing column '{c}' (has: {', '.join(header)})")
+        j = header.index(c)
+        vals = np.empty(len(body))
+        for k, r in enumerate(body):
+            try:
+                vals[k] = float(r[j])
+            except (IndexError, ValueError):
+                raise HevvalInputError(csv, f"column '{c}' has a missing or non-numeric value at data row {k + 1}") from None
+            if not np.isfinite(vals[k]):
+                raise HevvalInputError(csv, f"column '{c}' has a non-finite value at data row {k + 1}")
+        out[c] = vals
     return out
 
 

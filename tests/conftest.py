@@ -1,0 +1,54 @@
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "tests" / "data"
+SAMPLE_CSV = ROOT / "datasets" / "bench" / "sample.csv"
+
+
+@pytest.fixture(scope="session")
+def vehicle():
+    from hevval.models.params import default_vehicle_dir, load_vehicle
+
+    return load_vehicle(default_vehicle_dir())
+
+
+@pytest.fixture(scope="session")
+def sample_run():
+    from hevval import ingest
+
+    return ingest.read(SAMPLE_CSV)
+
+
+@pytest.fixture
+def cli():
+    """Invoke the hevval CLI in-process; returns (exit_code, stdout, stderr)."""
+    from typer.testing import CliRunner
+
+    from hevval.cli import app
+
+    runner = CliRunner()
+
+    def invoke(*args):
+        r = runner.invoke(app, [str(a) for a in args])
+        if r.exception is not None and not isinstance(r.exception, SystemExit):
+            raise r.exception
+        return r.exit_code, r.stdout, r.stderr
+
+    return invoke
+
+
+def small_run(n=400, rate=20.0, seed=0):
+    """A short run with every channel the checks need, made from the models."""
+    from hevval.run import Run
+
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) / rate
+    return Run.from_arrays(t, {
+        "battery.current": 20 * np.sin(t) + rng.normal(0, 1, n),
+        "battery.voltage": 336 + 3 * np.sin(t),
+        "battery.soc": np.full(n, 0.6),
+    })
