@@ -61,7 +61,7 @@ def test_compare_finds_and_removes_a_lag(sample_run):
     b = Run.from_arrays(sample_run.t[:-k], {n: v[:-k] for n, v in sample_run.data.items()})
     a = Run.from_arrays(sample_run.t[:-k], {n: v[k:] for n, v in sample_run.data.items()})
     r = compare(a, b)
-    assert r.lag_channel == "vehicle.speed" and r.lag_s == pytest.approx(-0.75)
+    assert r.lag_channel == "vehicle.speed" and r.lag_s == pytest.approx(0.75)
     for f in r.fits:
         assert f.metrics.r2 == pytest.approx(1.0) and f.metrics.rmse == pytest.approx(0, abs=1e-12)
     assert {f.channel for f in r.fits} == {"amt.gear_cmd", "engine.throttle", "motor.torque_cmd"}

@@ -98,3 +98,24 @@ def test_bounds_and_symmetry_properties(x, noise):
         p = np.random.default_rng(0).permutation(x.size)
         m2 = fit_metrics(x[p], y[p])
         assert m2.rmse == pytest.approx(m.rmse) and m2.slope == pytest.approx(m.slope, rel=1e-6, abs=1e-9)
+
+
+def _brute_force_lag(x, y, dt, max_lag):
+    xc, yc = x - x.mean(), y - y.mean()
+    n = x.size
+    best, best_k = -np.inf, 0
+    for k in range(-max_lag, max_lag + 1):
+        ys, xs = (yc[k:], xc[:n - k]) if k >= 0 else (yc[:n + k], xc[-k:])
+        c = (ys @ xs) / np.sqrt((ys @ ys) * (xs @ xs))
+        if c > best + 1e-12:
+            best, best_k = c, k
+    return best_k * dt
+
+
+@settings(max_examples=40, deadline=None)
+@given(hs.integers(0, 10_000), hs.integers(-20, 20))
+def test_fft_lag_equals_brute_force(seed, shift):
+    rng = np.random.default_rng(seed)
+    x = np.convolve(rng.normal(size=600), np.ones(5), mode="same").cumsum()
+    y = np.roll(x, shift) + rng.normal(0, 0.1, x.size)
+    assert lag_seconds(x, y, 0.05, 1.5) == pytest.approx(_brute_force_lag(x, y, 0.05, 30))

@@ -58,18 +58,34 @@ def _nan(n: int, reason: str, **known) -> FitMetrics:
 
 
 def lag_seconds(x: np.ndarray, y: np.ndarray, dt: float, max_lag_s: float | None = 10.0) -> float:
-    """Lag [s] maximising the cross-correlation of mean-removed ``x`` and ``y``.
+    """Lag [s] maximising the normalised cross-correlation of ``x`` and ``y``.
 
-    Positive when ``y`` is a delayed copy of ``x``.  The search is limited to
-    +-``max_lag_s`` so that periodic signals do not pick a far-away peak.
+    Positive when ``y`` is a delayed copy of ``x``.  Each lag's correlation is
+    normalised by the energy of the overlapping parts (a Pearson coefficient
+    per lag): the raw correlation shrinks with the overlap and would pull the
+    peak of a slow, non-stationary signal (a speed trace) towards zero lag.
+    The search is limited to +-``max_lag_s`` so that periodic signals do not
+    pick a far-away peak.
     """
     xc, yc = x - x.mean(), y - y.mean()
     n = x.size
-    k_max = n - 1 if max_lag_s is None else min(n - 1, int(np.floor(max_lag_s / dt + 1e-9)))
+    k_max = n - 1 if max_lag_s is None else min(n - 2, int(np.floor(max_lag_s / dt + 1e-9)))
     lags = np.arange(-k_max, k_max + 1)
-    # c[k] = sum_j y[j + k] x[j]: direct dot products over the allowed lags only
-    c = np.array([yc[k:] @ xc[:n - k] if k >= 0 else yc[:n + k] @ xc[-k:] for k in lags])
-    return float(lags[int(np.argmax(c))] * dt)
+    # raw correlation r[k] = sum_j y[j + k] x[j] for every lag at once, by FFT
+    size = 1 << int(np.ceil(np.log2(2 * n)))
+    full = np.fft.irfft(np.fft.rfft(yc, size) * np.conj(np.fft.rfft(xc, size)), size)
+    raw = full[lags % size]
+    # energies of the overlapping parts, from cumulative sums of squares
+    cy = np.concatenate([[0.0], np.cumsum(yc * yc)])
+    cx = np.concatenate([[0.0], np.cumsum(xc * xc)])
+    pos = lags >= 0
+    ey = np.where(pos, cy[n] - cy[np.clip(lags, 0, n)], cy[np.clip(n + lags, 0, n)])
+    ex = np.where(pos, cx[np.clip(n - lags, 0, n)], cx[n] - cx[np.clip(-lags, 0, n)])
+    den = np.sqrt(ey * ex)
+    c = np.where(den > 0, raw / np.where(den > 0, den, 1.0), -np.inf)
+    # ties (e.g. a constant stretch) go to the smallest |lag|
+    best = np.flatnonzero(c >= c.max() - 1e-12)
+    return float(lags[best[np.argmin(np.abs(lags[best]))]] * dt)
 
 
 def fit_metrics(experiment, simulation, dt: float | None = None, max_lag_s: float | None = 10.0) -> FitMetrics:
