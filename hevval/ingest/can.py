@@ -1,0 +1,288 @@
+"""Raw CAN logs (candump ``.log``, Vector ``.asc``/``.blf``, PEAK ``.trc``) decoded with DBC files.
+
+Source names
+------------
+Every DBC signal is offered as ``"Message.Signal"`` (e.g. ``"EEC1.EngSpeed"``).
+When one message is logged on several buses the bare name would be
+ambiguous, so it is then offered only with the bus as prefix,
+``"can0:EEC1.EngSpeed"``; the prefixed form is accepted for any message.
+Bus labels are the logged interface names (candump ``can0``) or ``can<N>``
+with N counted from 0 as SocketCAN and python-can count: ASC/BLF channel 1,
+TRC bus 1 and MF4 ``BusChannel`` 1 (CANedge ``CAN1``) are all ``can0``.
+
+The mapping's ``[can]`` section::
+
+    [can]
+    dbc = ["powertrain.dbc"]              # used when no --dbc is given (relative to the mapping)
+    buses = { can0 = "pt", can1 = "body" } # rename buses; frames of unlisted buses are ignored
+    j1939 = true                          # PGN matching for every extended-ID message
+    j1939_source_address = 0x00           # or a list: keep J1939 frames from these senders only
+
+Values are in the DBC's units; the mapping converts them to SI
+(``unit = "rpm"`` etc.).  Signals with a value table (gears, states) and
+multiplexer signals are ``discrete``: they hold their value when resampled.
+``RawLog.extra`` carries ``decode_errors`` (message -> failed frames),
+``decode_error_reasons``, ``unknown_ids`` (ID -> frames with no DBC entry),
+``units`` (source name -> DBC unit) and ``messages`` (frames per message).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from hevval.errors import HevvalInputError
+from hevval.ingest import candecode
+from hevval.ingest.candecode import DbcSet, DecodeResult, Frames
+from hevval.ingest.mapping import Mapping
+from hevval.ingest.raw import RawLog
+from hevval.run import Signal
+
+CAN_KEYS = {"dbc", "buses", "j1939", "j1939_source_address"}
+
+
+@dataclass(frozen=True)
+class CanOptions:
+    """The mapping's ``[can]`` section, checked."""
+
+    dbc: tuple[str, ...] = ()
+    buses: dict | None = None  # logged bus label -> name used in source names
+    j1939: bool = False
+    source_addresses: tuple[int, ...] | None = None
+
+
+def can_options(mapping: Mapping | None) -> CanOptions:
+    if mapping is None or "can" not in mapping.sections:
+        return CanOptions()
+    sec = mapping.sections["can"]
+    where = mapping.path
+
+    def bad(what):
+        return HevvalInputError(where, f"[can] {what}")
+
+    if not isinstance(sec, dict):
+        raise bad("must be a table")
+    unknown = set(sec) - CAN_KEYS
+    if unknown:
+        raise bad(f"unknown key(s) {', '.join(sorted(unknown))} (known: {', '.join(sorted(CAN_KEYS))})")
+    dbc = sec.get("dbc", [])
+    if isinstance(dbc, str):
+        dbc = [dbc]
+    if not isinstance(dbc, list) or not all(isinstance(d, str) for d in dbc):
+        raise bad("dbc must be a file name or a list of them")
+    base = Path(where).parent if where else Path(".")
+    dbc = tuple(str(base / d) for d in dbc)
+    buses = sec.get("buses")
+    if buses is not None:
+        if not isinstance(buses, dict) or not all(isinstance(v, str) and v for v in buses.values()):
+            raise bad('buses must map logged bus labels to names, e.g. { can1 = "pt" }')
+        if len(set(buses.values())) != len(buses):
+            raise bad("buses: two logged buses get the same name")
+    j1939 = sec.get("j1939", False)
+    if not isinstance(j1939, bool):
+        raise bad("j1939 must be true or false")
+    sa = sec.get("j1939_source_address")
+    if sa is not None:
+        sa = [sa] if isinstance(sa, int) else sa
+        if not isinstance(sa, list) or not all(isinstance(a, int) and 0 <= a <= 255 for a in sa):
+            raise bad("j1939_source_address must be an address 0..255 or a list of them")
+        sa = tuple(sa)
+    return CanOptions(dbc=dbc, buses=buses, j1939=j1939, source_addresses=sa)
+
+
+def dbc_paths(path, dbc, opts: CanOptions) -> list[str]:
+    """The DBC files to use: ``--dbc`` (one or several) or the mapping's ``[can] dbc``."""
+    if dbc is None or (isinstance(dbc, (list, tuple)) and not dbc):
+        paths = list(opts.dbc)
+    elif isinstance(dbc, (str, os.PathLike)):
+        paths = [os.fspath(dbc)]
+    else:
+        paths = [os.fspath(d) for d in dbc]
+    if not paths:
+        raise HevvalInputError(path, "raw CAN frames need a DBC file to decode (give --dbc, "
+                                     "or dbc = [...] in the mapping's [can] section)")
+    return paths
+
+
+def split_source(source: str) -> tuple[str | None, str, str]:
+    """``"can1:EEC1.EngSpeed"`` -> ("can1", "EEC1", "EngSpeed"); the bus is optional."""
+    bus, _, rest = source.rpartition(":")
+    msg, dot, sig = rest.partition(".")
+    if not dot or not msg or not sig:
+        return None, "", ""
+    return (bus or None), msg, sig
+
+
+def check_mapping(mapping: Mapping | None, dbcs: DbcSet) -> set[tuple[str, str]] | None:
+    """The (message, signal) pairs the mapping needs; every one must be in the DBC."""
+    if mapping is None:
+        return None
+    wanted = set()
+    for c in mapping.channels:
+        bus, msg, sig = split_source(c.source)
+        if not msg:
+            raise HevvalInputError(mapping.path, f"channel '{c.channel}': source '{c.source}' is not a "
+                                                 "CAN signal name ('Message.Signal' or 'bus:Message.Signal')")
+        m = dbcs.message(msg)
+        if m is None:
+            raise HevvalInputError(mapping.path, f"channel '{c.channel}': DBC {dbcs.label} has no message "
+                                                 f"'{msg}' (for source '{c.source}')")
+        names = [s.name for s in m.signals]
+        if sig not in names:
+            raise HevvalInputError(mapping.path, f"channel '{c.channel}': message '{msg}' in DBC {dbcs.label} "
+                                                 f"has no signal '{sig}' (it has: {', '.join(names[:12])})")
+        wanted.add((msg, sig))
+    return wanted
+
+
+def rename_buses(frames: Frames, buses: dict | None) -> tuple[Frames, int]:
+    """Apply the ``[can] buses`` table; frames on unlisted buses are removed (and counted)."""
+    if not buses:
+        return frames, 0
+    keep_codes = [i for i, b in enumerate(frames.buses) if b in buses]
+    keep = np.isin(frames.bus, keep_codes)
+    new_labels = [buses[b] for b in frames.buses if b in buses]
+    remap = np.full(max(len(frames.buses), 1), -1, dtype=np.int16)
+    for new, old in enumerate(keep_codes):
+        remap[old] = new
+    dropped = int((~keep).sum())
+    if dropped == 0 and len(keep_codes) == len(frames.buses):
+        return Frames(frames.t, frames.id, frames.ext, remap[frames.bus], frames.length, frames.data,
+                      new_labels), 0
+    return Frames(frames.t[keep], frames.id[keep], frames.ext[keep], remap[frames.bus[keep]], frames.length[keep],
+                  frames.data[keep], new_labels), dropped
+
+
+def decode_log(path, frames: Frames, mapping: Mapping | None, dbc, info: dict | None = None
+               ) -> tuple[DecodeResult, DbcSet, dict]:
+    """Decode frames of the log ``path``; returns (result, DBC set, facts for ``RawLog.extra``).
+
+    Raises :class:`HevvalInputError` when no frame can be decoded.
+    """
+    opts = can_options(mapping)
+    dbcs = candecode.load_dbcs(dbc_paths(path, dbc, opts), j1939=opts.j1939)
+    wanted = check_mapping(mapping, dbcs)
+    if opts.buses:
+        missing = [b for b in opts.buses if b not in frames.buses]
+        if len(missing) == len(opts.buses):
+            raise HevvalInputError(mapping.path, f"[can] buses: none of {', '.join(opts.buses)} is in {path} "
+                                                 f"(it has: {', '.join(frames.buses) or 'no frames'})")
+    frames, dropped = rename_buses(frames, opts.buses)
+    if len(frames) == 0:
+        raise HevvalInputError(path, "no CAN data frames in the log")
+    result = candecode.decode(frames, dbcs, opts.source_addresses, wanted)
+    if not result.messages:
+        common = sorted(result.unknown_ids.items(), key=lambda kv: -kv[1])[:5]
+        ids = ", ".join(f"{k} ({v})" for k, v in common)
+        extra = f"; {result.filtered} J1939 frames from other source addresses" if result.filtered else ""
+        raise HevvalInputError(path, f"no frame decodable with {dbcs.label}: none of {len(frames)} frames "
+                                     f"has an ID in the DBC (most common: {ids}){extra}")
+    if all(r.decoded == 0 for r in result.messages.values()):
+        reasons = "; ".join(f"{name}: {', '.join(f'{k} x{v}' for k, v in why.items())}"
+                            for name, why in list(result.decode_error_reasons.items())[:3])
+        raise HevvalInputError(path, f"no frame decodable with {dbcs.label}: every matching frame failed "
+                                     f"to decode ({reasons})")
+    facts = {
+        "dbc": [str(p) for p in dbcs.paths],
+        "buses": list(frames.buses),
+        "frames": len(frames),
+        "decode_errors": result.decode_errors,
+        "decode_error_reasons": result.decode_error_reasons,
+        "unknown_ids": result.unknown_ids,
+        "messages": {f"{bus}:{name}": r.frames for (bus, name), r in result.messages.items()},
+    }
+    if result.filtered:
+        facts["filtered_source_address"] = result.filtered
+    if result.transport:
+        facts["j1939_transport"] = result.transport
+    if dropped:
+        facts["ignored_bus_frames"] = dropped
+    for k, v in (info or {}).items():
+        if v:
+            facts[k] = v
+    return result, dbcs, facts
+
+
+def signals_from_result(path, result: DecodeResult, mapping: Mapping | None, dbcs: DbcSet
+                        ) -> tuple[dict[str, Signal], dict[str, str]]:
+    """Source-named signals (see module doc) and their DBC units; checks the mapped ones."""
+    buses_of: dict[str, list[str]] = {}
+    for bus, name in result.messages:
+        buses_of.setdefault(name, []).append(bus)
+    signals: dict[str, Signal] = {}
+    units: dict[str, str] = {}
+    for (bus, name), r in result.messages.items():
+        prefix = f"{bus}:" if len(buses_of[name]) > 1 else ""
+        for sname, s in r.signals.items():
+            if s.t.size == 0:
+                continue
+            key = f"{prefix}{name}.{sname}"
+            signals[key] = Signal(s.t, s.v, "discrete" if s.discrete else None)
+            units[key] = s.unit
+    if mapping is None:
+        return signals, units
+    for c in mapping.channels:
+        bus, msg, sig = split_source(c.source)
+        where = f"channel '{c.channel}': source '{c.source}'"
+        if bus is not None:
+            r = result.messages.get((bus, msg))
+            if r is None:
+                seen = buses_of.get(msg)
+                raise HevvalInputError(path, f"{where}: message '{msg}' not logged on bus '{bus}'"
+                                             + (f" (seen on {', '.join(seen)})" if seen else " (not in the log)"))
+            s = r.signals[sig]
+            signals[c.source] = Signal(s.t, s.v, "discrete" if s.discrete else None)
+            units[c.source] = s.unit
+            results = [r]
+        else:
+            seen = buses_of.get(msg)
+            if not seen:
+                m = dbcs.message(msg)
+                how = (f"PGN 0x{candecode.j1939_pgn(m.frame_id):04X}" if dbcs.is_j1939(m)
+                       else f"ID {candecode.id_label(m.frame_id, m.is_extended_frame)}")
+                raise HevvalInputError(path, f"{where}: no frame of message '{msg}' ({how}) in the log")
+            if len(seen) > 1:
+                raise HevvalInputError(path, f"{where}: message '{msg}' is logged on buses {', '.join(seen)}; "
+                                             f"name one, e.g. '{seen[0]}:{msg}.{sig}'")
+            results = [result.messages[(seen[0], msg)]]
+        r = results[0]
+        if r.decoded == 0:
+            why = ", ".join(f"{k} x{v}" for k, v in r.errors.items())
+            raise HevvalInputError(path, f"{where}: all {r.frames} frames of message '{msg}' failed to decode ({why})")
+        n = r.signals[sig].t.size
+        if n < 2:
+            raise HevvalInputError(path, f"{where}: signal '{msg}.{sig}' has {n} decoded sample(s) "
+                                         f"in {r.decoded} frames (multiplexed value never sent?)")
+    return signals, units
+
+
+def rawlog_from_frames(path, frames: Frames, mapping: Mapping | None, dbc, fmt: str,
+                       info: dict | None = None, start_time: float | None = None) -> RawLog:
+    """Decode ``frames`` into a :class:`RawLog` (shared by the CAN-log and MF4 readers).
+
+    Frame times that look like POSIX time (after 1973) are moved to an origin
+    at the first frame, which becomes ``start_time``.
+    """
+    if len(frames) and start_time is None and frames.t[0] > 1e8:
+        t0 = float(frames.t[0])
+        frames = Frames(frames.t - t0, frames.id, frames.ext, frames.bus, frames.length, frames.data, frames.buses)
+        start_time = t0
+    result, dbcs, facts = decode_log(path, frames, mapping, dbc, info)
+    signals, units = signals_from_result(path, result, mapping, dbcs)
+    facts["units"] = units
+    return RawLog(signals=signals, start_time=start_time, format=fmt, extra=facts)
+
+
+def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, dbc=None, **_) -> RawLog:
+    """Decode a raw CAN log with ``dbc`` (a path or a list of paths).
+
+    See the module documentation for source names and the ``[can]`` section.
+    """
+    from hevval.ingest._canlog import read_frames
+
+    frames, info = read_frames(path)
+    fmt = {".log": "candump", ".asc": "asc", ".blf": "blf", ".trc": "trc"}.get(Path(path).suffix.lower(), "can")
+    return rawlog_from_frames(path, frames, mapping, dbc, fmt, info)
