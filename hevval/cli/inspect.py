@@ -1,0 +1,79 @@
+"""``hevval inspect LOG``: messages, signals, rates, gaps, unknown IDs, decode errors."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from hevval.cli._common import guarded
+
+
+def _f(x: float, digits: int = 3) -> str:
+    return "-" if x != x else f"{x:.{digits}f}"
+
+
+def render(rep) -> None:
+    """Print a :class:`hevval.inspect.LogReport` as rich tables."""
+    from rich.console import Console
+    from rich.table import Table
+
+    import sys
+
+    # a pipe or file gets wide tables instead of rich's 80-column default
+    con = Console(width=None if sys.stdout.isatty() else 160)
+    head = f"[bold]{rep.path}[/bold] ({rep.format})"
+    if rep.frames is not None:
+        head += f": {rep.frames} frames on {', '.join(rep.buses) or 'no bus'}"
+    con.print(head)
+    if rep.messages:
+        tab = Table(title="messages and signals", show_lines=False)
+        for col in ("bus", "message / signal", "id", "count", "rate [Hz]", "max gap [s]", "jitter [s]",
+                    "unit", "decode errors"):
+            tab.add_column(col, justify="right" if col in ("count", "rate [Hz]", "max gap [s]", "jitter [s]",
+                                                          "decode errors") else "left")
+        for m in rep.messages:
+            errs = "; ".join(f"{k}: {v}" for k, v in m.errors.items()) or "0"
+            tm = m.timing
+            tab.add_row(m.bus, f"[bold]{m.name}[/bold]", m.frame_id, str(tm.count), _f(tm.rate, 2),
+                        _f(tm.max_gap, 4), _f(tm.jitter, 5), "", errs)
+            for s, st in m.signals.items():
+                tab.add_row("", f"  .{s}", "", str(st.count), _f(st.rate, 2), _f(st.max_gap, 4),
+                            _f(st.jitter, 5), m.units.get(s, ""), "")
+        con.print(tab)
+    if rep.channels:
+        tab = Table(title="channels")
+        for col in ("channel", "count", "rate [Hz]", "max gap [s]", "jitter [s]", "unit"):
+            tab.add_column(col, justify="left" if col in ("channel", "unit") else "right")
+        for n, st in rep.channels.items():
+            tab.add_row(n, str(st.count), _f(st.rate, 2), _f(st.max_gap, 4), _f(st.jitter, 5),
+                        rep.units.get(n, ""))
+        con.print(tab)
+    if rep.unknown_ids:
+        tab = Table(title="frames with no DBC entry")
+        tab.add_column("id")
+        tab.add_column("frames", justify="right")
+        for k, v in rep.unknown_ids.items():
+            tab.add_row(k, str(v))
+        con.print(tab)
+    errs = rep.decode_errors
+    if rep.frames is not None and rep.messages and any(m.decoded for m in rep.messages):
+        con.print(f"decode errors: {sum(errs.values())} frames" + (f" ({', '.join(f'{k}: {v}' for k, v in errs.items())})"
+                                                                  if errs else ""))
+    for k, v in rep.notes.items():
+        con.print(f"{k}: {v}")
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("inspect")
+    @guarded
+    def inspect_cmd(
+        log: Path = typer.Argument(..., help="Log file: .log/.asc/.blf/.trc, .mf4, .csv, .mcap, .parquet"),
+        dbc: Optional[List[Path]] = typer.Option(None, "--dbc", help="DBC file for raw CAN frames (repeatable)."),
+        mapping: Optional[Path] = typer.Option(None, "--mapping", help="Mapping TOML ([can] section, [time])."),
+    ) -> None:
+        """Show messages, signals, rates, gaps, jitter, unknown IDs and decode errors of a log."""
+        from hevval.inspect import inspect_log
+
+        render(inspect_log(log, dbc=list(dbc) if dbc else None, mapping=mapping))

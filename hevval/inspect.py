@@ -1,0 +1,172 @@
+"""What is in a log: per message and signal (raw CAN, MF4 bus logging) or per
+channel (CSV, MCAP, Parquet, MF4 channels) the sample count, mean rate, the
+longest gap and the timing jitter; for CAN also the IDs with no DBC entry and
+the frames that failed to decode.
+
+``inspect_log`` is the library call; ``hevval inspect`` only formats it.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from hevval.errors import HevvalInputError
+
+CAN_SUFFIXES = {".log", ".asc", ".blf", ".trc"}
+MDF_SUFFIXES = {".mf4", ".mdf"}
+
+
+@dataclass(frozen=True)
+class Timing:
+    """Timing of one sample stream.
+
+    count: samples; rate: mean rate [Hz] = (count - 1) / span; max_gap:
+    longest interval between samples [s]; jitter: standard deviation of the
+    intervals [s] (0 for a perfectly periodic stream).  NaN when undefined.
+    """
+
+    count: int
+    rate: float
+    max_gap: float
+    jitter: float
+
+    @classmethod
+    def of(cls, t: np.ndarray) -> "Timing":
+        t = np.asarray(t, dtype=float)
+        if t.size < 2:
+            return cls(int(t.size), float("nan"), float("nan"), float("nan"))
+        dt = np.diff(t)
+        span = t[-1] - t[0]
+        rate = (t.size - 1) / span if span > 0 else float("inf")
+        return cls(int(t.size), float(rate), float(dt.max()), float(dt.std()))
+
+
+@dataclass
+class MessageReport:
+    bus: str
+    name: str  # DBC message name, or the frame ID when no DBC is given
+    frame_id: str
+    timing: Timing  # of the frames matched to the message
+    decoded: int
+    errors: dict[str, int]
+    signals: dict[str, Timing] = field(default_factory=dict)
+    units: dict[str, str] = field(default_factory=dict)
+
+
+@dataclass
+class LogReport:
+    """Result of :func:`inspect_log`."""
+
+    path: str
+    format: str
+    frames: int | None = None  # raw CAN frames in the log (None: not a frame log)
+    buses: list[str] = field(default_factory=list)
+    messages: list[MessageReport] = field(default_factory=list)
+    unknown_ids: dict[str, int] = field(default_factory=dict)
+    channels: dict[str, Timing] = field(default_factory=dict)  # non-CAN logs
+    units: dict[str, str] = field(default_factory=dict)
+    notes: dict = field(default_factory=dict)  # transport, filtered, skipped frame types
+
+    @property
+    def decode_errors(self) -> dict[str, int]:
+        return {m.name: sum(m.errors.values()) for m in self.messages if m.errors}
+
+
+def _frames_of(path: Path):
+    if path.suffix.lower() in CAN_SUFFIXES:
+        from hevval.ingest._canlog import read_frames
+
+        return read_frames(path)
+    from hevval.ingest import mdf
+
+    return mdf.read_frames(path)
+
+
+def _frame_report(path: Path, fmt: str, frames, info: dict) -> LogReport:
+    """Per-ID timing of raw frames, when no DBC is given."""
+    rep = LogReport(str(path), fmt, frames=len(frames), buses=list(frames.buses), notes=dict(info))
+    from hevval.ingest.candecode import id_label
+
+    key = frames.id.astype(np.int64) | (frames.ext.astype(np.int64) << 32) | (frames.bus.astype(np.int64) << 33)
+    uniq, inv = np.unique(key, return_inverse=True)
+    order = np.argsort(inv, kind="stable")
+    bounds = np.concatenate([[0], np.cumsum(np.bincount(inv, minlength=uniq.size))])
+    for k, kk in enumerate(uniq.tolist()):
+        idx = order[bounds[k]:bounds[k + 1]]
+        lab = id_label(kk & 0xFFFFFFFF, bool((kk >> 32) & 1))
+        rep.messages.append(MessageReport(frames.buses[kk >> 33], lab, lab, Timing.of(frames.t[idx]),
+                                          decoded=0, errors={}))
+    return rep
+
+
+def inspect_log(path: str | os.PathLike, dbc=None, mapping=None) -> LogReport:
+    """Inspect a log.
+
+    Parameters
+    ----------
+    path : path
+        Any log hevval reads.
+    dbc : path or list of paths, optional
+        DBC file(s) for raw CAN frames (candump/ASC/BLF/TRC, MF4 bus logging);
+        without one, frames are reported per identifier.
+    mapping : path or Mapping, optional
+        Its ``[can]`` section (buses, J1939 source-address filter, DBC list)
+        applies; for other formats its ``[time]`` section.
+    """
+    from hevval.ingest import _module, READERS  # noqa: F401  (suffix check, same message as read)
+    from hevval.ingest import mapping as _mapping
+
+    path = Path(path)
+    _module(READERS, path, "inspect")
+    if not path.is_file():
+        raise HevvalInputError(path, "no such file")
+    if path.stat().st_size == 0:
+        raise HevvalInputError(path, "empty file")
+    if isinstance(mapping, (str, os.PathLike)):
+        mapping = _mapping.load(mapping)
+    suffix = path.suffix.lower()
+    fmt = suffix[1:]
+    got = None
+    if suffix in CAN_SUFFIXES or suffix in MDF_SUFFIXES:
+        got = _frames_of(path)
+    if got is not None:
+        frames, info = got
+        from hevval.ingest import can
+
+        opts = can.can_options(mapping)
+        if dbc is None and not opts.dbc:
+            return _frame_report(path, fmt, frames, info)
+        # inspect everything in the log, not just what the mapping's channels need
+        scan = None if mapping is None else _mapping.Mapping(path=mapping.path, sections=mapping.sections)
+        result, dbcs, facts = can.decode_log(path, frames, scan, dbc, info)
+        rep = LogReport(str(path), fmt, frames=facts["frames"], buses=facts["buses"],
+                        unknown_ids=dict(sorted(result.unknown_ids.items(), key=lambda kv: -kv[1])))
+        for k in ("j1939_transport", "filtered_source_address", "ignored_bus_frames",
+                  "remote_frames", "error_frames", "fd_frames"):
+            if k in facts:
+                rep.notes[k] = facts[k]
+        from hevval.ingest.candecode import id_label, j1939_pgn
+
+        # frames matched per message: decoded plus failed, with times from the decoded ones
+        for (bus, name), r in sorted(result.messages.items()):
+            m = dbcs.message(name)
+            fid = (f"PGN 0x{j1939_pgn(m.frame_id):04X}" if dbcs.is_j1939(m)
+                   else id_label(m.frame_id, m.is_extended_frame))
+            mr = MessageReport(bus, name, fid, Timing.of(r.t), decoded=r.decoded, errors=dict(r.errors))
+            mr.timing = Timing(r.frames, mr.timing.rate, mr.timing.max_gap, mr.timing.jitter)
+            for sname, s in r.signals.items():
+                mr.signals[sname] = Timing.of(s.t)
+                mr.units[sname] = s.unit
+            rep.messages.append(mr)
+        return rep
+    from hevval.ingest import read_raw
+
+    raw, _ = read_raw(path, mapping, dbc)
+    rep = LogReport(str(path), raw.format or fmt, units=dict(raw.extra.get("units", {})))
+    for name, s in sorted(raw.signals.items()):
+        rep.channels[name] = Timing.of(s.t)
+    return rep
