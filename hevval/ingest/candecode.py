@@ -172,7 +172,8 @@ def load_dbcs(paths: str | os.PathLike | Iterable[str | os.PathLike], j1939: boo
         collide).
     j1939 : bool
         Treat every extended-ID message as J1939 (PGN matching) even when the
-        DBC lacks the ``ProtocolType "J1939"`` attribute.
+        DBC marks none (by ``VFrameFormat "J1939PG"`` per message or the
+        database attribute ``ProtocolType "J1939"``).
     """
     import cantools
 
@@ -190,11 +191,16 @@ def load_dbcs(paths: str | os.PathLike | Iterable[str | os.PathLike], j1939: boo
         except Exception as e:  # cantools raises parse errors of several libraries
             msg = " ".join(str(e).split()) or type(e).__name__
             raise HevvalInputError(p, f"not a readable DBC file: {msg}") from None
+        # cantools marks messages J1939 by their VFrameFormat "J1939PG"; a database-wide
+        # ProtocolType "J1939" (as Vector's J1939 DBCs carry) means the same for us
+        attrs = getattr(getattr(db, "dbc", None), "attributes", None) or {}
+        proto = attrs.get("ProtocolType")
+        whole_j1939 = j1939 or (proto is not None and str(proto.value).upper() == "J1939")
         for m in db.messages:
             if m.name in origin:
                 raise HevvalInputError(p, f"message '{m.name}' is also defined in {origin[m.name]}")
             key = (m.frame_id, bool(m.is_extended_frame))
-            if m.is_extended_frame and (m.protocol == "j1939" or j1939):
+            if m.is_extended_frame and (m.protocol == "j1939" or whole_j1939):
                 by_pgn.setdefault(int(j1939_pgn(m.frame_id)), []).append(m)
             else:
                 if key in by_id:
@@ -334,8 +340,16 @@ def _raw(words: _Words, sig) -> np.ndarray:
 
 
 def _physical(raw: np.ndarray, sig) -> np.ndarray:
-    """``raw * scale + offset`` as float64, after sign extension or float reinterpretation."""
+    """``raw * scale + offset`` as float64, after sign extension or float reinterpretation.
+
+    The arithmetic follows Python's, as cantools uses it: an integer ``scale``
+    multiplies the raw integer exactly (and an integer ``offset`` adds
+    exactly) before the one rounding to float; a float ``scale`` multiplies
+    the raw value rounded to float.  So values agree bit for bit even for
+    signals wider than float64's 53-bit mantissa.
+    """
     length = sig.length
+    scale, offset = sig.scale, sig.offset
     if sig.is_float:
         if length == 32:
             val = raw.astype(np.uint32).view(np.float32).astype(np.float64)
@@ -343,16 +357,33 @@ def _physical(raw: np.ndarray, sig) -> np.ndarray:
             val = raw.view(np.float64)
         else:  # cantools only knows 32- and 64-bit floats; half floats would be float16
             val = raw.astype(np.uint16).view(np.float16).astype(np.float64)
-    elif sig.is_signed:
-        if length == 64:
-            val = raw.view(np.int64).astype(np.float64)
-        else:
-            s = raw.astype(np.int64)
-            s -= ((s >> (length - 1)) & 1) << length  # two's complement sign extension
-            val = s.astype(np.float64)
+        ival = None
+    elif isinstance(scale, int) and length + abs(scale).bit_length() + 1 < 63 and abs(offset) < 2**61:
+        ival = raw.astype(np.int64)
+        if sig.is_signed and length < 64:
+            ival -= ((ival >> (length - 1)) & 1) << length  # two's complement sign extension
+    elif isinstance(scale, int):
+        # would overflow int64 (signals of 60+ bits with a scale): exact Python ints, rare
+        ival = raw.astype(object)
+        if sig.is_signed:
+            ival = np.where(ival >> (length - 1), ival - (1 << length), ival)
     else:
-        val = raw.astype(np.float64)
-    scale, offset = sig.scale, sig.offset
+        if sig.is_signed:
+            if length == 64:
+                val = raw.view(np.int64).astype(np.float64)
+            else:
+                si = raw.astype(np.int64)
+                si -= ((si >> (length - 1)) & 1) << length
+                val = si.astype(np.float64)
+        else:
+            val = raw.astype(np.float64)
+        ival = None
+    if ival is not None:  # integer scale
+        if scale != 1:
+            ival = ival * scale
+        if isinstance(offset, int):
+            return (ival + offset).astype(np.float64) if offset else ival.astype(np.float64)
+        return ival.astype(np.float64) + offset
     if scale != 1:
         val = val * scale
     if offset != 0:
