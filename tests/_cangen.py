@@ -111,14 +111,9 @@ def random_frames(n: int, seed: int = 0):
 
 def write_candump(path, t, ids, data, lengths, iface="can0", ext=None) -> None:
     """A candump ``-l`` file of the given frames (vectorised formatting)."""
-    import pandas as pd
-
-    hexdata = pd.Series(list(data)).map(bytes.hex) if len(t) < 2000 else None
-    if hexdata is None:  # fast path for big logs: hex of the whole matrix at once
-        h = np.frombuffer(data.tobytes().hex().upper().encode(), dtype="S2").reshape(len(t), -1)
-        rows = [b"".join(r[:n]).decode() for r, n in zip(h, lengths)]
-    else:
-        rows = [bytes(d[:n]).hex().upper() for d, n in zip(data, lengths)]
+    # hex of the whole matrix at once (a million frames in about a second)
+    h = np.frombuffer(data.tobytes().hex().upper().encode(), dtype="S2").reshape(len(t), -1)
+    rows = [b"".join(r[:n]).decode() for r, n in zip(h, np.asarray(lengths).tolist())]
     ext = np.zeros(len(t), dtype=bool) if ext is None else ext
     with open(path, "w") as f:
         f.write("".join(f"({ti:.6f}) {iface} {(f'{i:08X}' if e else f'{i:03X}')}#{r}\n"
