@@ -17,13 +17,14 @@ def _f(x: float, digits: int = 3) -> str:
 def render(rep) -> None:
     """Print a :class:`hevval.inspect.LogReport` as rich tables."""
     from rich.console import Console
+    from rich.markup import escape
     from rich.table import Table
 
     import sys
 
     # a pipe or file gets wide tables instead of rich's 80-column default
     con = Console(width=None if sys.stdout.isatty() else 160)
-    head = f"[bold]{rep.path}[/bold] ({rep.format})"
+    head = f"[bold]{escape(rep.path)}[/bold] ({rep.format})"
     if rep.frames is not None:
         head += f": {rep.frames} frames on {', '.join(rep.buses) or 'no bus'}"
     con.print(head)
@@ -31,23 +32,23 @@ def render(rep) -> None:
         tab = Table(title="messages and signals", show_lines=False)
         for col in ("bus", "message / signal", "id", "count", "rate [Hz]", "max gap [s]", "jitter [s]",
                     "unit", "decode errors"):
-            tab.add_column(col, justify="right" if col in ("count", "rate [Hz]", "max gap [s]", "jitter [s]",
+            tab.add_column(escape(col), justify="right" if col in ("count", "rate [Hz]", "max gap [s]", "jitter [s]",
                                                           "decode errors") else "left")
         for m in rep.messages:
-            errs = "; ".join(f"{k}: {v}" for k, v in m.errors.items()) or "0"
+            errs = escape("; ".join(f"{k}: {v}" for k, v in m.errors.items()) or "0")
             tm = m.timing
-            tab.add_row(m.bus, f"[bold]{m.name}[/bold]", m.frame_id, str(tm.count), _f(tm.rate, 2),
+            tab.add_row(escape(m.bus), f"[bold]{escape(m.name)}[/bold]", m.frame_id, str(tm.count), _f(tm.rate, 2),
                         _f(tm.max_gap, 4), _f(tm.jitter, 5), "", errs)
             for s, st in m.signals.items():
-                tab.add_row("", f"  .{s}", "", str(st.count), _f(st.rate, 2), _f(st.max_gap, 4),
+                tab.add_row("", escape(f"  .{s}"), "", str(st.count), _f(st.rate, 2), _f(st.max_gap, 4),
                             _f(st.jitter, 5), m.units.get(s, ""), "")
         con.print(tab)
     if rep.channels:
         tab = Table(title="channels")
         for col in ("channel", "count", "rate [Hz]", "max gap [s]", "jitter [s]", "unit"):
-            tab.add_column(col, justify="left" if col in ("channel", "unit") else "right")
+            tab.add_column(escape(col), justify="left" if col in ("channel", "unit") else "right")
         for n, st in rep.channels.items():
-            tab.add_row(n, str(st.count), _f(st.rate, 2), _f(st.max_gap, 4), _f(st.jitter, 5),
+            tab.add_row(escape(n), str(st.count), _f(st.rate, 2), _f(st.max_gap, 4), _f(st.jitter, 5),
                         rep.units.get(n, ""))
         con.print(tab)
     if rep.unknown_ids:
