@@ -399,9 +399,12 @@ def _unit(sig) -> str:
 def _groups(frames: Frames):
     """Unique (id, ext) keys, and for each the indices of its frames (time order)."""
     key = frames.id.astype(np.int64) | (frames.ext.astype(np.int64) << 32)
-    uniq, inv = np.unique(key, return_inverse=True)
-    order = np.argsort(inv, kind="stable")
-    bounds = np.concatenate([[0], np.cumsum(np.bincount(inv, minlength=uniq.size))])
+    # one stable sort: frames of one key end up contiguous and still in time order
+    order = np.argsort(key, kind="stable")
+    sk = key[order]
+    starts = np.flatnonzero(np.diff(sk)) + 1 if sk.size else np.zeros(0, dtype=np.int64)
+    bounds = np.concatenate([[0], starts, [sk.size]]).astype(np.int64)
+    uniq = sk[bounds[:-1]] if sk.size else sk
     return uniq, order, bounds
 
 
