@@ -322,7 +322,7 @@ def _raw(words: _Words, sig) -> np.ndarray:
         c, shift = sig.start // 8, sig.start % 8
         w = words.le(c)
         if shift == 0:
-            raw = w.copy()
+            return w & mask if length < 64 else w.copy()
         else:
             raw = w >> np.uint64(shift)
             if shift + length > 64:  # the signal spills into a ninth byte
@@ -358,6 +358,8 @@ def _physical(raw: np.ndarray, sig) -> np.ndarray:
         else:  # cantools only knows 32- and 64-bit floats; half floats would be float16
             val = raw.astype(np.uint16).view(np.float16).astype(np.float64)
         ival = None
+    elif scale == 1 and offset == 0 and isinstance(scale, int) and isinstance(offset, int) and not sig.is_signed:
+        return raw.astype(np.float64)  # raw counts: one exact-or-rounded conversion, as Python's float(int)
     elif isinstance(scale, int) and length + abs(scale).bit_length() + 1 < 63 and abs(offset) < 2**61:
         ival = raw.astype(np.int64)
         if sig.is_signed and length < 64:
