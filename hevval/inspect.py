@@ -47,6 +47,10 @@ class Timing:
 
 @dataclass
 class MessageReport:
+    """One message on one bus.  ``timing.count`` is every frame matched to the
+    message (decoded or not); its rate, gap and jitter are those of the frames
+    that decoded (of all frames when no DBC is given)."""
+
     bus: str
     name: str  # DBC message name, or the frame ID when no DBC is given
     frame_id: str

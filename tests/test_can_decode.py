@@ -243,3 +243,18 @@ def test_duplicate_timestamps_keep_last(tmp_path, powertrain):
     payloads[:, 0] = [1, 2, 3]
     r = candecode.decode(_frames(payloads, 263, t=np.array([0.0, 0.0, 0.1])), dbcs).messages[("can0", "Vehicle_Dyn")]
     assert r.signals["VehSpeed"].v.tolist() == [0.02, 0.03] and r.duplicates == 1
+
+
+def test_unaligned_64_bit_signals_span_nine_bytes(tmp_path):
+    text = ('VERSION ""\n\nNS_ :\n\nBS_:\n\nBU_: X\n\nBO_ 301 W: 32 X\n'
+            ' SG_ LE : 3|64@1+ (1,0) [0|0] "" X\n'      # Intel bits 3..66: bytes 0..8
+            ' SG_ BE : 82|64@0- (1,0) [0|0] "" X\n'     # Motorola MSB at byte 10 bit 2: bytes 10..18
+            ' SG_ BS : 159|63@0- (0.5,0) [0|0] "" X\n')  # Motorola, byte aligned, 63 bits, float scale
+    dbcs = _dbcset(tmp_path, text)
+    db = cantools.database.load_string(text, database_format="dbc")
+    payloads = np.random.default_rng(9).integers(0, 256, size=(50, 32), dtype=np.uint8)
+    payloads[0] = 0xFF
+    r = candecode.decode(_frames(payloads, 301), dbcs).messages[("can0", "W")]
+    for name in ("LE", "BE", "BS"):
+        want = [db.decode_message(301, bytes(p), decode_choices=False)[name] for p in payloads]
+        np.testing.assert_array_equal(r.signals[name].v, np.array(want, dtype=float), err_msg=name)
