@@ -172,6 +172,7 @@ def test_wrong_dlc_counted_and_fatal_when_all_frames_fail(tmp_path, dbc):
     only_bad.write_text("".join(lines[:50]))
     with pytest.raises(HevvalInputError, match="no frame decodable with powertrain.dbc: every matching frame failed"):
         ingest.read_raw(only_bad, dbc=dbc)
+    _bad(tmp_path, [only_bad, "--dbc", dbc], "only_bad.log", "ECU_Status", "shorter than DBC length 8")
     # inspect reports the errors per message
     from hevval.inspect import inspect_log
 

@@ -97,3 +97,10 @@ def test_ev6_mf4_and_candump_hold_the_same_frames():
         assert sa.sum() == sb.sum()
         np.testing.assert_array_equal(a.data[sa], b.data[sb])
         np.testing.assert_allclose(a.t[sa] + start, b.t[sb], atol=1e-4)
+
+
+def test_truck_with_css_demo_dbc():
+    """The CSS J1939 demo DBC marks its messages J1939PG per message (cantools' protocol)."""
+    raw, _ = ingest.read_raw(TRUCK / "11111111_00000012_00000001.MF4", dbc=TRUCK / "CSS-Electronics-SAE-J1939-DEMO.dbc")
+    assert 600 < np.median(raw.signals["EEC1.EngineSpeed"].v) < 700
+    assert np.all(raw.signals["CCVS1.WheelBasedVehicleSpeed"].v == 0)
