@@ -1,8 +1,12 @@
+import os
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+
+# tests import their helpers (_cangen, conftest) by module name
+sys.path.insert(0, os.path.dirname(__file__))
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "tests" / "data"
