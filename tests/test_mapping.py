@@ -119,3 +119,28 @@ def test_csv_roundtrip_exact(tmp_path_factory, values):
     ingest.write(run, d / "r.csv")
     back = ingest.read(d / "r.csv")
     np.testing.assert_array_equal(back["battery.voltage"], run["battery.voltage"])
+
+
+def test_gzipped_logs_read_like_plain_ones(tmp_path):
+    import gzip
+
+    from conftest import SAMPLE_CSV
+
+    gz = tmp_path / "sample.csv.gz"
+    gz.write_bytes(gzip.compress(SAMPLE_CSV.read_bytes()))
+    a, b = ingest.read(SAMPLE_CSV), ingest.read(gz)
+    for n in a.names:
+        np.testing.assert_array_equal(a[n], b[n])
+    assert b.meta.source == str(gz)
+    bad = tmp_path / "bad.csv.gz"
+    bad.write_bytes(b"not gzip at all")
+    with pytest.raises(HevvalInputError, match="bad.csv.gz: not a readable gzip file"):
+        ingest.read(bad)
+    broken = tmp_path / "broken.csv.gz"
+    broken.write_bytes(gzip.compress(b"t,battery.voltage\n0,1\n0.05,x\n"))
+    with pytest.raises(HevvalInputError, match=r"broken.csv.gz: column 'battery.voltage' is not numeric"):
+        ingest.read(broken)
+    # writing .gz is deterministic (no timestamp in the gzip header)
+    ingest.write(a, tmp_path / "w1.csv.gz")
+    ingest.write(a, tmp_path / "w2.csv.gz")
+    assert (tmp_path / "w1.csv.gz").read_bytes() == (tmp_path / "w2.csv.gz").read_bytes()

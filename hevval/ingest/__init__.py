@@ -33,8 +33,16 @@ READERS = {
 WRITERS = {".csv": "hevval.ingest.csv", ".mcap": "hevval.ingest.mcap", ".parquet": "hevval.ingest.parquet"}
 
 
+def _suffix(path: Path) -> str:
+    """The format suffix; for a gzip-compressed log (``run.csv.gz``) the inner one."""
+    suffixes = [x.lower() for x in path.suffixes]
+    if len(suffixes) >= 2 and suffixes[-1] == ".gz":
+        return suffixes[-2]
+    return path.suffix.lower()
+
+
 def _module(table: dict, path: Path, what: str):
-    suffix = path.suffix.lower()
+    suffix = _suffix(path)
     if suffix not in table:
         raise HevvalInputError(path, f"unknown file type '{suffix or '(none)'}' to {what} "
                                      f"(known: {', '.join(sorted(table))})")
@@ -54,7 +62,34 @@ def read_raw(path, mapping=None, dbc=None):
     if path.stat().st_size == 0:
         raise HevvalInputError(path, "empty file")
     opts = {} if dbc is None else {"dbc": dbc}
-    return reader.read_raw(path, mapping=mapping, **opts), mapping
+    if path.suffix.lower() != ".gz":
+        return reader.read_raw(path, mapping=mapping, **opts), mapping
+    return _read_gzipped(reader, path, mapping, opts), mapping
+
+
+def _read_gzipped(reader, path: Path, mapping, opts):
+    """Any format, gzip-compressed: decompressed to a temporary file the reader
+    opens as usual; errors still name the user's file."""
+    import gzip
+    import shutil
+    import tempfile
+    import zlib
+
+    with tempfile.TemporaryDirectory(prefix="hevval-") as d:
+        inner = Path(d) / path.with_suffix("").name
+        try:
+            with gzip.open(path, "rb") as src, open(inner, "wb") as dst:
+                shutil.copyfileobj(src, dst, 1 << 20)
+        except (OSError, EOFError, zlib.error) as e:
+            raise HevvalInputError(path, f"not a readable gzip file: {e}") from None
+        if inner.stat().st_size == 0:
+            raise HevvalInputError(path, "empty file (after decompression)")
+        try:
+            return reader.read_raw(inner, mapping=mapping, **opts)
+        except HevvalInputError as e:
+            if e.path == str(inner):
+                raise HevvalInputError(path, e.what) from None
+            raise
 
 
 def read(path, mapping=None, dbc=None, rate: float = DEFAULT_RATE) -> Run:
@@ -73,9 +108,26 @@ def read(path, mapping=None, dbc=None, rate: float = DEFAULT_RATE) -> Run:
 
 
 def write(run: Run, path) -> None:
-    """Write ``run`` in the native layout chosen by the suffix of ``path`` (atomically)."""
+    """Write ``run`` in the native layout chosen by the suffix of ``path`` (atomically);
+    ``.gz`` after the suffix compresses the file."""
     path = Path(path)
-    _module(WRITERS, path, "write").write(run, path)
+    module = _module(WRITERS, path, "write")
+    if path.suffix.lower() != ".gz":
+        module.write(run, path)
+        return
+    import gzip
+    import shutil
+    import tempfile
+
+    from hevval.atomic import atomic_path
+
+    with tempfile.TemporaryDirectory(prefix="hevval-") as d:
+        inner = Path(d) / path.with_suffix("").name
+        module.write(run, inner)
+        # no file name and no time stamp in the gzip header: same run, same bytes
+        with atomic_path(path) as tmp, open(inner, "rb") as src, open(tmp, "wb") as raw, \
+                gzip.GzipFile(filename="", fileobj=raw, mode="wb", mtime=0) as dst:
+            shutil.copyfileobj(src, dst, 1 << 20)
 
 
 __all__ = ["read", "read_raw", "write", "READERS", "WRITERS", "Run", "RunMeta", "replace"]
