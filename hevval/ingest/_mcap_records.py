@@ -1,0 +1,320 @@
+"""Low-level MCAP record scanning, independent of the mcap library's reader.
+
+Why not ``mcap.reader``: it builds one Python object per record and decodes
+one message at a time, which dominates the time to read a bench log.  Here a
+file is read whole, chunks are decompressed in one call each and message
+records are located with ``struct.unpack_from``; the payloads of one channel
+are kept together so the caller can decode them in bulk.
+
+Layout (MCAP spec, all integers little-endian): a record is ``opcode u8,
+length u64, body``; strings are ``u32 length + UTF-8``; a Message body is
+``channel_id u16, sequence u32, log_time u64, publish_time u64, data``.
+
+Every problem with the bytes raises :class:`McapFormatError` with one line
+saying what is wrong; the reader turns it into a ``HevvalInputError``.
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+import zlib
+from dataclasses import dataclass, field
+from typing import Callable, Iterator
+
+MAGIC = b"\x89MCAP0\r\n"
+
+OP_HEADER = 0x01
+OP_FOOTER = 0x02
+OP_SCHEMA = 0x03
+OP_CHANNEL = 0x04
+OP_MESSAGE = 0x05
+OP_CHUNK = 0x06
+OP_METADATA = 0x0C
+OP_STATISTICS = 0x0B
+OP_DATA_END = 0x0F
+
+_REC = struct.Struct("<BQ")
+_MSG = struct.Struct("<HIQQ")
+_MSG_HEAD = 9 + _MSG.size  # opcode + length + fixed message fields
+_U16 = struct.Struct("<H")
+_U32 = struct.Struct("<I")
+_U64 = struct.Struct("<Q")
+_CHUNK_HEAD = struct.Struct("<QQQI")
+_FOOTER = struct.Struct("<BQQQI")
+_FOOTER_LEN = _FOOTER.size  # 29 bytes: opcode, length = 20, three fields
+
+
+class McapFormatError(ValueError):
+    """The bytes are not a readable MCAP file; the message is one line."""
+
+
+@dataclass(frozen=True)
+class SchemaRec:
+    id: int
+    name: str
+    encoding: str
+    data: bytes
+
+
+@dataclass(frozen=True)
+class ChannelRec:
+    id: int
+    schema_id: int
+    topic: str
+    message_encoding: str
+    metadata: dict
+
+
+@dataclass
+class ChannelMessages:
+    """The messages of one channel, in file order: log times [ns] and payloads."""
+
+    log_times: list = field(default_factory=list)
+    payloads: list = field(default_factory=list)
+
+
+@dataclass
+class Scan:
+    """What a full scan of a file found."""
+
+    profile: str = ""
+    library: str = ""
+    schemas: dict = field(default_factory=dict)  # id -> SchemaRec
+    channels: dict = field(default_factory=dict)  # id -> ChannelRec
+    messages: dict = field(default_factory=dict)  # channel id -> ChannelMessages (kept channels)
+    metadata: list = field(default_factory=list)  # (name, {key: value})
+    message_count: int = 0  # all messages, kept or not
+    min_log_time: int | None = None  # [ns], over all messages
+    statistics_count: int | None = None  # message_count of the Statistics record, if any
+    has_summary: bool = False
+
+
+def _string(buf, pos: int) -> tuple[str, int]:
+    (n,) = _U32.unpack_from(buf, pos)
+    pos += 4
+    if pos + n > len(buf):
+        raise struct.error("string past end of record")
+    return bytes(buf[pos:pos + n]).decode("utf-8"), pos + n
+
+
+def _string_map(buf, pos: int) -> tuple[dict, int]:
+    (n,) = _U32.unpack_from(buf, pos)
+    pos += 4
+    end = pos + n
+    out = {}
+    while pos < end:
+        k, pos = _string(buf, pos)
+        v, pos = _string(buf, pos)
+        out[k] = v
+    return out, end
+
+
+def _parse_schema(body) -> SchemaRec:
+    (sid,) = _U16.unpack_from(body, 0)
+    name, p = _string(body, 2)
+    enc, p = _string(body, p)
+    (n,) = _U32.unpack_from(body, p)
+    return SchemaRec(sid, name, enc, bytes(body[p + 4:p + 4 + n]))
+
+
+def _parse_channel(body) -> ChannelRec:
+    cid, sid = struct.unpack_from("<HH", body, 0)
+    topic, p = _string(body, 4)
+    enc, p = _string(body, p)
+    meta, _ = _string_map(body, p)
+    return ChannelRec(cid, sid, topic, enc, meta)
+
+
+def _decompress(compression: str, data, size: int, offset: int) -> bytes:
+    if compression == "":
+        return bytes(data)
+    try:
+        if compression == "zstd":
+            import zstandard
+
+            return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+        if compression == "lz4":
+            import lz4.frame
+
+            return lz4.frame.decompress(data)
+    except Exception as e:  # each library has its own error types
+        raise McapFormatError(f"corrupt {compression} chunk at byte {offset}: {e}") from None
+    raise McapFormatError(f"chunk at byte {offset}: compression '{compression}' not supported (zstd, lz4 or none)")
+
+
+class _Scanner:
+    def __init__(self, keep: Callable[[ChannelRec], bool] | None, verify_crc: bool):
+        self.keep = keep
+        self.verify_crc = verify_crc
+        self.scan = Scan()
+        self._kept: dict[int, ChannelMessages | None] = {}  # channel id -> sink, None = skip
+
+    def _channel(self, ch: ChannelRec) -> None:
+        self.scan.channels.setdefault(ch.id, ch)
+        if ch.id not in self._kept:
+            want = self.keep is None or self.keep(ch)
+            sink = self.scan.messages.setdefault(ch.id, ChannelMessages()) if want else None
+            self._kept[ch.id] = sink
+
+    def records(self, buf, pos: int, end: int, top: bool) -> int:
+        """Scan records in ``buf[pos:end]``; returns where scanning stopped
+        (at the Footer for the top level).  The hot loop handles Message
+        records inline, everything else goes through :meth:`_other`."""
+        unpack_rec = _REC.unpack_from
+        unpack_msg = _MSG.unpack_from
+        kept = self._kept
+        count = 0
+        lo = self.scan.min_log_time
+        try:
+            while pos < end:
+                op, ln = unpack_rec(buf, pos)
+                nxt = pos + 9 + ln
+                if nxt > end:
+                    where = "file" if top else "chunk"
+                    raise McapFormatError(f"truncated or corrupt: record (opcode 0x{op:02x}) at byte {pos} "
+                                          f"runs past the end of the {where}")
+                if op == OP_MESSAGE:
+                    cid, _seq, lt, _pt = unpack_msg(buf, pos + 9)
+                    count += 1
+                    if lo is None or lt < lo:
+                        lo = lt
+                    try:
+                        sink = kept[cid]
+                    except KeyError:
+                        raise McapFormatError(f"message at byte {pos} on channel id {cid}, "
+                                              f"which no Channel record defines before it") from None
+                    if sink is not None:
+                        sink.log_times.append(lt)
+                        sink.payloads.append(buf[pos + _MSG_HEAD:nxt])
+                elif top and op == OP_FOOTER:
+                    return pos
+                else:
+                    self._other(op, memoryview(buf)[pos + 9:nxt], pos, top)
+                pos = nxt
+        except struct.error:
+            raise McapFormatError(f"truncated or corrupt: bad record at byte {pos}") from None
+        finally:
+            self.scan.message_count += count
+            self.scan.min_log_time = lo
+        return pos
+
+    def _other(self, op: int, body, offset: int, top: bool) -> None:
+        s = self.scan
+        if op == OP_CHUNK:
+            if not top:
+                raise McapFormatError(f"chunk nested inside a chunk at byte {offset}")
+            _t0, _t1, size, crc = _CHUNK_HEAD.unpack_from(body, 0)
+            compression, p = _string(body, _CHUNK_HEAD.size)
+            (n,) = _U64.unpack_from(body, p)
+            p += 8
+            if p + n > len(body):
+                raise McapFormatError(f"truncated or corrupt: chunk at byte {offset} is shorter than it says")
+            data = _decompress(compression, body[p:p + n], size, offset)
+            if len(data) != size:
+                raise McapFormatError(f"corrupt chunk at byte {offset}: {len(data)} bytes after "
+                                      f"decompression, header says {size}")
+            if self.verify_crc and crc != 0 and zlib.crc32(data) != crc:
+                raise McapFormatError(f"corrupt chunk at byte {offset}: CRC mismatch")
+            self.records(data, 0, len(data), top=False)
+        elif op == OP_SCHEMA:
+            sc = _parse_schema(body)
+            s.schemas.setdefault(sc.id, sc)
+        elif op == OP_CHANNEL:
+            self._channel(_parse_channel(body))
+        elif op == OP_HEADER:
+            s.profile, p = _string(body, 0)
+            s.library, _ = _string(body, p)
+        elif op == OP_METADATA:
+            name, p = _string(body, 0)
+            meta, _ = _string_map(body, p)
+            s.metadata.append((name, meta))
+        elif op == OP_STATISTICS:
+            s.has_summary = True
+            (s.statistics_count,) = _U64.unpack_from(body, 0)
+        # other records (indexes, attachments, summary offsets, data end) carry nothing we need
+
+
+def _load(path: str | os.PathLike) -> bytes:
+    with open(path, "rb") as f:
+        buf = f.read()
+    if len(buf) == 0:
+        raise McapFormatError("empty file")
+    if buf[:8] != MAGIC:
+        if len(buf) < 8 and MAGIC.startswith(buf):
+            raise McapFormatError("truncated: file ends inside the MCAP magic")
+        raise McapFormatError("not an MCAP file (bad magic bytes)")
+    return buf
+
+
+def scan(path: str | os.PathLike, keep: Callable[[ChannelRec], bool] | None = None,
+         verify_crc: bool = True) -> Scan:
+    """Scan the whole file once.
+
+    ``keep(channel)`` decides, when a channel is first defined, whether its
+    payloads are collected (default: all).  Schemas, channels, metadata and the
+    earliest log time [ns] are collected for every channel.  A file must end
+    with a Footer and the closing magic; anything else (truncation, bad
+    lengths, corrupt chunks) raises :class:`McapFormatError`.
+    """
+    buf = _load(path)
+    sc = _Scanner(keep, verify_crc)
+    _finish(buf, sc.records(buf, 8, len(buf), top=True))
+    result = sc.scan
+    if result.statistics_count is not None and result.statistics_count != result.message_count:
+        raise McapFormatError(f"corrupt: Statistics record counts {result.statistics_count} messages, "
+                              f"the file holds {result.message_count}")
+    return result
+
+
+class _FullScanner(_Scanner):
+    """Scanner that keeps every field of every message, in file order."""
+
+    def __init__(self):
+        super().__init__(None, True)
+        self.out: list = []
+
+    def records(self, buf, pos: int, end: int, top: bool) -> int:
+        try:
+            while pos < end:
+                op, ln = _REC.unpack_from(buf, pos)
+                nxt = pos + 9 + ln
+                if nxt > end:
+                    raise McapFormatError(f"truncated or corrupt: record (opcode 0x{op:02x}) at byte {pos} "
+                                          "runs past its end")
+                if op == OP_MESSAGE:
+                    cid, seq, lt, pt = _MSG.unpack_from(buf, pos + 9)
+                    ch = self.scan.channels.get(cid)
+                    if ch is None:
+                        raise McapFormatError(f"message at byte {pos} on undefined channel id {cid}")
+                    self.out.append((ch.topic, cid, lt, pt, seq, bytes(buf[pos + _MSG_HEAD:nxt])))
+                elif top and op == OP_FOOTER:
+                    return pos
+                else:
+                    self._other(op, memoryview(buf)[pos + 9:nxt], pos, top)
+                pos = nxt
+        except struct.error:
+            raise McapFormatError(f"truncated or corrupt: bad record at byte {pos}") from None
+        return pos
+
+
+def _finish(buf: bytes, stop: int) -> None:
+    if stop >= len(buf):
+        raise McapFormatError(f"truncated: no Footer record (file ends at byte {len(buf)} "
+                              "without the closing MCAP magic)")
+    if buf[stop + _FOOTER_LEN:] != MAGIC:
+        raise McapFormatError("truncated or corrupt: Footer is not followed by the closing MCAP magic")
+
+
+def iter_messages(path: str | os.PathLike) -> Iterator[tuple[str, int, int, int, int, bytes]]:
+    """Every Message record of ``path`` in file order, as
+    ``(topic, channel_id, log_time [ns], publish_time [ns], sequence, data)``.
+
+    Same record parsing as :func:`scan` but one tuple per message (for tests
+    and tools, not for reading runs).  The whole file is checked before the
+    first message is yielded, so a corrupt file fails without partial output.
+    """
+    buf = _load(path)
+    sc = _FullScanner()
+    _finish(buf, sc.records(buf, 8, len(buf), top=True))
+    yield from sc.out

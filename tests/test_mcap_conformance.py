@@ -1,0 +1,46 @@
+"""The low-level MCAP scanner against foxglove/mcap's conformance suite.
+
+For every conformance file whose bytes are present, :func:`iter_messages`
+must report every Message record of the ``.json`` expectation, in file order,
+with its channel (id and topic), log time, publish time, sequence and bytes.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from hevval.ingest._mcap_records import MAGIC, iter_messages
+
+DATA = Path(__file__).parent / "data" / "mcap-conformance"
+FILES = sorted(p for p in DATA.glob("*/*.mcap") if p.with_suffix(".json").exists())
+
+
+def expected_messages(spec: dict) -> list[tuple]:
+    topics, out = {}, []
+    for rec in spec["records"]:
+        f = dict(rec["fields"])
+        if rec["type"] == "Channel":
+            topics[int(f["id"])] = f["topic"]
+        elif rec["type"] == "Message":
+            cid = int(f["channel_id"])
+            out.append((topics[cid], cid, int(f["log_time"]), int(f["publish_time"]),
+                        int(f["sequence"]), bytes(int(b) for b in f["data"])))
+    return out
+
+
+def test_suite_is_present():
+    assert len(FILES) == 416
+    assert sum(p.read_bytes()[:8] == MAGIC for p in FILES) == 208
+
+
+@pytest.mark.parametrize("path", FILES, ids=lambda p: p.stem)
+def test_every_expected_message(path: Path):
+    head = path.read_bytes()[:8]
+    if head != MAGIC:
+        assert "-pad" in path.stem, "only the pad variants may be missing (see PROVENANCE.md)"
+        pytest.skip("Git LFS pointer: upstream binary not available (see PROVENANCE.md)")
+    want = expected_messages(json.loads(path.with_suffix(".json").read_text()))
+    assert list(iter_messages(path)) == want
