@@ -37,6 +37,7 @@ OP_DATA_END = 0x0F
 _REC = struct.Struct("<BQ")
 _MSG = struct.Struct("<HIQQ")
 _MSG_HEAD = 9 + _MSG.size  # opcode + length + fixed message fields
+_MSG_WHOLE = struct.Struct("<BQH4xQ8x")  # opcode, length, channel_id, log_time of a Message
 _U16 = struct.Struct("<H")
 _U32 = struct.Struct("<I")
 _U64 = struct.Struct("<Q")
@@ -162,23 +163,27 @@ class _Scanner:
         (at the Footer for the top level).  The hot loop handles Message
         records inline, everything else goes through :meth:`_other`."""
         unpack_rec = _REC.unpack_from
-        unpack_msg = _MSG.unpack_from
+        unpack_msg = _MSG_WHOLE.unpack_from
         kept = self._kept
         count = 0
-        lo = self.scan.min_log_time
+        lo = self.scan.min_log_time  # only messages of skipped channels; kept ones: see scan()
         try:
             while pos < end:
-                op, ln = unpack_rec(buf, pos)
+                try:
+                    # one unpack for opcode, length and the message fields; a short
+                    # record at the very end of a buffer falls back to the header alone
+                    op, ln, cid, lt = unpack_msg(buf, pos)
+                except struct.error:
+                    op, ln = unpack_rec(buf, pos)
                 nxt = pos + 9 + ln
                 if nxt > end:
                     where = "file" if top else "chunk"
                     raise McapFormatError(f"truncated or corrupt: record (opcode 0x{op:02x}) at byte {pos} "
                                           f"runs past the end of the {where}")
                 if op == OP_MESSAGE:
-                    cid, _seq, lt, _pt = unpack_msg(buf, pos + 9)
+                    if ln < _MSG.size:
+                        raise McapFormatError(f"corrupt: message record at byte {pos} is too short")
                     count += 1
-                    if lo is None or lt < lo:
-                        lo = lt
                     try:
                         sink = kept[cid]
                     except KeyError:
@@ -187,6 +192,8 @@ class _Scanner:
                     if sink is not None:
                         sink.log_times.append(lt)
                         sink.payloads.append(buf[pos + _MSG_HEAD:nxt])
+                    elif lo is None or lt < lo:
+                        lo = lt
                 elif top and op == OP_FOOTER:
                     return pos
                 else:
@@ -195,8 +202,11 @@ class _Scanner:
         except struct.error:
             raise McapFormatError(f"truncated or corrupt: bad record at byte {pos}") from None
         finally:
+            # chunks recurse into this method: merge, do not overwrite, what they found
             self.scan.message_count += count
-            self.scan.min_log_time = lo
+            cur = self.scan.min_log_time
+            if lo is not None and (cur is None or lo < cur):
+                self.scan.min_log_time = lo
         return pos
 
     def _other(self, op: int, body, offset: int, top: bool) -> None:
@@ -261,6 +271,11 @@ def scan(path: str | os.PathLike, keep: Callable[[ChannelRec], bool] | None = No
     sc = _Scanner(keep, verify_crc)
     _finish(buf, sc.records(buf, 8, len(buf), top=True))
     result = sc.scan
+    for msgs in result.messages.values():
+        if msgs.log_times:
+            lo = min(msgs.log_times)
+            if result.min_log_time is None or lo < result.min_log_time:
+                result.min_log_time = lo
     if result.statistics_count is not None and result.statistics_count != result.message_count:
         raise McapFormatError(f"corrupt: Statistics record counts {result.statistics_count} messages, "
                               f"the file holds {result.message_count}")

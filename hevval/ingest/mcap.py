@@ -1,0 +1,345 @@
+"""MCAP logs.
+
+Native layout (what :func:`write` produces): JSON messages, one topic per
+subsystem (``/engine``, ``/battery``, ... see :data:`hevval.channels.TOPICS`),
+field names = the part of the canonical name after the subsystem
+(``/battery`` carries ``current``, ``voltage``, ``soc``), SI units, log time
+in ns.  The reader names each numeric field ``topic + "." + field`` (topic
+without its leading slash, nested objects joined with "."), so a native file
+yields canonical names directly and a mapping's ``source`` names are these
+same paths (``"ecu/engine.rpm"``).
+
+JSON (``message_encoding = "json"``) and protobuf (``"protobuf"`` with a
+FileDescriptorSet schema) messages are decoded; strings and arrays are
+skipped, booleans become 0/1.  An optional ``[mcap]`` section of the mapping
+lists the topics to decode (``topics = ["/ecu/engine"]``); topics in other
+encodings are an error only when they are needed.
+
+Timing: a signal's times are ``(log_time - t0) / 1e9`` [s] where ``t0`` is the
+earliest log time in the file, and ``RawLog.start_time = t0 / 1e9`` (POSIX s).
+"""
+
+from __future__ import annotations
+
+import os
+from itertools import chain
+from operator import itemgetter
+
+import numpy as np
+
+from hevval.channels import TOPICS
+from hevval.errors import HevvalInputError
+from hevval.ingest._mcap_records import ChannelRec, McapFormatError, Scan, iter_messages, scan
+from hevval.ingest.mapping import Mapping
+from hevval.ingest.raw import RawLog
+from hevval.run import Run, Signal
+
+__all__ = ["read_raw", "write", "iter_messages"]
+
+ENCODINGS = ("json", "protobuf")
+_NUMBER = (float, int)  # bool is a subclass of int: booleans count as numbers (0/1)
+
+
+# -- reading ------------------------------------------------------------------------------
+def _topic_name(topic: str) -> str:
+    return topic[1:] if topic.startswith("/") else topic
+
+
+def _selector(mapping: Mapping | None, path):
+    """Which channels to decode: ``[mcap] topics`` if given, else (with a
+    mapping) the topics its sources name plus the native topics, else all."""
+    if mapping is None:
+        return None
+    section = mapping.sections.get("mcap", {})
+    if not isinstance(section, dict):
+        raise HevvalInputError(mapping.path or path, "[mcap] must be a table")
+    unknown = set(section) - {"topics"}
+    if unknown:
+        raise HevvalInputError(mapping.path or path, f"[mcap]: unknown key(s) {', '.join(sorted(unknown))}")
+    topics = section.get("topics")
+    if topics is not None:
+        if not (isinstance(topics, list) and all(isinstance(t, str) for t in topics)):
+            raise HevvalInputError(mapping.path or path, "[mcap] topics must be a list of topic names")
+        names = {_topic_name(t) for t in topics}
+        return lambda ch: _topic_name(ch.topic) in names
+    sources = mapping.sources
+
+    def needed(ch: ChannelRec) -> bool:
+        name = _topic_name(ch.topic)
+        return name in TOPICS or any(s.startswith(name + ".") for s in sources)
+
+    return needed
+
+
+def _flatten_columns(objs: list, times: np.ndarray, prefix: str, out: dict) -> None:
+    """Numeric columns of a list of decoded JSON objects.
+
+    Each key becomes ``prefix + key``; a key missing from some objects (or
+    holding a non-number there) keeps only the times of the objects that carry
+    a number.  Nested objects recurse with ``prefix + key + "."``.
+    """
+    if _uniform_columns(objs, times, prefix, out):
+        return
+    keys = dict.fromkeys(chain.from_iterable(objs))
+    for k in keys:
+        if not isinstance(k, str):
+            continue
+        try:
+            col = list(map(itemgetter(k), objs))
+        except KeyError:
+            col = [d.get(k) for d in objs]
+        types = set(map(type, col))
+        name = prefix + k
+        if types <= {float, int, bool}:
+            # every object carries a number: the common case, no masking needed
+            _add(out, name, times, np.array(col, dtype=float))
+            continue
+        if types & {float, int, bool}:
+            idx = [i for i, x in enumerate(col) if type(x) in (float, int, bool)]
+            _add(out, name, times[idx], np.fromiter((float(col[i]) for i in idx), float, len(idx)))
+        if dict in types:
+            idx = [i for i, x in enumerate(col) if type(x) is dict]
+            _flatten_columns([col[i] for i in idx], times[idx], name + ".", out)
+
+
+def _uniform_columns(objs: list, times: np.ndarray, prefix: str, out: dict) -> bool:
+    """The columnar fast path of :func:`_flatten_columns`, for objects that all
+    have the same keys in the same order and only numbers (what :func:`write`
+    and most loggers produce): all values in one pass and one array, instead
+    of one pass per key.  Returns False (nothing added) for anything else, so
+    the general path then gives the same values by the same conversions."""
+    layouts = set(map(tuple, objs))
+    if len(layouts) != 1:
+        return False
+    keys = layouts.pop()
+    if not keys or not all(type(k) is str for k in keys):
+        return False
+    flat = list(chain.from_iterable(map(dict.values, objs)))
+    if not set(map(type, flat)) <= {float, int, bool}:
+        return False
+    arr = np.array(flat, dtype=float).reshape(len(objs), len(keys))
+    for j, k in enumerate(keys):
+        _add(out, prefix + k, times, np.ascontiguousarray(arr[:, j]))
+    return True
+
+
+def _add(out: dict, name: str, t: np.ndarray, v: np.ndarray) -> None:
+    if t.size == 0:
+        return
+    if name in out:  # the same topic on several channels: merge, ordered later
+        t0, v0 = out[name]
+        t, v = np.concatenate([t0, t]), np.concatenate([v0, v])
+    out[name] = (t, v)
+
+
+def _json_objects(path, topic: str, payloads: list) -> list:
+    import orjson
+
+    # One parse for all messages of a channel: the per-call overhead of a JSON
+    # parser is larger than the work on a ~200-byte message.
+    try:
+        objs = orjson.loads(b"[" + b",".join(payloads) + b"]")
+    except orjson.JSONDecodeError:
+        for i, p in enumerate(payloads):
+            try:
+                orjson.loads(p)
+            except orjson.JSONDecodeError as e:
+                raise HevvalInputError(path, f"topic {topic}: message {i} is not valid JSON ({e})") from None
+        raise HevvalInputError(path, f"topic {topic}: messages are not valid JSON") from None
+    if len(objs) != len(payloads):
+        # a payload like `1,2` would split into two array elements
+        raise HevvalInputError(path, f"topic {topic}: a message holds more than one JSON value")
+    return [o if isinstance(o, dict) else {} for o in objs]
+
+
+def _json_columns(path, topic: str, payloads: list, times: np.ndarray, prefix: str, out: dict) -> None:
+    _flatten_columns(_json_objects(path, topic, payloads), times, prefix, out)
+
+
+def _protobuf_decoder(path, ch: ChannelRec, sc: Scan):
+    from mcap.records import Schema
+    from mcap_protobuf.decoder import DecoderFactory
+
+    sch = sc.schemas.get(ch.schema_id)
+    if sch is None or sch.encoding != "protobuf":
+        raise HevvalInputError(path, f"topic {ch.topic}: protobuf messages need a protobuf schema "
+                                     f"(FileDescriptorSet), found {'none' if sch is None else repr(sch.encoding)}")
+    try:
+        decode = DecoderFactory().decoder_for("protobuf", Schema(id=sch.id, name=sch.name,
+                                                                   encoding=sch.encoding, data=sch.data))
+    except Exception as e:  # protobuf raises several types for a bad descriptor set
+        raise HevvalInputError(path, f"topic {ch.topic}: unusable protobuf schema '{sch.name}': {e}") from None
+    return decode
+
+
+def _proto_dict(msg) -> dict:
+    """Numeric fields of a protobuf message as a (nested) dict.
+
+    Scalars without presence are always included (proto3 leaves zeros off
+    the wire; they are still values); unset optional scalars and unset
+    sub-messages are absent; repeated fields, strings and bytes are skipped.
+    """
+    from google.protobuf.descriptor import FieldDescriptor as F
+
+    out = {}
+    for f in msg.DESCRIPTOR.fields:
+        repeated = getattr(f, "is_repeated", None)
+        if repeated is None:  # protobuf < 5.29 has only the (later deprecated) label
+            repeated = f.label == F.LABEL_REPEATED
+        if repeated:
+            continue
+        if f.type in (F.TYPE_STRING, F.TYPE_BYTES):
+            continue
+        if f.type in (F.TYPE_MESSAGE, F.TYPE_GROUP):
+            if msg.HasField(f.name):
+                out[f.name] = _proto_dict(getattr(msg, f.name))
+            continue
+        if f.has_presence and not msg.HasField(f.name):
+            continue
+        out[f.name] = getattr(msg, f.name)
+    return out
+
+
+def _proto_objects(path, ch: ChannelRec, sc: Scan, payloads: list) -> list:
+    decode = _protobuf_decoder(path, ch, sc)
+    objs = []
+    for i, p in enumerate(payloads):
+        try:
+            objs.append(_proto_dict(decode(p)))
+        except Exception as e:  # DecodeError and friends
+            raise HevvalInputError(path, f"topic {ch.topic}: protobuf message {i} does not decode: {e}") from None
+    return objs
+
+
+def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, **_) -> RawLog:
+    """Signals of an MCAP file under ``topic.field`` names.
+
+    Parameters
+    ----------
+    path : MCAP file.
+    mapping : optional mapping; its ``[mcap] topics`` (or, without that, its
+        sources) restrict which topics are decoded.
+
+    Returns
+    -------
+    RawLog with times [s] from the earliest log time in the file and
+    ``start_time`` = that log time [s, POSIX].
+    """
+    keep = _selector(mapping, path)
+    try:
+        sc = scan(path, keep=keep)
+    except McapFormatError as e:
+        raise HevvalInputError(path, str(e)) from None
+    except OSError as e:
+        raise HevvalInputError(path, f"cannot read: {e.strerror or e}") from None
+    if sc.message_count == 0:
+        raise HevvalInputError(path, "no messages")
+    for cid, msgs in sc.messages.items():
+        ch = sc.channels[cid]
+        if msgs.payloads and ch.message_encoding not in ENCODINGS:
+            raise HevvalInputError(path, f"topic {ch.topic}: message encoding '{ch.message_encoding}' not "
+                                         f"supported (hevval decodes {' and '.join(ENCODINGS)}); list the topics "
+                                         "to read in the mapping's [mcap] topics to skip it")
+    t0 = sc.min_log_time
+    cols: dict = {}
+    for cid, msgs in sc.messages.items():
+        if not msgs.payloads:
+            continue
+        ch = sc.channels[cid]
+        # integer ns first, then seconds: exact for any absolute epoch
+        ns = np.array(msgs.log_times, dtype=np.uint64) - np.uint64(t0)
+        times = ns.astype(np.float64) / 1e9
+        prefix = _topic_name(ch.topic) + "."
+        if ch.message_encoding == "json":
+            _json_columns(path, ch.topic, msgs.payloads, times, prefix, cols)
+        else:
+            _flatten_columns(_proto_objects(path, ch, sc, msgs.payloads), times, prefix, cols)
+    if not cols:
+        raise HevvalInputError(path, "no numeric fields in the messages read")
+    signals = {}
+    for name, (t, v) in cols.items():
+        if t.size > 1 and np.any(np.diff(t) < 0):
+            # chunks and channels need not be in time order; stable keeps ties in file order
+            order = np.argsort(t, kind="stable")
+            t, v = t[order], v[order]
+        signals[name] = Signal(t, v)
+    extra = {"topics": sorted({sc.channels[c].topic for c in sc.messages if sc.messages[c].payloads})}
+    meta = dict(next((m for n, m in sc.metadata if n == "hevval"), {}))
+    start = t0 / 1e9
+    if meta.get("start_time_known") == "false":
+        start = None  # written by hevval from a run without a wall-clock start
+    return RawLog(signals=signals, start_time=start, format="mcap", extra=extra)
+
+
+# -- writing ------------------------------------------------------------------------------
+def _topics_of(run: Run) -> dict[str, list[tuple[str, str]]]:
+    """topic -> [(field, channel name)] in the run's (sorted) channel order."""
+    out: dict[str, list[tuple[str, str]]] = {}
+    for name in run.names:
+        sub, sep, fld = name.partition(".")
+        if not sep or not fld:
+            raise ValueError(f"channel '{name}' is not 'subsystem.quantity': no MCAP field to put it in")
+        out.setdefault("/" + sub, []).append((fld, name))
+    order = {("/" + t): i for i, t in enumerate(TOPICS)}
+    return dict(sorted(out.items(), key=lambda kv: (order.get(kv[0], len(order)), kv[0])))
+
+
+def write(run: Run, path: str | os.PathLike, *, compression: str | None = "zstd", chunked: bool = True,
+          summary: bool = True) -> None:
+    """Write ``run`` in the native MCAP layout, atomically.
+
+    Parameters
+    ----------
+    run : the run; every channel name must be ``subsystem.quantity``.
+    path : output file.
+    compression : ``"zstd"``, ``"lz4"`` or ``None`` (chunk compression).
+    chunked : put messages in chunks (False: loose message records).
+    summary : write the summary section (repeated schemas/channels,
+        statistics, chunk and metadata indexes, summary offsets).
+
+    Log and publish times are ``round(start_time * 1e9) + round(t * 1e9)`` [ns],
+    with ``start_time = 0`` when the run has none; floats are stored in their
+    shortest exact decimal form, so they read back bit for bit.
+    """
+    import orjson
+    from mcap.writer import CompressionType, IndexType, Writer
+
+    from hevval.atomic import atomic_path
+
+    comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, None: CompressionType.NONE}
+    if compression not in comp:
+        raise ValueError(f"compression must be 'zstd', 'lz4' or None, got {compression!r}")
+    topics = _topics_of(run)
+    base = 0 if run.meta.start_time is None else int(round(run.meta.start_time * 1e9))
+    stamps = [base + int(x) for x in np.round(np.asarray(run.t, dtype=float) * 1e9).astype(np.int64).tolist()]
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        w = Writer(f, compression=comp[compression], use_chunking=chunked,
+                   index_types=IndexType.ALL if summary else IndexType.NONE,
+                   repeat_channels=summary, repeat_schemas=summary, use_statistics=summary,
+                   use_summary_offsets=summary)
+        w.start(profile="", library="hevval")
+        channel_ids = {}
+        for topic, fields in topics.items():
+            schema = {"type": "object", "title": topic,
+                      "properties": {fld: {"type": "number"} for fld, _ in fields}}
+            sid = w.register_schema(name=topic.lstrip("/") or topic, encoding="jsonschema",
+                                    data=orjson.dumps(schema))
+            channel_ids[topic] = w.register_channel(topic=topic, message_encoding="json", schema_id=sid)
+        # Payloads per topic up front: one list of rows per topic, then the
+        # messages interleaved in time as a logger would write them.
+        payloads = {}
+        for topic, fields in topics.items():
+            keys = [fld for fld, _ in fields]
+            cols = [np.asarray(run.data[name], dtype=float).tolist() for _, name in fields]
+            payloads[topic] = [orjson.dumps(dict(zip(keys, row))) for row in zip(*cols)]
+        order = [(channel_ids[t], payloads[t]) for t in topics]
+        add = w.add_message
+        for i, ns in enumerate(stamps):
+            for cid, rows in order:
+                add(channel_id=cid, log_time=ns, data=rows[i], publish_time=ns, sequence=i)
+        w.add_metadata("hevval", {
+            "source": run.meta.source or "",
+            "sha256": run.meta.sha256 or "",
+            "start_time_known": "false" if run.meta.start_time is None else "true",
+        })
+        w.finish()
