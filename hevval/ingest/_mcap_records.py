@@ -22,6 +22,8 @@ import zlib
 from dataclasses import dataclass, field
 from typing import Callable, Iterator
 
+import numpy as np
+
 MAGIC = b"\x89MCAP0\r\n"
 
 OP_HEADER = 0x01
@@ -30,6 +32,7 @@ OP_SCHEMA = 0x03
 OP_CHANNEL = 0x04
 OP_MESSAGE = 0x05
 OP_CHUNK = 0x06
+OP_MESSAGE_INDEX = 0x07
 OP_METADATA = 0x0C
 OP_STATISTICS = 0x0B
 OP_DATA_END = 0x0F
@@ -67,12 +70,51 @@ class ChannelRec:
     metadata: dict
 
 
-@dataclass
 class ChannelMessages:
-    """The messages of one channel, in file order: log times [ns] and payloads."""
+    """The messages of one channel, in file order: log times [ns] and payloads.
 
-    log_times: list = field(default_factory=list)
-    payloads: list = field(default_factory=list)
+    Filled in blocks (one per chunk, or per run of loose messages).  For JSON
+    channels (``joined``) each block's payloads are kept as one comma-joined
+    byte string, which is what the bulk JSON parse wants; other encodings keep
+    one payload per message.
+    """
+
+    def __init__(self, joined: bool):
+        self.joined = joined
+        self._times: list = []  # np.uint64 arrays, one per block
+        self._parts: list = []  # joined: b"," + payloads joined by b","; else lists of payloads
+        self.t: list = []  # pending block of the linear scan: log times
+        self.p: list = []  # ... and payloads
+        self.count = 0
+
+    def flush(self) -> None:
+        if self.t:
+            self.add_block(np.array(self.t, dtype=np.uint64),
+                           b"," + b",".join(self.p) if self.joined else self.p)
+            self.t, self.p = [], []
+
+    def add_block(self, times, part) -> None:
+        self._times.append(times)
+        self._parts.append(part)
+        self.count += len(times)
+
+    def log_times(self) -> np.ndarray:
+        """Log times [ns] of all messages, uint64, file order."""
+        self.flush()
+        return np.concatenate(self._times) if self._times else np.zeros(0, np.uint64)
+
+    def json_array(self) -> bytes:
+        """All payloads as the text of one JSON array (joined channels only)."""
+        self.flush()
+        body = b"".join(self._parts)
+        return b"[" + body[1:] + b"]"
+
+    def payloads(self) -> list:
+        """All payloads, one bytes object per message."""
+        self.flush()
+        if self.joined:
+            raise TypeError("payloads of a JSON channel are kept joined")
+        return [p for part in self._parts for p in part]
 
 
 @dataclass
@@ -86,6 +128,7 @@ class Scan:
     messages: dict = field(default_factory=dict)  # channel id -> ChannelMessages (kept channels)
     metadata: list = field(default_factory=list)  # (name, {key: value})
     message_count: int = 0  # all messages, kept or not
+    indexed_chunks: int = 0  # chunks read through their message indexes (the rest: linear scan)
     min_log_time: int | None = None  # [ns], over all messages
     statistics_count: int | None = None  # message_count of the Statistics record, if any
     has_summary: bool = False
@@ -144,18 +187,27 @@ def _decompress(compression: str, data, size: int, offset: int) -> bytes:
     raise McapFormatError(f"chunk at byte {offset}: compression '{compression}' not supported (zstd, lz4 or none)")
 
 
+def _gather(u8: np.ndarray, at: np.ndarray, width: int, dtype: str) -> np.ndarray:
+    """Little-endian integers of ``width`` bytes at byte offsets ``at``."""
+    return u8[at[:, None] + np.arange(width)].copy().view(dtype).ravel()
+
+
 class _Scanner:
-    def __init__(self, keep: Callable[[ChannelRec], bool] | None, verify_crc: bool):
+    def __init__(self, keep: Callable[[ChannelRec], bool] | None, verify_crc: bool, use_index: bool = True):
         self.keep = keep
         self.verify_crc = verify_crc
+        self.use_index = use_index
         self.scan = Scan()
         self._kept: dict[int, ChannelMessages | None] = {}  # channel id -> sink, None = skip
+        self._pending = None  # (decompressed chunk, its file offset) awaiting its message indexes
+        self._indexes: dict = {}  # channel id -> (log_time, offset) array of the pending chunk
 
     def _channel(self, ch: ChannelRec) -> None:
         self.scan.channels.setdefault(ch.id, ch)
         if ch.id not in self._kept:
             want = self.keep is None or self.keep(ch)
-            sink = self.scan.messages.setdefault(ch.id, ChannelMessages()) if want else None
+            sink = (self.scan.messages.setdefault(ch.id, ChannelMessages(ch.message_encoding == "json"))
+                    if want else None)
             self._kept[ch.id] = sink
 
     def records(self, buf, pos: int, end: int, top: bool) -> int:
@@ -189,12 +241,16 @@ class _Scanner:
                     except KeyError:
                         raise McapFormatError(f"message at byte {pos} on channel id {cid}, "
                                               f"which no Channel record defines before it") from None
+                    if top and self._pending is not None:
+                        self._finish_chunk()
                     if sink is not None:
-                        sink.log_times.append(lt)
-                        sink.payloads.append(buf[pos + _MSG_HEAD:nxt])
+                        sink.t.append(lt)
+                        sink.p.append(buf[pos + _MSG_HEAD:nxt])
                     elif lo is None or lt < lo:
                         lo = lt
                 elif top and op == OP_FOOTER:
+                    if self._pending is not None:
+                        self._finish_chunk()
                     return pos
                 else:
                     self._other(op, memoryview(buf)[pos + 9:nxt], pos, top)
@@ -211,6 +267,15 @@ class _Scanner:
 
     def _other(self, op: int, body, offset: int, top: bool) -> None:
         s = self.scan
+        if top and self._pending is not None:
+            if op == OP_MESSAGE_INDEX:
+                (cid,) = _U16.unpack_from(body, 0)
+                (n,) = _U32.unpack_from(body, 2)
+                if 6 + n > len(body) or n % 16:
+                    raise McapFormatError(f"corrupt message index at byte {offset}")
+                self._indexes[cid] = np.frombuffer(body, dtype="<u8", count=n // 8, offset=6).reshape(-1, 2)
+                return
+            self._finish_chunk()
         if op == OP_CHUNK:
             if not top:
                 raise McapFormatError(f"chunk nested inside a chunk at byte {offset}")
@@ -226,7 +291,15 @@ class _Scanner:
                                       f"decompression, header says {size}")
             if self.verify_crc and crc != 0 and zlib.crc32(data) != crc:
                 raise McapFormatError(f"corrupt chunk at byte {offset}: CRC mismatch")
-            self.records(data, 0, len(data), top=False)
+            for sink in s.messages.values():
+                sink.flush()  # loose messages before this chunk stay before it
+            if self.use_index:
+                # its message indexes, if any, follow the chunk: wait for them
+                self._pending, self._indexes = (data, offset), {}
+            else:
+                self.records(data, 0, len(data), top=False)
+                for sink in s.messages.values():
+                    sink.flush()
         elif op == OP_SCHEMA:
             sc = _parse_schema(body)
             s.schemas.setdefault(sc.id, sc)
@@ -243,6 +316,90 @@ class _Scanner:
             s.has_summary = True
             (s.statistics_count,) = _U64.unpack_from(body, 0)
         # other records (indexes, attachments, summary offsets, data end) carry nothing we need
+
+    def _finish_chunk(self) -> None:
+        data, offset = self._pending
+        indexes = self._indexes
+        self._pending, self._indexes = None, {}
+        if not (indexes and self._indexed(data, indexes)):
+            self.records(data, 0, len(data), top=False)
+        for sink in self.scan.messages.values():
+            sink.flush()
+
+
+    def _indexed(self, data: bytes, indexes: dict) -> bool:
+        """Take the messages of a chunk straight from its message indexes.
+
+        Every byte of the chunk is accounted for: the indexed records must be
+        Message records on the indexed channel that do not overlap, and every
+        region between them is scanned record by record and may hold anything
+        but a Message (schemas and channels, typically at the start).  If any of
+        that fails the chunk is read by the linear scan instead (which reports
+        real corruption), so an index can make reading faster but never change
+        what is read.
+        """
+        u8 = np.frombuffer(data, dtype=np.uint8)
+        offs = np.concatenate([ix[:, 1] for ix in indexes.values()])
+        want = np.concatenate([np.full(len(ix), cid, dtype=np.int64) for cid, ix in indexes.items()])
+        if offs.size == 0 or int(offs.max()) > len(data) - _MSG_HEAD:
+            return False
+        order = np.argsort(offs, kind="stable")
+        offs = offs[order].astype(np.int64)
+        want = want[order]
+        if np.any(u8[offs] != OP_MESSAGE):
+            return False
+        lens = _gather(u8, offs + 1, 8, "<u8")
+        if np.any(lens < _MSG.size) or np.any(lens > len(data)):
+            return False
+        ends = offs + 9 + lens.astype(np.int64)
+        cids = _gather(u8, offs + 9, 2, "<u2").astype(np.int64)
+        if np.any(cids != want) or np.any(ends[:-1] > offs[1:]) or ends[-1] > len(data):
+            return False
+        # the regions around the indexed messages: records there must not be messages
+        starts_gap = np.concatenate([[0], ends])
+        ends_gap = np.concatenate([offs, [len(data)]])
+        for a, b in zip(starts_gap[starts_gap < ends_gap].tolist(), ends_gap[starts_gap < ends_gap].tolist()):
+            if not self._gap(data, a, b):
+                return False
+        kept = self._kept
+        if any(c not in kept for c in indexes):
+            return False  # the linear scan reports the undefined channel
+        lts = _gather(u8, offs + 15, 8, "<u8")
+        self.scan.message_count += int(offs.size)
+        self.scan.indexed_chunks += 1
+        skipped = [c for c in indexes if kept[c] is None]
+        if skipped:
+            lo = int(lts[np.isin(cids, skipped)].min())
+            cur = self.scan.min_log_time
+            if cur is None or lo < cur:
+                self.scan.min_log_time = lo
+        for cid in indexes:
+            sink = kept[cid]
+            if sink is None:
+                continue
+            sel = cids == cid
+            o, e = offs[sel], ends[sel]
+            spans = zip((o + _MSG_HEAD).tolist(), e.tolist())
+            if sink.joined:
+                sink.add_block(lts[sel], b"," + b",".join([data[a:b] for a, b in spans]))
+            else:
+                sink.add_block(lts[sel], [data[a:b] for a, b in spans])
+        return True
+
+
+    def _gap(self, data: bytes, pos: int, end: int) -> bool:
+        """Scan the non-indexed region ``data[pos:end]``; False if it holds a message
+        or is not made of whole records."""
+        while pos < end:
+            if pos + 9 > end:
+                return False
+            op, ln = _REC.unpack_from(data, pos)
+            nxt = pos + 9 + ln
+            if op == OP_MESSAGE or nxt > end:
+                return False
+            self._other(op, memoryview(data)[pos + 9:nxt], pos, False)
+            pos = nxt
+        return True
 
 
 def _load(path: str | os.PathLike) -> bytes:
@@ -272,8 +429,8 @@ def scan(path: str | os.PathLike, keep: Callable[[ChannelRec], bool] | None = No
     _finish(buf, sc.records(buf, 8, len(buf), top=True))
     result = sc.scan
     for msgs in result.messages.values():
-        if msgs.log_times:
-            lo = min(msgs.log_times)
+        if msgs.count:
+            lo = int(msgs.log_times().min())
             if result.min_log_time is None or lo < result.min_log_time:
                 result.min_log_time = lo
     if result.statistics_count is not None and result.statistics_count != result.message_count:
@@ -286,7 +443,7 @@ class _FullScanner(_Scanner):
     """Scanner that keeps every field of every message, in file order."""
 
     def __init__(self):
-        super().__init__(None, True)
+        super().__init__(None, True, use_index=False)
         self.out: list = []
 
     def records(self, buf, pos: int, end: int, top: bool) -> int:

@@ -78,6 +78,11 @@ def _flatten_columns(objs: list, times: np.ndarray, prefix: str, out: dict) -> N
     holding a non-number there) keeps only the times of the objects that carry
     a number.  Nested objects recurse with ``prefix + key + "."``.
     """
+    if set(map(type, objs)) != {dict}:  # a message that is not an object has no fields
+        idx = [i for i, o in enumerate(objs) if type(o) is dict]
+        objs, times = [objs[i] for i in idx], times[idx]
+        if not objs:
+            return
     if _uniform_columns(objs, times, prefix, out):
         return
     keys = dict.fromkeys(chain.from_iterable(objs))
@@ -104,17 +109,19 @@ def _flatten_columns(objs: list, times: np.ndarray, prefix: str, out: dict) -> N
 
 def _uniform_columns(objs: list, times: np.ndarray, prefix: str, out: dict) -> bool:
     """The columnar fast path of :func:`_flatten_columns`, for objects that all
-    have the same keys in the same order and only numbers (what :func:`write`
-    and most loggers produce): all values in one pass and one array, instead
-    of one pass per key.  Returns False (nothing added) for anything else, so
-    the general path then gives the same values by the same conversions."""
-    layouts = set(map(tuple, objs))
-    if len(layouts) != 1:
+    have the same keys and only numbers (what :func:`write` and most loggers
+    produce): one pass over the values into one array, instead of one pass
+    per key.  Returns False (nothing added) for anything else, so the general
+    path then gives the values by the same conversions."""
+    keys = tuple(objs[0])
+    if not keys or set(map(len, objs)) != {len(keys)} or not all(type(k) is str for k in keys):
         return False
-    keys = layouts.pop()
-    if not keys or not all(type(k) is str for k in keys):
+    try:
+        # equal sizes and every key found: the same key set, in whatever order
+        rows = list(map(itemgetter(*keys), objs)) if len(keys) > 1 else [(d[keys[0]],) for d in objs]
+    except KeyError:
         return False
-    flat = list(chain.from_iterable(map(dict.values, objs)))
+    flat = list(chain.from_iterable(rows))
     if not set(map(type, flat)) <= {float, int, bool}:
         return False
     arr = np.array(flat, dtype=float).reshape(len(objs), len(keys))
@@ -132,28 +139,20 @@ def _add(out: dict, name: str, t: np.ndarray, v: np.ndarray) -> None:
     out[name] = (t, v)
 
 
-def _json_objects(path, topic: str, payloads: list) -> list:
+def _json_objects(path, topic: str, text: bytes, count: int) -> list:
+    """Decode ``text``, the JSON array of all ``count`` payloads of a channel."""
     import orjson
 
     # One parse for all messages of a channel: the per-call overhead of a JSON
     # parser is larger than the work on a ~200-byte message.
     try:
-        objs = orjson.loads(b"[" + b",".join(payloads) + b"]")
-    except orjson.JSONDecodeError:
-        for i, p in enumerate(payloads):
-            try:
-                orjson.loads(p)
-            except orjson.JSONDecodeError as e:
-                raise HevvalInputError(path, f"topic {topic}: message {i} is not valid JSON ({e})") from None
-        raise HevvalInputError(path, f"topic {topic}: messages are not valid JSON") from None
-    if len(objs) != len(payloads):
+        objs = orjson.loads(text)
+    except orjson.JSONDecodeError as e:
+        raise HevvalInputError(path, f"topic {topic}: messages are not valid JSON ({e})") from None
+    if len(objs) != count:
         # a payload like `1,2` would split into two array elements
         raise HevvalInputError(path, f"topic {topic}: a message holds more than one JSON value")
-    return [o if isinstance(o, dict) else {} for o in objs]
-
-
-def _json_columns(path, topic: str, payloads: list, times: np.ndarray, prefix: str, out: dict) -> None:
-    _flatten_columns(_json_objects(path, topic, payloads), times, prefix, out)
+    return objs
 
 
 def _protobuf_decoder(path, ch: ChannelRec, sc: Scan):
@@ -236,24 +235,25 @@ def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, **_) -> Ra
         raise HevvalInputError(path, "no messages")
     for cid, msgs in sc.messages.items():
         ch = sc.channels[cid]
-        if msgs.payloads and ch.message_encoding not in ENCODINGS:
+        if msgs.count and ch.message_encoding not in ENCODINGS:
             raise HevvalInputError(path, f"topic {ch.topic}: message encoding '{ch.message_encoding}' not "
                                          f"supported (hevval decodes {' and '.join(ENCODINGS)}); list the topics "
                                          "to read in the mapping's [mcap] topics to skip it")
     t0 = sc.min_log_time
     cols: dict = {}
     for cid, msgs in sc.messages.items():
-        if not msgs.payloads:
+        if not msgs.count:
             continue
         ch = sc.channels[cid]
         # integer ns first, then seconds: exact for any absolute epoch
-        ns = np.array(msgs.log_times, dtype=np.uint64) - np.uint64(t0)
+        ns = msgs.log_times() - np.uint64(t0)
         times = ns.astype(np.float64) / 1e9
         prefix = _topic_name(ch.topic) + "."
         if ch.message_encoding == "json":
-            _json_columns(path, ch.topic, msgs.payloads, times, prefix, cols)
+            objs = _json_objects(path, ch.topic, msgs.json_array(), msgs.count)
         else:
-            _flatten_columns(_proto_objects(path, ch, sc, msgs.payloads), times, prefix, cols)
+            objs = _proto_objects(path, ch, sc, msgs.payloads())
+        _flatten_columns(objs, times, prefix, cols)
     if not cols:
         raise HevvalInputError(path, "no numeric fields in the messages read")
     signals = {}
@@ -263,7 +263,7 @@ def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, **_) -> Ra
             order = np.argsort(t, kind="stable")
             t, v = t[order], v[order]
         signals[name] = Signal(t, v)
-    extra = {"topics": sorted({sc.channels[c].topic for c in sc.messages if sc.messages[c].payloads})}
+    extra = {"topics": sorted({sc.channels[c].topic for c in sc.messages if sc.messages[c].count})}
     meta = dict(next((m for n, m in sc.metadata if n == "hevval"), {}))
     start = t0 / 1e9
     if meta.get("start_time_known") == "false":
