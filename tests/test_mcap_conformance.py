@@ -44,3 +44,26 @@ def test_every_expected_message(path: Path):
         pytest.skip("Git LFS pointer: upstream binary not available (see PROVENANCE.md)")
     want = expected_messages(json.loads(path.with_suffix(".json").read_text()))
     assert list(iter_messages(path)) == want
+
+
+@pytest.mark.parametrize("use_index", [True, False], ids=["indexed", "linear"])
+def test_bulk_scan_matches(use_index):
+    """The bulk scanner the reader uses (message indexes where present) finds the
+    same messages per channel as the record-by-record iterator, on every file."""
+    from hevval.ingest._mcap_records import scan
+
+    checked = 0
+    for path in FILES:
+        if path.read_bytes()[:8] != MAGIC:
+            continue
+        want = expected_messages(json.loads(path.with_suffix(".json").read_text()))
+        sc = scan(path, use_index=use_index)
+        assert sc.message_count == len(want), path.name
+        for cid, msgs in sc.messages.items():
+            mine = [m for m in want if m[1] == cid]
+            assert msgs.log_times().tolist() == [m[2] for m in mine], path.name
+            assert msgs.payloads() == [m[5] for m in mine], path.name
+        if want:
+            assert sc.min_log_time == min(m[2] for m in want)
+        checked += 1
+    assert checked == 208

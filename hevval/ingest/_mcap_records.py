@@ -85,7 +85,12 @@ class ChannelMessages:
         self._parts: list = []  # joined: b"," + payloads joined by b","; else lists of payloads
         self.t: list = []  # pending block of the linear scan: log times
         self.p: list = []  # ... and payloads
-        self.count = 0
+        self._count = 0
+
+    @property
+    def count(self) -> int:
+        """Number of messages, including the pending block."""
+        return self._count + len(self.t)
 
     def flush(self) -> None:
         if self.t:
@@ -96,7 +101,7 @@ class ChannelMessages:
     def add_block(self, times, part) -> None:
         self._times.append(times)
         self._parts.append(part)
-        self.count += len(times)
+        self._count += len(times)
 
     def log_times(self) -> np.ndarray:
         """Log times [ns] of all messages, uint64, file order."""
@@ -415,7 +420,7 @@ def _load(path: str | os.PathLike) -> bytes:
 
 
 def scan(path: str | os.PathLike, keep: Callable[[ChannelRec], bool] | None = None,
-         verify_crc: bool = True) -> Scan:
+         verify_crc: bool = True, use_index: bool = True) -> Scan:
     """Scan the whole file once.
 
     ``keep(channel)`` decides, when a channel is first defined, whether its
@@ -423,9 +428,13 @@ def scan(path: str | os.PathLike, keep: Callable[[ChannelRec], bool] | None = No
     earliest log time [ns] are collected for every channel.  A file must end
     with a Footer and the closing magic; anything else (truncation, bad
     lengths, corrupt chunks) raises :class:`McapFormatError`.
+
+    ``use_index``: take the messages of a chunk from the MessageIndex records
+    that follow it (checked against the chunk; see :meth:`_Scanner._indexed`)
+    rather than record by record; False forces the record-by-record scan.
     """
     buf = _load(path)
-    sc = _Scanner(keep, verify_crc)
+    sc = _Scanner(keep, verify_crc, use_index)
     _finish(buf, sc.records(buf, 8, len(buf), top=True))
     result = sc.scan
     for msgs in result.messages.values():
