@@ -255,6 +255,8 @@ def test_unsupported_encoding_only_when_needed(tmp_path):
     # a mapping that names only native topics does not need /camera either
     m2 = mapping_mod.from_dict({"channels": {"battery.soc": "battery.soc"}})
     assert ingest.read(path, mapping=m2).names == ["battery.soc"]
+    with pytest.raises(HevvalInputError, match=r"\[mcap\] topics: /gps not in .*c.mcap"):
+        ingest.read(path, mapping=mapping_mod.from_dict({"mcap": {"topics": ["/battery", "/gps"]}}))
     with pytest.raises(HevvalInputError, match=r"\[mcap\] topics must be a list"):
         ingest.read(path, mapping=mapping_mod.from_dict({"mcap": {"topics": "/battery"}}))
 

@@ -233,6 +233,12 @@ def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, **_) -> Ra
         raise HevvalInputError(path, f"cannot read: {e.strerror or e}") from None
     if sc.message_count == 0:
         raise HevvalInputError(path, "no messages")
+    listed = (mapping.sections.get("mcap", {}).get("topics") if mapping is not None else None) or []
+    present = {_topic_name(c.topic) for c in sc.channels.values()}
+    absent = [t for t in listed if _topic_name(t) not in present]
+    if absent:
+        raise HevvalInputError(mapping.path or path, f"[mcap] topics: {', '.join(absent)} not in {path} "
+                                                     f"(it has: {', '.join(sorted(c.topic for c in sc.channels.values()))})")
     for cid, msgs in sc.messages.items():
         ch = sc.channels[cid]
         if msgs.count and ch.message_encoding not in ENCODINGS:
@@ -299,7 +305,9 @@ def write(run: Run, path: str | os.PathLike, *, compression: str | None = "zstd"
 
     Log and publish times are ``round(start_time * 1e9) + round(t * 1e9)`` [ns],
     with ``start_time = 0`` when the run has none; floats are stored in their
-    shortest exact decimal form, so they read back bit for bit.
+    shortest exact decimal form, so they read back bit for bit.  NaN and
+    infinite values have no JSON form: they are written as null, which the
+    reader treats as no sample.
     """
     import orjson
     from mcap.writer import CompressionType, IndexType, Writer
