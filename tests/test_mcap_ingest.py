@@ -360,3 +360,29 @@ def test_random_values_round_trip_exactly(tmp_path, values, rate, start):
     back = ingest.read(p, rate=rate)
     for j, name in enumerate(["battery.current", "motor.torque", "hcu.mu"]):
         assert np.array_equal(back[name], arr[:, j])
+
+
+def test_records_with_extra_trailing_bytes(tmp_path):
+    """MCAP readers must skip data appended to known records (what the
+    conformance suite's `pad` variants test; their binaries are not available)."""
+    import struct
+
+    run = sample_run(n=30)
+    plain = tmp_path / "plain.mcap"
+    mcap_io.write(run, plain, compression=None, chunked=False, summary=False)
+    data = plain.read_bytes()
+    out, pos = bytearray(data[:8]), 8
+    while pos < len(data) - 8:
+        op, ln = struct.unpack_from("<BQ", data, pos)
+        body = data[pos + 9:pos + 9 + ln]
+        if op != 0x05:  # a Message's data runs to the end of its record: nothing can follow it
+            body += b"\x00pad\xff"
+        out += struct.pack("<BQ", op, len(body)) + body
+        pos += 9 + ln
+    out += data[-8:]
+    padded = tmp_path / "padded.mcap"
+    padded.write_bytes(bytes(out))
+    a, b = ingest.read_raw(plain)[0], ingest.read_raw(padded)[0]
+    assert a.signals.keys() == b.signals.keys() and a.start_time == b.start_time
+    for n in a.signals:
+        assert np.array_equal(a.signals[n].v, b.signals[n].v) and np.array_equal(a.signals[n].t, b.signals[n].t)

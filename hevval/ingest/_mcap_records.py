@@ -45,8 +45,7 @@ _U16 = struct.Struct("<H")
 _U32 = struct.Struct("<I")
 _U64 = struct.Struct("<Q")
 _CHUNK_HEAD = struct.Struct("<QQQI")
-_FOOTER = struct.Struct("<BQQQI")
-_FOOTER_LEN = _FOOTER.size  # 29 bytes: opcode, length = 20, three fields
+_FOOTER_LEN = 29  # opcode, length, summary_start u64, summary_offset_start u64, summary_crc u32
 
 
 class McapFormatError(ValueError):
@@ -136,7 +135,6 @@ class Scan:
     indexed_chunks: int = 0  # chunks read through their message indexes (the rest: linear scan)
     min_log_time: int | None = None  # [ns], over all messages
     statistics_count: int | None = None  # message_count of the Statistics record, if any
-    has_summary: bool = False
 
 
 def _string(buf, pos: int) -> tuple[str, int]:
@@ -318,7 +316,6 @@ class _Scanner:
             meta, _ = _string_map(body, p)
             s.metadata.append((name, meta))
         elif op == OP_STATISTICS:
-            s.has_summary = True
             (s.statistics_count,) = _U64.unpack_from(body, 0)
         # other records (indexes, attachments, summary offsets, data end) carry nothing we need
 
@@ -483,7 +480,10 @@ def _finish(buf: bytes, stop: int) -> None:
     if stop >= len(buf):
         raise McapFormatError(f"truncated: no Footer record (file ends at byte {len(buf)} "
                               "without the closing MCAP magic)")
-    if buf[stop + _FOOTER_LEN:] != MAGIC:
+    # the Footer's own length, not its fixed 20 bytes: records may carry extra
+    # trailing data that readers must skip (the spec's forward compatibility)
+    (ln,) = _U64.unpack_from(buf, stop + 1)
+    if ln < _FOOTER_LEN - 9 or buf[stop + 9 + ln:] != MAGIC:
         raise McapFormatError("truncated or corrupt: Footer is not followed by the closing MCAP magic")
 
 
