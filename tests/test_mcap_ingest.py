@@ -386,3 +386,31 @@ def test_records_with_extra_trailing_bytes(tmp_path):
     assert a.signals.keys() == b.signals.keys() and a.start_time == b.start_time
     for n in a.signals:
         assert np.array_equal(a.signals[n].v, b.signals[n].v) and np.array_equal(a.signals[n].t, b.signals[n].t)
+
+
+def test_columnar_fast_path_equals_general_path(tmp_path, monkeypatch):
+    """The all-keys-alike fast path gives exactly what the per-key path gives
+    (ints, bools, floats; keys in a different order in some messages)."""
+    buf = io.BytesIO()
+    w = raw_writer(buf)
+    ch = json_channel(w, "/bms")
+    rng = np.random.default_rng(5)
+    for i in range(300):
+        msg = {"a": float(rng.normal()), "b": int(rng.integers(-2**62, 2**62)), "c": bool(i % 3), "d": i}
+        if i % 7 == 0:
+            msg = dict(reversed(list(msg.items())))
+        w.add_message(ch, i * 1_000_000, json.dumps(msg).encode(), 0)
+    w.finish()
+    path = tmp_path / "f.mcap"
+    path.write_bytes(buf.getvalue())
+    taken = []
+    real = mcap_io._uniform_columns
+    monkeypatch.setattr(mcap_io, "_uniform_columns", lambda *a: taken.append(real(*a)) or taken[-1])
+    fast = ingest.read_raw(path)[0].signals
+    assert taken == [True]
+    monkeypatch.setattr(mcap_io, "_uniform_columns", lambda *a: False)
+    slow = ingest.read_raw(path)[0].signals
+    assert fast.keys() == slow.keys() == {"bms.a", "bms.b", "bms.c", "bms.d"}
+    for n in fast:
+        assert np.array_equal(fast[n].v, slow[n].v) and np.array_equal(fast[n].t, slow[n].t), n
+    assert np.array_equal(fast["bms.d"].v, np.arange(300))

@@ -37,7 +37,6 @@ from hevval.run import Run, Signal
 __all__ = ["read_raw", "write", "iter_messages"]
 
 ENCODINGS = ("json", "protobuf")
-_NUMBER = (float, int)  # bool is a subclass of int: booleans count as numbers (0/1)
 
 
 # -- reading ------------------------------------------------------------------------------
