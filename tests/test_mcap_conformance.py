@@ -32,16 +32,13 @@ def expected_messages(spec: dict) -> list[tuple]:
 
 
 def test_suite_is_present():
+    """All 416 files, restored from their LFS pointers (see PROVENANCE.md)."""
     assert len(FILES) == 416
-    assert sum(p.read_bytes()[:8] == MAGIC for p in FILES) == 208
+    assert all(p.read_bytes()[:8] == MAGIC for p in FILES)
 
 
 @pytest.mark.parametrize("path", FILES, ids=lambda p: p.stem)
 def test_every_expected_message(path: Path):
-    head = path.read_bytes()[:8]
-    if head != MAGIC:
-        assert "-pad" in path.stem, "only the pad variants may be missing (see PROVENANCE.md)"
-        pytest.skip("Git LFS pointer: upstream binary not available (see PROVENANCE.md)")
     want = expected_messages(json.loads(path.with_suffix(".json").read_text()))
     assert list(iter_messages(path)) == want
 
@@ -54,8 +51,6 @@ def test_bulk_scan_matches(use_index):
 
     checked = 0
     for path in FILES:
-        if path.read_bytes()[:8] != MAGIC:
-            continue
         want = expected_messages(json.loads(path.with_suffix(".json").read_text()))
         sc = scan(path, use_index=use_index)
         assert sc.message_count == len(want), path.name
@@ -66,4 +61,4 @@ def test_bulk_scan_matches(use_index):
         if want:
             assert sc.min_log_time == min(m[2] for m in want)
         checked += 1
-    assert checked == 208
+    assert checked == 416
