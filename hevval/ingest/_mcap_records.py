@@ -2,9 +2,13 @@
 
 Why not ``mcap.reader``: it builds one Python object per record and decodes
 one message at a time, which dominates the time to read a bench log.  Here a
-file is read whole, chunks are decompressed in one call each and message
-records are located with ``struct.unpack_from``; the payloads of one channel
-are kept together so the caller can decode them in bulk.
+file is read whole and chunks are decompressed in one call each.  When a
+chunk is followed by its MessageIndex records (the usual writer setting) its
+messages are located from those indexes with numpy, after checking that the
+indexes account for every message in the chunk; otherwise, and in unchunked
+files or files without a summary, records are walked one by one with
+``struct.unpack_from``.  The payloads of one channel are kept together so
+the caller can decode them in bulk.
 
 Layout (MCAP spec, all integers little-endian): a record is ``opcode u8,
 length u64, body``; strings are ``u32 length + UTF-8``; a Message body is
@@ -328,7 +332,6 @@ class _Scanner:
         for sink in self.scan.messages.values():
             sink.flush()
 
-
     def _indexed(self, data: bytes, indexes: dict) -> bool:
         """Take the messages of a chunk straight from its message indexes.
 
@@ -387,7 +390,6 @@ class _Scanner:
             else:
                 sink.add_block(lts[sel], [data[a:b] for a, b in spans])
         return True
-
 
     def _gap(self, data: bytes, pos: int, end: int) -> bool:
         """Scan the non-indexed region ``data[pos:end]``; False if it holds a message
