@@ -327,8 +327,7 @@ def write(run: Run, path: str | os.PathLike, *, compression: str | None = "zstd"
         w.start(profile="", library="hevval")
         channel_ids = {}
         for topic, fields in topics.items():
-            schema = {"type": "object", "title": topic,
-                      "properties": {fld: {"type": "number"} for fld, _ in fields}}
+            schema = {"type": "object", "properties": {fld: {"type": "number"} for fld, _ in fields}}
             sid = w.register_schema(name=topic.lstrip("/") or topic, encoding="jsonschema",
                                     data=orjson.dumps(schema))
             channel_ids[topic] = w.register_channel(topic=topic, message_encoding="json", schema_id=sid)
