@@ -1,0 +1,615 @@
+"""The compiled step loop: driver -> HCU -> plant, fixed step, rigid shafts.
+
+Forward-facing (paper Fig. 3): torques go forward from the engine and motor
+through clutch, gearbox and final drive to the wheels; speeds come back from
+the integrated vehicle and shaft dynamics.  The shafts are rigid, so the
+number of speed states depends on the clutch and AMT states:
+
+* gear engaged, clutch locked:  one state V; w_e = w_in = i_g i_0 V / r;
+* gear engaged, clutch slip/open: V and w_e (14)-(15);
+* neutral or speed testing:  V, w_in and (clutch not locked) w_e (18)-(22),
+  the input-shaft inertia including the engine only when the clutch is locked.
+
+The engaged solve eliminates the gearbox torque: with K = i_g i_0 / r and the
+efficiency factor E (eta_g eta_0 driving, 1/(eta_g eta_0) dragged, eqs. (16), (23))
+
+    a = (K E T_src - F_b - F_road) / (M + K^2 E J_up),   T_gi = T_src - J_up K a,
+
+M = m + J_w / r^2 (27).  Explicit Euler on the speeds; every energy flow is
+accumulated with mid-step speeds (x_k + x_k+1) / 2, which makes the discrete
+kinetic-energy change equal the work of the step exactly, so the energy
+balance closes up to the book-kept discrete events (clutch lock and gear
+engagement snaps, counted as clutch / synchroniser losses).
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from hevval.sim.driver import driver_force, pedals
+from hevval.sim.hcu.coordination import (motor_torque_within_power, ramp_down, ramp_up,
+                                         sync_reference)
+from hevval.sim.hcu.shift import shift_decision
+from hevval.sim.layout import *  # noqa: F403  (index constants)
+from hevval.sim.plant import (battery_current, battery_ocv, battery_resistance, clutch_capacity,
+                              clutch_position_for_torque, engine_torque, fuel_rate, interp1, interp2,
+                              lag, motor_limits, motor_power, road_load, throttle_for_torque,
+                              through_efficiency)
+
+OPEN, SLIP, LOCK = 0, 1, 2
+ENGAGED, NEUTRAL, SPEED_TEST = 0, 1, 2
+ENG_IDLE, ENG_THROTTLE, ENG_SPEED = 0, 1, 2
+EV, HEV, REGEN, ENGINE_ONLY = 0, 1, 2, 3
+
+
+@njit(cache=True)
+def solve_engaged(t_src, j_up, k, eta_g, eta0, f_b, f_rl, m_eff):
+    """Vehicle acceleration [m/s^2], gearbox input torque [N m] and efficiency factor E
+    with the gear engaged (rigid input shaft)."""
+    e = eta_g * eta0
+    a = (k * e * t_src - f_b - f_rl) / (m_eff + k * k * e * j_up)
+    t_gi = t_src - j_up * k * a
+    if t_gi < 0.0:
+        e = 1.0 / (eta_g * eta0)
+        a = (k * e * t_src - f_b - f_rl) / (m_eff + k * k * e * j_up)
+        t_gi = t_src - j_up * k * a
+        if t_gi > 0.0:  # on the boundary: no torque through the gears, no loss
+            e = 1.0
+            a = (k * t_src - f_b - f_rl) / (m_eff + k * k * j_up)
+            t_gi = t_src - j_up * k * a
+    return a, t_gi, e
+
+
+@njit(cache=True, nogil=True)
+def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp_x, mp_y, mp_z,
+             b_soc, b_ocv, b_rd, b_rc, c_x, c_t, ratios, effs, e_mu, e_w, e_tdem, e_tmh,
+             sh_p, sh_up, sh_dn, cyc_t, cyc_v, n_steps, decim, rec, S):
+    """Simulate ``n_steps`` steps of ``P[P_DT]`` seconds; write every ``decim``-th step into
+    ``rec`` (rows x :data:`RECORD`) and the accumulators into ``S`` (:data:`STATS`).
+    ``S[S_STATUS]`` is 0 when the cycle was completed, 1 when the vehicle could not follow it."""
+    dt = P[P_DT]
+    r = P[P_WHEEL_RADIUS]
+    i0, eta0 = P[P_I0], P[P_ETA0]
+    m_eff = P[P_MASS] + P[P_WHEEL_INERTIA] / (r * r)
+    j_e, j_m, j_in = P[P_J_E], P[P_J_M], P[P_J_IN]
+    w_idle = P[P_W_IDLE]
+    a_thr = math.exp(-dt / P[P_THR_TAU])
+    a_m = math.exp(-dt / P[P_TAU_M])
+    a_c = math.exp(-dt / P[P_TAU_C])
+    gamma = P[P_GAMMA]
+    n_gears = ratios.shape[0]
+    t_end = cyc_t[cyc_t.shape[0] - 1]
+
+    # -- state ----------------------------------------------------------------------
+    v = cyc_v[0]
+    x = 0.0
+    gear = 1
+    gear_cmd = 1
+    amt_state = ENGAGED
+    w_in = ratios[0] * i0 * v / r
+    w_e = max(w_idle, w_in)
+    cl_state = OPEN
+    cl_pos = 0.0
+    thr = 0.0
+    t_m = 0.0
+    soc = P[P_SOC0]
+    i_idle = 0.0
+    i_spd = 0.0
+    i_drv = 0.0
+    i_mu = 0.0
+    mode = EV
+    mode_t = 0.0
+    shift_phase = 0
+    shift_tau = 0.0
+    shift_t_start = 0.0
+    shift_te0 = 0.0
+    shift_tm0 = 0.0
+    sync_w0 = 0.0
+    sync_dur = 0.5
+    sync_t_start = 0.0
+    last_shift_t = -1e9
+    speedtest_t = 0.0
+    cl_phase = 0
+    cl_tau = 0.0
+    cl_t_start = 0.0
+    cl_tc = 0.0
+    cl_te0 = 0.0
+    cl_launch = False
+    t_gi_prev = 0.0
+    follow_t = 0.0
+    after_shift = 0.0
+
+    ke = 0.5 * m_eff * v * v + 0.5 * (j_in + j_m) * w_in * w_in + 0.5 * j_e * w_e * w_e
+    S[S_KE0] = ke
+    row = 0
+    for k in range(n_steps):
+        t = k * dt
+        # ---------------- cycle and driver ----------------------------------------
+        v_ref = interp1(cyc_t, cyc_v, t)
+        tp = t + P[P_PREVIEW]
+        a_ff = (interp1(cyc_t, cyc_v, min(tp + 0.5, t_end)) - interp1(cyc_t, cyc_v, max(tp - 0.5, 0.0)))
+        a_ff /= max(min(tp + 0.5, t_end) - max(tp - 0.5, 0.0), dt)
+        err = v_ref - v
+        g_drv = gear if amt_state == ENGAGED else gear_cmd
+        i_g_drv = ratios[g_drv - 1]
+        t_m_lo, t_m_hi = motor_limits(w_in, ml_x, ml_max, ml_min)
+        w_eng_avail = max(w_in, w_idle)
+        t_e_max = interp1(fl_x, fl_max, min(w_eng_avail, P[P_W_EMAX]))
+        t_max_in = t_e_max + t_m_hi
+        f_req = driver_force(err, i_drv, a_ff, road_load(v_ref, P[P_RL_A], P[P_RL_B], P[P_RL_C]),
+                             m_eff * 1.05, P[P_DRV_KP], P[P_DRV_KI])
+        accel, brake, sat = pedals(f_req, r, i_g_drv * i0, effs[g_drv - 1] * eta0, t_max_in, P[P_BRAKE_MAX])
+        if v_ref <= 0.0 and v < 0.3:
+            accel, brake, sat = 0.0, max(brake, 0.3), False
+            i_drv = 0.0
+        elif not sat:
+            i_drv += err * dt
+
+        # ---------------- HCU: demand, mu (31), battery limits ------------------------
+        t_dem = accel * t_max_in
+        soc_err = P[P_SOC_REF] - soc
+        i_mu += soc_err * dt
+        mu = P[P_MU_STAR]
+        if P[P_MU_ADAPT] > 0.0:
+            mu = P[P_MU_STAR] + P[P_MU_KP] * soc_err + P[P_MU_KI] * i_mu
+        mu = min(max(mu, P[P_MU_MIN]), P[P_MU_MAX])
+        voc = battery_ocv(soc, b_soc, b_ocv)
+        r_d = battery_resistance(soc, -1.0, b_soc, b_rd, b_rc)
+        r_c = battery_resistance(soc, 1.0, b_soc, b_rd, b_rc)
+        p_dis = min(P[P_V_MIN] * (voc - P[P_V_MIN]) / r_d, 0.95 * voc * voc / (4.0 * r_d))
+        p_chg = P[P_V_MAX] * (P[P_V_MAX] - voc) / r_c
+        if soc <= P[P_SOC_MIN]:
+            p_dis = 0.0
+        if soc >= P[P_SOC_MAX]:
+            p_chg = 0.0
+        t_m_hi_b = motor_torque_within_power(t_m_hi, w_in, max(p_dis, 0.0) - P[P_P_AUX], mp_x, mp_y, mp_z)
+        t_m_lo_b = motor_torque_within_power(t_m_lo, w_in, -max(p_chg, 0.0) - P[P_P_AUX], mp_x, mp_y, mp_z)
+
+        # ---------------- HCU: mode (30) with hysteresis and dwell ---------------------
+        mode_t += dt
+        braking = accel < P[P_REGEN_PEDAL] and v > 0.3
+        w_tab = max(w_in, w_idle)
+        t_star = interp2(e_mu, e_w, e_tdem, mu, w_tab)
+        t_mh = interp2(e_mu, e_w, e_tmh, mu, w_tab)
+        new_mode = mode
+        if braking:
+            new_mode = REGEN
+        elif accel <= 0.0:
+            new_mode = EV
+        else:
+            want_hev = t_dem > t_star * (1.0 + P[P_DEM_HYST]) + 5.0 or t_dem > 0.98 * t_m_hi_b
+            want_ev = t_dem < t_star * (1.0 - P[P_DEM_HYST]) and t_dem < 0.9 * t_m_hi_b
+            if mode == REGEN:
+                new_mode = HEV if want_hev else EV
+            elif mode == EV and want_hev and (mode_t >= P[P_MODE_DWELL] or t_dem > 0.98 * t_m_hi_b):
+                new_mode = HEV
+            elif (mode == HEV or mode == ENGINE_ONLY) and want_ev and mode_t >= P[P_MODE_DWELL]:
+                new_mode = EV
+        if new_mode == ENGINE_ONLY:
+            new_mode = HEV
+        if (new_mode == HEV) != (mode == HEV or mode == ENGINE_ONLY) or (new_mode == REGEN) != (mode == REGEN):
+            mode_t = 0.0
+        mode = new_mode
+
+        # energy-management set points
+        t_e_tgt = 0.0
+        t_m_tgt = 0.0
+        brake_wheel = 0.0
+        if mode == HEV:
+            t_m_tgt = min(max(t_mh, t_m_lo_b), t_m_hi_b)
+            t_e_tgt = min(max(t_dem - t_m_tgt, 0.0), t_e_max)
+            t_m_tgt = min(max(t_dem - t_e_tgt, t_m_lo_b), t_m_hi_b)
+        elif mode == EV:
+            t_m_tgt = min(max(t_dem, t_m_lo_b), t_m_hi_b)
+        else:  # regenerative braking: motor first within its limits, mechanical brake for the rest
+            i_tot = ratios[g_drv - 1] * i0
+            b_dem = brake * P[P_BRAKE_MAX] + P[P_COAST_REGEN] * i_tot / (effs[g_drv - 1] * eta0)
+            if amt_state == ENGAGED and shift_phase == 0 and v > 1.0:
+                t_regen = -b_dem * effs[g_drv - 1] * eta0 / i_tot
+                t_m_tgt = max(t_regen, t_m_lo_b)
+                brake_wheel = b_dem + t_m_tgt * i_tot / (effs[g_drv - 1] * eta0)
+            else:
+                brake_wheel = brake * P[P_BRAKE_MAX]
+            brake_wheel = max(brake_wheel, 0.0)
+        if accel <= 0.0 and mode != REGEN:
+            brake_wheel = brake * P[P_BRAKE_MAX]
+
+        # ---------------- HCU: shift map and gearshift phases (3.2) --------------------
+        w_out = v * i0 / r
+        if shift_phase == 0 and cl_phase == 0 and mode != REGEN and t - last_shift_t >= P[P_SHIFT_INTERVAL]:
+            g_new = gear
+            if v < P[P_V_STANDSTILL] and v_ref < P[P_V_STANDSTILL] and gear != 1:
+                g_new = 1
+            elif v >= P[P_V_STANDSTILL] and amt_state == ENGAGED:
+                g_new = shift_decision(gear, w_in, accel, sh_p, sh_up, sh_dn, ratios, P[P_W_EMAX])
+                if cl_state == LOCK and g_new > gear and w_in * ratios[g_new - 1] / ratios[gear - 1] < 1.05 * w_idle:
+                    g_new = gear
+            if g_new != gear and amt_state == ENGAGED:
+                gear_cmd = g_new
+                shift_phase = 1
+                shift_tau = 0.0
+                shift_t_start = t
+                shift_te0 = t_e_tgt if cl_state == LOCK else 0.0
+                shift_tm0 = t_m_tgt
+        eng_speed_mode = False
+        w_e_ref = w_idle
+        if shift_phase == 1:
+            f = ramp_down(shift_tau, P[P_RAMP_DOWN])
+            t_e_tgt = f * shift_te0
+            t_m_tgt = f * shift_tm0
+            brake_wheel = brake * P[P_BRAKE_MAX]
+            if amt_state != ENGAGED:
+                shift_phase = 2
+                shift_tau = 0.0
+                sync_w0 = w_in
+                sync_t_start = t
+                w_tgt = ratios[gear_cmd - 1] * w_out
+                j_sync = j_in + j_m + (j_e if cl_state == LOCK else 0.0)
+                t_avail = 0.7 * (t_m_hi if w_tgt > w_in else -t_m_lo) + (0.0 if cl_state != LOCK else 40.0)
+                sync_dur = max(P[P_SYNC_TIME], j_sync * abs(w_tgt - w_in) / max(t_avail, 1.0) * 1.5)
+        elif shift_phase == 2:
+            w_tgt = ratios[gear_cmd - 1] * w_out
+            w_ref, dw_ref = sync_reference(sync_w0, w_tgt, shift_tau, sync_dur)
+            j_sync = j_in + j_m + (j_e if cl_state == LOCK else 0.0)
+            t_m_tgt = j_sync * dw_ref + P[P_SYNC_KP] * (w_ref - w_in)
+            t_m_tgt = min(max(t_m_tgt, t_m_lo), t_m_hi)
+            t_e_tgt = 0.0
+            if cl_state == LOCK:
+                eng_speed_mode = True
+                w_e_ref = w_ref
+            brake_wheel = brake * P[P_BRAKE_MAX]
+            if amt_state == ENGAGED:
+                S[S_SYNC_TIME_SUM] += t - sync_t_start
+                shift_phase = 3
+                shift_tau = 0.0
+        elif shift_phase == 3:
+            f = ramp_up(shift_tau, P[P_RAMP_UP])
+            if mode == REGEN:
+                t_m_tgt = f * t_m_tgt
+            else:
+                t_e_tgt = f * t_e_tgt
+                t_m_tgt = f * t_m_tgt
+            if f >= 1.0:
+                shift_phase = 0
+                last_shift_t = t
+                S[S_N_SHIFTS] += 1.0
+                S[S_SHIFT_TIME_SUM] += t - shift_t_start
+                after_shift = 1.0
+        if shift_phase != 0:
+            shift_tau += dt
+
+        # ---------------- HCU: clutch intention (28) and engagement phases (3.3) -----------
+        want_closed = mode == HEV
+        cl_pos_cmd = 0.0
+        if shift_phase != 0:
+            # a shift keeps the clutch where it is
+            cl_pos_cmd = P[P_X_MAX] if cl_state == LOCK else 0.0
+            if cl_phase != 0:
+                cl_phase = 0
+        elif not want_closed:
+            cl_phase = 0
+            cl_pos_cmd = 0.0
+        elif cl_state == LOCK and cl_phase == 0:
+            cl_pos_cmd = P[P_X_MAX]
+            if w_in < 0.95 * w_idle:  # the engine would stall: open and drive electrically
+                cl_pos_cmd = 0.0
+                t_m_tgt = min(max(t_dem, t_m_lo_b), t_m_hi_b)
+                t_e_tgt = 0.0
+        else:
+            if cl_phase == 0:
+                cl_phase = 1
+                cl_tau = 0.0
+                cl_t_start = t
+                cl_tc = 0.0
+                cl_launch = w_in < w_idle
+            w_e_ref = max(w_idle, w_in)
+            if cl_phase == 1:
+                eng_speed_mode = True
+                cl_pos_cmd = P[P_X_KISS]
+                t_m_tgt = min(max(t_dem, t_m_lo_b), t_m_hi_b)
+                t_e_tgt = 0.0
+                if abs(w_e - w_e_ref) < P[P_CL_WINDOW] and cl_tau > 0.05:
+                    cl_phase = 2
+                    cl_tau = 0.0
+            if cl_phase == 2:
+                eng_speed_mode = True
+                # (36)-(37): clutch torque ramps at a fixed rate towards the engine's share
+                tc_goal = min(max(t_e_tgt, 30.0), 0.9 * interp1(fl_x, fl_max, w_e))
+                cl_tc = min(cl_tc + P[P_CL_RATE] * dt, tc_goal)
+                cl_pos_cmd = clutch_position_for_torque(cl_tc, c_x, c_t)
+                # (38): the motor makes up the difference to the demand
+                t_m_tgt = min(max(t_dem - cl_tc, t_m_lo_b), t_m_hi_b)
+                t_e_tgt = cl_tc
+                if cl_state == LOCK:
+                    cl_phase = 3
+                    cl_tau = 0.0
+                    cl_te0 = cl_tc
+            if cl_phase == 3:
+                cl_pos_cmd = P[P_X_MAX]
+                f = ramp_up(cl_tau, P[P_CL_RAMP])
+                t_e_goal = t_e_tgt
+                t_e_tgt = cl_te0 + f * (t_e_goal - cl_te0)
+                t_m_tgt = min(max(t_dem - t_e_tgt, t_m_lo_b), t_m_hi_b)
+                if f >= 1.0:
+                    cl_phase = 0
+                    S[S_N_ENGAGEMENTS] += 1.0
+                    S[S_ENGAGE_TIME_SUM] += t - cl_t_start
+                    if cl_launch:
+                        S[S_N_LAUNCHES] += 1.0
+                        S[S_LAUNCH_TIME_SUM] += t - cl_t_start
+            cl_tau += dt
+
+        # ---------------- plant: engine ECU (1), engine (2)-(3) ------------------------------
+        if eng_speed_mode:
+            ew_err = w_e_ref - w_e
+            t_cmd = P[P_SPD_KP] * ew_err + i_spd
+            i_spd = min(max(i_spd + P[P_SPD_KI] * ew_err * dt, -100.0), t_e_max)
+            thr_cmd = throttle_for_torque(t_cmd, w_e, fl_x, fl_max, fl_mot)
+            eng_mode = ENG_SPEED
+            i_idle = 0.0
+        elif cl_state != LOCK or w_e < w_idle:
+            ew_err = w_idle - w_e
+            t_idle = P[P_IDLE_KP] * ew_err + i_idle
+            i_idle = min(max(i_idle + P[P_IDLE_KI] * ew_err * dt, -50.0), 300.0)
+            t_cmd = t_idle if cl_state != LOCK else max(t_idle, t_e_tgt)
+            thr_cmd = throttle_for_torque(t_cmd, w_e, fl_x, fl_max, fl_mot)
+            eng_mode = ENG_IDLE
+            i_spd = 0.0
+            w_e_ref = w_idle
+        else:
+            thr_cmd = throttle_for_torque(t_e_tgt, w_e, fl_x, fl_max, fl_mot)
+            eng_mode = ENG_THROTTLE
+            i_spd = 0.0
+            i_idle = 0.0
+        thr = lag(thr, thr_cmd, a_thr)
+        t_e = engine_torque(thr, w_e, fl_x, fl_max, fl_mot)
+        mf = fuel_rate(t_e, w_e, fm_x, fm_y, fm_z)
+
+        # ---------------- plant: motor (4)-(5), clutch actuator (12)-(13), brake ----------
+        t_m_cmd = min(max(t_m_tgt, t_m_lo), t_m_hi)
+        t_m = lag(t_m, t_m_cmd, a_m)
+        t_m = min(max(t_m, t_m_lo), t_m_hi)
+        cl_pos = lag(cl_pos, cl_pos_cmd, a_c)
+        cap = clutch_capacity(cl_pos, c_x, c_t)
+        f_b = brake_wheel / r
+
+        # ---------------- plant: AMT state machine (Fig. 5) ---------------------------------
+        if amt_state == ENGAGED:
+            if gear_cmd != gear and abs(t_gi_prev) < P[P_T_DIS]:
+                amt_state = NEUTRAL
+                gear = 0
+        else:
+            w_tgt = ratios[gear_cmd - 1] * w_out
+            inside = abs(w_in - w_tgt) < P[P_W_SYNC]
+            if amt_state == NEUTRAL and inside:
+                amt_state = SPEED_TEST
+                speedtest_t = 0.0
+            elif amt_state == SPEED_TEST:
+                if not inside:
+                    amt_state = NEUTRAL
+                else:
+                    speedtest_t += dt
+                    if speedtest_t >= P[P_T_SPEEDTEST]:
+                        amt_state = ENGAGED
+                        gear = gear_cmd
+                        # the synchroniser absorbs the remaining speed difference
+                        j_up = j_in + j_m + (j_e if cl_state == LOCK else 0.0)
+                        S[S_E_SYNC_LOSS] += 0.5 * j_up * (w_in * w_in - w_tgt * w_tgt)
+                        w_in = w_tgt
+                        if cl_state == LOCK:
+                            w_e = w_tgt
+
+        # ---------------- plant: dynamics (14)-(27) -----------------------------------------
+        f_rl = road_load(v, P[P_RL_A], P[P_RL_B], P[P_RL_C])
+        t_c = 0.0
+        t_gi = 0.0
+        t_go = 0.0
+        e_fac = 1.0
+        engaged = amt_state == ENGAGED
+        if engaged:
+            i_g = ratios[gear - 1]
+            eta_g = effs[gear - 1]
+            kk = i_g * i0 / r
+        else:
+            i_g = 0.0
+            eta_g = 1.0
+            kk = 0.0
+        # clutch state (Fig. 4): a locked clutch slips when the torque it must carry exceeds gamma T_c,max
+        if cl_state == LOCK:
+            if engaged:
+                a_v, t_gi_l, e_l = solve_engaged(t_e + t_m, j_e + j_in + j_m, kk, eta_g, eta0, f_b, f_rl, m_eff)
+                t_c_req = t_e - j_e * kk * a_v
+            else:
+                alpha = (t_e + t_m) / (j_e + j_in + j_m)
+                t_c_req = t_e - j_e * alpha
+            if cap <= 0.0:
+                cl_state = OPEN
+            elif abs(t_c_req) > gamma * cap:
+                cl_state = SLIP
+        elif cap <= 0.0:
+            cl_state = OPEN
+        elif cl_state == OPEN:
+            cl_state = SLIP
+        if cl_state == SLIP:
+            # lock when the slip speed is small (or changes sign within the step) and the static
+            # capacity carries the torque of the locked shafts
+            slip = w_e - w_in
+            if engaged:
+                a_l, _tg, _e = solve_engaged(t_e + t_m, j_e + j_in + j_m, kk, eta_g, eta0, f_b, f_rl, m_eff)
+                t_c_req = t_e - j_e * kk * a_l
+            else:
+                t_c_req = t_e - j_e * (t_e + t_m) / (j_e + j_in + j_m)
+            s_dir = 1.0 if slip > 0 else -1.0
+            if slip == 0.0:
+                s_dir = 1.0 if t_c_req >= 0 else -1.0
+            tc_try = s_dir * cap
+            # predicted slip after this step, clutch slipping
+            if engaged:
+                a_s, _tg, _e = solve_engaged(tc_try + t_m, j_in + j_m, kk, eta_g, eta0, f_b, f_rl, m_eff)
+                dw_in = kk * a_s
+            else:
+                dw_in = (tc_try + t_m) / (j_in + j_m)
+            slip_next = slip + dt * ((t_e - tc_try) / j_e - dw_in)
+            if (abs(slip) < P[P_W_LOCK] or slip * slip_next < 0.0) and abs(t_c_req) <= gamma * cap:
+                S[S_E_CLUTCH_LOSS] += 0.5 * j_e * (w_e * w_e - w_in * w_in)
+                w_e = w_in
+                cl_state = LOCK
+            else:
+                t_c = tc_try
+
+        v0, w_in0, w_e0 = v, w_in, w_e
+        if engaged:
+            if cl_state == LOCK:
+                t_src, j_up = t_e + t_m, j_e + j_in + j_m
+            else:
+                t_src, j_up = t_c + t_m, j_in + j_m
+            a_v, t_gi, e_fac = solve_engaged(t_src, j_up, kk, eta_g, eta0, f_b, f_rl, m_eff)
+            if v <= 0.0 and a_v < 0.0:
+                a_v = 0.0
+            v_new = v + a_v * dt
+            if v_new < 0.0:
+                v_new = 0.0
+                a_v = -v / dt
+            t_gi = t_src - j_up * kk * a_v
+            t_go = through_efficiency(t_gi, i_g, eta_g)
+            t_w = through_efficiency(t_go, i0, eta0)
+            f_b_eff = t_w / r - f_rl - m_eff * a_v  # equals f_b unless the brake only stopped the vehicle
+            if v0 <= 0.0 and v_new <= 0.0:
+                f_b_eff = 0.0
+            v = v_new
+            w_in = kk * v
+            if cl_state == LOCK:
+                w_e = w_in
+            else:
+                w_e = max(w_e + dt * (t_e - t_c) / j_e, 0.0)
+        else:
+            a_v = (-f_b - f_rl) / m_eff
+            if v <= 0.0 and a_v < 0.0:
+                a_v = 0.0
+            v_new = v + a_v * dt
+            if v_new < 0.0:
+                v_new = 0.0
+                a_v = -v / dt
+            f_b_eff = -f_rl - m_eff * a_v
+            t_w = 0.0
+            v = v_new
+            if cl_state == LOCK:
+                w_in = w_in + dt * (t_e + t_m) / (j_e + j_in + j_m)
+                w_e = w_in
+                t_c = t_e - j_e * (t_e + t_m) / (j_e + j_in + j_m)
+            else:
+                w_in = w_in + dt * (t_c + t_m) / (j_in + j_m)
+                w_e = max(w_e + dt * (t_e - t_c) / j_e, 0.0)
+        if cl_state == LOCK and engaged:
+            t_c = t_e - j_e * kk * a_v
+        t_gi_prev = t_gi
+        x += 0.5 * (v0 + v) * dt
+
+        # ---------------- plant: battery (8)-(11) -------------------------------------------
+        p_el = motor_power(t_m, w_in0, mp_x, mp_y, mp_z)
+        p_term = -(p_el + P[P_P_AUX])
+        voc = battery_ocv(soc, b_soc, b_ocv)
+        i_b = battery_current(p_term, soc, b_soc, b_ocv, b_rd, b_rc)
+        r_b = battery_resistance(soc, i_b, b_soc, b_rd, b_rc)
+        u_b = voc + r_b * i_b
+        i_eff = P[P_ETA_C] * i_b if i_b > 0.0 else i_b
+        soc_prev = soc
+        soc += i_eff * dt / P[P_CAPACITY]
+
+        # ---------------- energy book-keeping (mid-step speeds) ---------------------------
+        v_mid = 0.5 * (v0 + v)
+        we_mid = 0.5 * (w_e0 + w_e)
+        wi_mid = 0.5 * (w_in0 + w_in)
+        S[S_E_FUEL] += mf * P[P_LHV] * dt
+        S[S_FUEL_KG] += mf * dt
+        S[S_E_ENGINE_SHAFT] += t_e * we_mid * dt
+        if cl_state != LOCK:
+            S[S_E_CLUTCH_LOSS] += t_c * (we_mid - wi_mid) * dt
+        S[S_E_MOTOR_MECH] += t_m * wi_mid * dt
+        S[S_E_MOTOR_EL] += p_el * dt
+        S[S_E_AUX] += P[P_P_AUX] * dt
+        S[S_E_BATT_TERMINAL] += u_b * i_b * dt
+        S[S_E_BATT_OHMIC] += r_b * i_b * i_b * dt
+        S[S_E_BATT_COULOMBIC] += voc * (i_b - i_eff) * dt
+        S[S_E_BATT_CHEM] += battery_ocv(soc_prev, b_soc, b_ocv) * i_eff * dt
+        if engaged:
+            wo_mid = wi_mid / i_g
+            S[S_E_GEAR_LOSS] += (t_gi * wi_mid - t_go * wo_mid) * dt
+            S[S_E_FD_LOSS] += (t_go * wo_mid - t_w * v_mid / r) * dt
+            S[S_E_WHEEL] += t_w * v_mid / r * dt
+        S[S_E_BRAKE] += f_b_eff * v_mid * dt
+        S[S_E_ROAD] += f_rl * v_mid * dt
+
+        # ---------------- tracking statistics and the can-not-follow check ---------------
+        e_kmh = abs(v_ref - v) * 3.6
+        S[S_ERR_SQ_SUM_ALL] += e_kmh * e_kmh
+        S[S_ERR_MAX_ALL] = max(S[S_ERR_MAX_ALL], e_kmh)
+        if shift_phase == 0 and after_shift <= 0.0:
+            S[S_ERR_SQ_SUM] += e_kmh * e_kmh
+            S[S_ERR_N] += 1.0
+            S[S_ERR_MAX] = max(S[S_ERR_MAX], e_kmh)
+        after_shift -= dt
+        if (v_ref - v) * 3.6 > P[P_FOLLOW_ERR]:
+            follow_t += dt
+            if follow_t > P[P_FOLLOW_TIME]:
+                S[S_STATUS] = 1.0
+                S[S_FAIL_T] = t
+                S[S_FAIL_V] = v
+                S[S_FAIL_VREF] = v_ref
+                S[S_STEPS_DONE] = k + 1
+                return row
+        else:
+            follow_t = 0.0
+
+        # ---------------- record -------------------------------------------------------------
+        if k % decim == 0 and row < rec.shape[0]:
+            o = rec[row]
+            o[R_ENGINE_THROTTLE_CMD] = thr_cmd
+            o[R_ENGINE_THROTTLE] = thr
+            o[R_ENGINE_SPEED] = w_e
+            o[R_ENGINE_TORQUE] = t_e
+            o[R_ENGINE_FUEL_RATE] = mf
+            o[R_ENGINE_MODE] = eng_mode
+            o[R_ENGINE_SPEED_CMD] = w_e_ref if eng_mode != ENG_THROTTLE else w_e
+            o[R_MOTOR_TORQUE_CMD] = t_m_cmd
+            o[R_MOTOR_TORQUE] = t_m
+            o[R_MOTOR_SPEED] = w_in
+            o[R_MOTOR_ELECTRIC_POWER] = p_el
+            o[R_BATTERY_CURRENT] = i_b
+            o[R_BATTERY_VOLTAGE] = u_b
+            o[R_BATTERY_SOC] = soc
+            o[R_BATTERY_POWER] = u_b * i_b
+            o[R_CLUTCH_POSITION_CMD] = cl_pos_cmd
+            o[R_CLUTCH_POSITION] = cl_pos
+            o[R_CLUTCH_SPEED] = w_in
+            o[R_CLUTCH_STATE] = cl_state
+            o[R_CLUTCH_TORQUE] = t_c
+            o[R_AMT_GEAR_CMD] = gear_cmd
+            o[R_AMT_GEAR] = gear
+            o[R_AMT_STATE] = amt_state
+            o[R_AMT_INPUT_SPEED] = w_in
+            o[R_AMT_OUTPUT_SPEED] = v * i0 / r
+            o[R_AMT_OUTPUT_TORQUE] = t_go
+            o[R_VEHICLE_SPEED] = v
+            o[R_VEHICLE_BRAKE_TORQUE] = f_b_eff * r
+            o[R_VEHICLE_DISTANCE] = x
+            o[R_VEHICLE_ACCELERATION] = a_v
+            o[R_DRIVER_ACCEL_PEDAL] = accel
+            o[R_DRIVER_BRAKE_PEDAL] = brake
+            o[R_CYCLE_SPEED_REF] = v_ref
+            o[R_HCU_DEMAND_TORQUE] = t_dem
+            o[R_HCU_ENGINE_TORQUE_TARGET] = t_e_tgt
+            o[R_HCU_MOTOR_TORQUE_TARGET] = t_m_tgt
+            o[R_HCU_MODE] = ENGINE_ONLY if (mode == HEV and abs(t_m_tgt) < 1.0) else mode
+            o[R_HCU_MU] = mu
+            o[R_HCU_SHIFT_PHASE] = shift_phase
+            o[R_HCU_CLUTCH_PHASE] = cl_phase
+            row += 1
+
+    S[S_KE1] = 0.5 * m_eff * v * v + 0.5 * (j_in + j_m) * w_in * w_in + 0.5 * j_e * w_e * w_e
+    S[S_DISTANCE_M] = x
+    S[S_SOC_FINAL] = soc
+    S[S_STEPS_DONE] = n_steps
+    return row

@@ -1,0 +1,365 @@
+"""Closed-loop simulation of the bus over a drive cycle: the library entry point.
+
+``simulate(cycle, vehicle, soc0=0.6, mu="auto"|float, dt=0.01, rate=100)``
+returns a :class:`SimResult` holding the simulated :class:`~hevval.run.Run`
+(every canonical channel, :mod:`hevval.channels`) and a :class:`Summary`
+(fuel, SOC, shifts, engagements, tracking error, energy balance).
+
+``mu="auto"`` finds the equivalence factor mu* of the cycle by the
+middle-point (bisection) method on the final SOC, with the online PI
+adaptation (31) active, so that the run ends charge-sustaining.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hevval.errors import HevvalInputError
+from hevval.models.params import RPM, Vehicle, default_vehicle_dir, load_vehicle
+from hevval.sim import layout as L
+from hevval.sim.cycles import Cycle, load_cycle
+
+SOC_TOLERANCE = 0.005  # |SOC_end - SOC_0| accepted by --mu auto (absolute)
+
+
+# -- parameters --------------------------------------------------------------------------
+
+def _sec(veh: Vehicle, name: str) -> dict:
+    s = veh.raw.get(name, {})
+    if not isinstance(s, dict):
+        raise HevvalInputError(veh.path, f"[{name}] must be a table")
+    return s
+
+
+def _num(veh: Vehicle, sec: str, key: str, default: float, lo: float | None = None, hi: float | None = None) -> float:
+    v = _sec(veh, sec).get(key, default)
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise HevvalInputError(veh.path, f"[{sec}] '{key}' must be a number, got {v!r}")
+    if (lo is not None and v < lo) or (hi is not None and v > hi):
+        raise HevvalInputError(veh.path, f"[{sec}] '{key}' = {v} outside [{lo}, {hi}]")
+    return float(v)
+
+
+@dataclass
+class SimSetup:
+    """Everything the compiled loop needs: the parameter vector and the tables."""
+
+    vehicle: Vehicle
+    P: np.ndarray
+    arrays: tuple
+    stable_dt: float
+
+    def with_params(self, **kw) -> "SimSetup":
+        P = self.P.copy()
+        for k, v in kw.items():
+            P[L.PARAMS.index(k)] = v
+        return SimSetup(self.vehicle, P, self.arrays, self.stable_dt)
+
+
+def setup(vehicle: Vehicle | str | None = None, soc0: float = 0.6, dt: float = 0.01) -> SimSetup:
+    """Parameter vector and tables of ``vehicle`` (a :class:`Vehicle`, a directory, or the reference bus)."""
+    from hevval.sim.hcu.ecms import load_tables
+
+    veh = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle or default_vehicle_dir())
+    e, m, b, c, a, body = veh.engine, veh.motor, veh.battery, veh.clutch, veh.amt, veh.body
+    if not (b.soc_min <= soc0 <= b.soc_max):
+        raise HevvalInputError(None, f"--soc0 {soc0} outside the battery's window [{b.soc_min}, {b.soc_max}]")
+    thr_tau = _num(veh, "plant", "throttle_time_constant_s", 0.05, 1e-4)
+    # The lags (5), (12) are discretised exactly, but the clutch lock test and the PI loops
+    # around them assume they are resolved: a step above half the fastest time constant is refused.
+    stable = 0.5 * min(c.actuator_time_constant, m.time_constant, thr_tau)
+    if not (dt > 0) or dt > stable + 1e-12:
+        raise HevvalInputError(veh.path, f"step dt = {dt} s is unstable for the clutch/motor/throttle time constants "
+                                         f"(actuator {c.actuator_time_constant} s, motor {m.time_constant} s, "
+                                         f"throttle {thr_tau} s): use dt <= {stable:g} s")
+    kiss = float(c.torque_curve.x[np.argmax(c.torque_curve.y > 0)] - 1e-9) if np.any(c.torque_curve.y > 0) else 0.0
+    kiss = max(kiss - 0.03, 0.0)  # a little short of touching: no torque before phase B
+    vals = dict(
+        dt=dt, soc0=soc0, mu_star=_num(veh, "ecms", "mu0", 2.6, 0.1, 20.0), mu_adapt=1.0,
+        mass=body.mass, wheel_radius=body.wheel_radius, wheel_inertia=body.wheel_inertia,
+        rl_a=body.road_load_a, rl_b=body.road_load_b, rl_c=body.road_load_c,
+        i0=body.final_drive_ratio, eta0=body.final_drive_efficiency,
+        j_e=e.inertia, w_idle=e.idle_speed, w_emax=e.max_speed, lhv=e.fuel_lhv, thr_tau=thr_tau,
+        idle_kp=_num(veh, "plant", "idle_kp_Nm_per_radps", 40.0, 0.0),
+        idle_ki=_num(veh, "plant", "idle_ki_Nm_per_rad", 200.0, 0.0),
+        spd_kp=_num(veh, "plant", "speed_kp_Nm_per_radps", 60.0, 0.0),
+        spd_ki=_num(veh, "plant", "speed_ki_Nm_per_rad", 300.0, 0.0),
+        j_m=m.inertia, tau_m=m.time_constant,
+        capacity=b.capacity, eta_c=b.coulombic_efficiency, soc_min=b.soc_min, soc_max=b.soc_max,
+        v_min=b.voltage_min, v_max=b.voltage_max, p_aux=b.aux_power,
+        tau_c=c.actuator_time_constant, gamma=c.static_friction_factor, w_lock=c.lock_speed_threshold,
+        x_max=c.position_max, x_kiss=kiss,
+        j_in=a.input_inertia, t_dis=a.disengage_torque_threshold, w_sync=a.sync_speed_window,
+        t_speedtest=a.min_speed_testing_time, n_gears=a.n_gears,
+        brake_max=_num(veh, "plant", "brake_max_torque_Nm", 60000.0, 1.0),
+        drv_kp=_num(veh, "driver", "kp_per_s", 1.5, 0.0), drv_ki=_num(veh, "driver", "ki_per_s2", 0.3, 0.0),
+        preview=_num(veh, "driver", "preview_s", 0.3, 0.0, 5.0),
+        regen_pedal=_num(veh, "driver", "regen_pedal_threshold", 0.01, 0.0, 0.5),
+        follow_err=_num(veh, "driver", "follow_error_kmh", 10.0, 0.5),
+        follow_time=_num(veh, "driver", "follow_time_s", 10.0, 0.1),
+        soc_ref=_num(veh, "hcu", "soc_ref", soc0, 0.0, 1.0),
+        mu_kp=_num(veh, "hcu", "mu_kp", 10.0, 0.0), mu_ki=_num(veh, "hcu", "mu_ki", 0.02, 0.0),
+        mu_min=_num(veh, "ecms", "mu_min", 1.0, 0.0), mu_max=_num(veh, "ecms", "mu_max", 5.0, 0.0),
+        coast_regen=_num(veh, "hcu", "coast_regen_torque_Nm", 30.0, 0.0),
+        mode_dwell=_num(veh, "hcu", "mode_dwell_s", 1.0, 0.0),
+        dem_hyst=_num(veh, "hcu", "demand_hysteresis", 0.1, 0.0, 0.9),
+        ramp_down=_num(veh, "hcu", "ramp_down_time_s", 0.6, 0.01), sync_time=_num(veh, "hcu", "sync_time_s", 0.45, 0.01),
+        ramp_up=_num(veh, "hcu", "ramp_up_time_s", 0.6, 0.01),
+        sync_kp=_num(veh, "hcu", "sync_kp_Nm_per_radps", 8.0, 0.0),
+        cl_rate=_num(veh, "hcu", "clutch_torque_rate_Nm_per_s", 600.0, 1.0),
+        cl_window=_num(veh, "hcu", "clutch_phase_a_window_rpm", 50.0, 1.0) * RPM,
+        cl_ramp=_num(veh, "hcu", "clutch_ramp_time_s", 0.5, 0.01),
+        shift_interval=_num(veh, "shift", "min_interval_s", 3.0, 0.0),
+        v_standstill=_num(veh, "shift", "standstill_kmh", 1.0, 0.0) / 3.6,
+    )
+    # the soc reference of the mu PI follows the initial SOC (charge sustaining) unless set
+    if "soc_ref" not in _sec(veh, "hcu"):
+        vals["soc_ref"] = soc0
+    P = np.array([float(vals[n]) for n in L.PARAMS])
+    sh = _sec(veh, "shift")
+    try:
+        sh_p = np.asarray(sh.get("pedal", [0.0, 1.0]), float)
+        sh_up = np.asarray(sh.get("upshift_rpm", [1300.0, 1800.0]), float) * RPM
+        sh_dn = np.asarray(sh.get("downshift_rpm", [800.0, 1150.0]), float) * RPM
+    except (TypeError, ValueError):
+        raise HevvalInputError(veh.path, "[shift] pedal/upshift_rpm/downshift_rpm must be lists of numbers") from None
+    if not (sh_p.size == sh_up.size == sh_dn.size >= 2) or np.any(np.diff(sh_p) <= 0) or np.any(sh_dn >= sh_up):
+        raise HevvalInputError(veh.path, "[shift] lines need equal lengths >= 2, increasing pedal, downshift below upshift")
+    tab = load_tables(veh)
+    fl = e.full_load
+    arrays = (fl.x, fl.y, e.motoring.y, e.fuel_map.x, e.fuel_map.y, e.fuel_map.z,
+              m.max_torque.x, m.max_torque.y, m.min_torque.y, m.power_map.x, m.power_map.y, m.power_map.z,
+              b.soc, b.ocv, b.r_discharge, b.r_charge, c.torque_curve.x, c.torque_curve.y,
+              a.ratios, a.efficiencies, tab.mu, tab.w, tab.t_dem_ev, tab.t_m_hev, sh_p, sh_up, sh_dn)
+    arrays = tuple(np.ascontiguousarray(x, dtype=np.float64) for x in arrays)
+    if not np.array_equal(e.motoring.x, fl.x):
+        raise HevvalInputError(veh.path, "engine motoring and full-load curves must share their speed axis")
+    return SimSetup(veh, P, arrays, stable)
+
+
+# -- results -----------------------------------------------------------------------------
+
+@dataclass
+class Summary:
+    """What ``--summary`` prints; energies in J, fuel in L/100 km."""
+
+    cycle: str
+    duration_s: float
+    distance_km: float
+    mu_star: float
+    mu_adapted: bool
+    fuel_kg: float
+    fuel_l_per_100km: float
+    fuel_l_per_100km_soc_corrected: float
+    soc0: float
+    soc_final: float
+    n_shifts: int
+    n_engagements: int
+    n_launches: int
+    mean_shift_s: float
+    mean_sync_s: float
+    mean_engagement_s: float
+    mean_launch_s: float
+    rms_error_kmh: float
+    max_error_kmh: float
+    rms_error_all_kmh: float
+    max_error_all_kmh: float
+    energy: dict = field(default_factory=dict)
+    balance_residual_J: float = 0.0
+    balance_relative: float = 0.0
+
+    def lines(self) -> list[str]:
+        return [
+            f"cycle               {self.cycle}: {self.duration_s:.0f} s, {self.distance_km:.3f} km",
+            f"equivalence factor  mu* = {self.mu_star:.4f}" + (" (online PI (31) on)" if self.mu_adapted else ""),
+            f"fuel                {self.fuel_l_per_100km:.2f} L/100 km ({self.fuel_kg:.3f} kg); "
+            f"SOC-corrected {self.fuel_l_per_100km_soc_corrected:.2f} L/100 km",
+            f"SOC                 {self.soc0:.4f} -> {self.soc_final:.4f} ({self.soc_final - self.soc0:+.4f})",
+            f"gear shifts         {self.n_shifts} (mean {self.mean_shift_s:.2f} s, synchronisation {self.mean_sync_s:.2f} s)",
+            f"clutch engagements  {self.n_engagements} (mean {self.mean_engagement_s:.2f} s; "
+            f"{self.n_launches} launches, mean {self.mean_launch_s:.2f} s)",
+            f"speed tracking      RMS {self.rms_error_kmh:.3f} km/h, max {self.max_error_kmh:.3f} km/h outside shifts "
+            f"(all samples: RMS {self.rms_error_all_kmh:.3f}, max {self.max_error_all_kmh:.3f})",
+            f"energy balance      residual {self.balance_residual_J / 1e3:.3f} kJ ({100 * self.balance_relative:.4f} % of inputs)",
+        ]
+
+
+@dataclass
+class SimResult:
+    run: object  # hevval.run.Run
+    summary: Summary
+    stats: np.ndarray
+
+
+def energy_balance(S: np.ndarray) -> tuple[dict, float, float]:
+    """The energy flows of a run and the residual of
+
+        E_fuel - dE_batt,chem = engine loss + clutch + motor/inverter + battery ohmic + coulombic
+                                + gearbox + final drive + synchroniser + brake + road load + aux + dE_kin
+
+    (all in J).  Returns (flows, residual, residual / (E_fuel + |dE_batt,chem|))."""
+    g = {n: float(S[i]) for i, n in enumerate(L.STATS) if n.startswith(("e_", "ke"))}
+    flows = {
+        "fuel_chemical": g["e_fuel"],
+        "battery_chemical_out": -g["e_batt_chem"],
+        "engine_loss": g["e_fuel"] - g["e_engine_shaft"],
+        "clutch_slip_loss": g["e_clutch_loss"],
+        "motor_inverter_loss": g["e_motor_el"] - g["e_motor_mech"],
+        "battery_ohmic_loss": g["e_batt_ohmic"],
+        "battery_coulombic_loss": g["e_batt_coulombic"],
+        "gearbox_loss": g["e_gear_loss"],
+        "final_drive_loss": g["e_fd_loss"],
+        "synchroniser_loss": g["e_sync_loss"],
+        "brake": g["e_brake"],
+        "road_load": g["e_road"],
+        "auxiliaries": g["e_aux"],
+        "kinetic_change": g["ke1"] - g["ke0"],
+        "wheel_work": g["e_wheel"],
+        # the terminal power that the motor did not draw (zero unless the pack clipped a demand)
+        "bus_mismatch": -g["e_batt_terminal"] - g["e_motor_el"] - g["e_aux"],
+    }
+    sinks = sum(flows[k] for k in ("engine_loss", "clutch_slip_loss", "motor_inverter_loss", "battery_ohmic_loss",
+                                   "battery_coulombic_loss", "gearbox_loss", "final_drive_loss", "synchroniser_loss",
+                                   "brake", "road_load", "auxiliaries", "kinetic_change", "bus_mismatch"))
+    sources = flows["fuel_chemical"] + flows["battery_chemical_out"]
+    res = sources - sinks
+    return flows, res, res / max(flows["fuel_chemical"] + abs(flows["battery_chemical_out"]), 1.0)
+
+
+def _run_compiled(st: SimSetup, cyc: Cycle, decim: int, record: bool = True):
+    from hevval.sim.loop import run_loop
+
+    dt = st.P[L.P_DT]
+    n = int(round(cyc.duration / dt)) + 1
+    rows = (n - 1) // decim + 1 if record else 1
+    rec = np.zeros((rows, L.N_RECORD))
+    S = np.zeros(L.N_STATS)
+    got = run_loop(st.P, *st.arrays, np.ascontiguousarray(cyc.t), np.ascontiguousarray(cyc.v), n,
+                   decim if record else n + 1, rec, S)
+    return rec[:got], S
+
+
+def _summary(cyc: Cycle, st: SimSetup, S: np.ndarray, mu_star: float) -> Summary:
+    P = st.P
+    veh = st.vehicle
+    dist_km = S[L.S_DISTANCE_M] / 1000.0
+    litres = S[L.S_FUEL_KG] / veh.engine.fuel_density * 1000.0
+    # SOC correction: the stored electric energy change valued at a mean engine-and-charging efficiency
+    d_chem = S[L.S_E_BATT_CHEM]  # + stored
+    e_fuel = S[L.S_E_FUEL]
+    eta_path = 0.35  # engine (Willans) x motor/generator x battery round trip, typical of this drivetrain
+    corr_kg = d_chem / (eta_path * veh.engine.fuel_lhv)
+    litres_c = (S[L.S_FUEL_KG] + corr_kg) / veh.engine.fuel_density * 1000.0
+    flows, res, rel = energy_balance(S)
+    n_err = max(S[L.S_ERR_N], 1.0)
+    n_all = max(S[L.S_STEPS_DONE], 1.0)
+    ns, ne, nl = int(S[L.S_N_SHIFTS]), int(S[L.S_N_ENGAGEMENTS]), int(S[L.S_N_LAUNCHES])
+    return Summary(
+        cycle=cyc.name, duration_s=cyc.duration, distance_km=dist_km, mu_star=mu_star,
+        mu_adapted=bool(P[L.P_MU_ADAPT] > 0), fuel_kg=float(S[L.S_FUEL_KG]),
+        fuel_l_per_100km=litres / max(dist_km, 1e-9) * 100.0,
+        fuel_l_per_100km_soc_corrected=litres_c / max(dist_km, 1e-9) * 100.0,
+        soc0=float(P[L.P_SOC0]), soc_final=float(S[L.S_SOC_FINAL]),
+        n_shifts=ns, n_engagements=ne, n_launches=nl,
+        mean_shift_s=S[L.S_SHIFT_TIME_SUM] / max(ns, 1), mean_sync_s=S[L.S_SYNC_TIME_SUM] / max(ns, 1),
+        mean_engagement_s=S[L.S_ENGAGE_TIME_SUM] / max(ne, 1), mean_launch_s=S[L.S_LAUNCH_TIME_SUM] / max(nl, 1),
+        rms_error_kmh=math.sqrt(S[L.S_ERR_SQ_SUM] / n_err), max_error_kmh=float(S[L.S_ERR_MAX]),
+        rms_error_all_kmh=math.sqrt(S[L.S_ERR_SQ_SUM_ALL] / n_all), max_error_all_kmh=float(S[L.S_ERR_MAX_ALL]),
+        energy=flows, balance_residual_J=res, balance_relative=rel,
+    ) if e_fuel >= 0 else None
+
+
+def _check_follow(cyc: Cycle, S: np.ndarray) -> None:
+    if S[L.S_STATUS] != 0:
+        raise HevvalInputError(cyc.source, f"the vehicle cannot follow the cycle: at t = {S[L.S_FAIL_T]:.1f} s it runs "
+                                           f"{S[L.S_FAIL_V] * 3.6:.1f} km/h against {S[L.S_FAIL_VREF] * 3.6:.1f} km/h "
+                                           f"({(S[L.S_FAIL_VREF] - S[L.S_FAIL_V]) * 3.6:.1f} km/h behind)")
+
+
+def find_mu(cyc: Cycle, st: SimSetup, tol: float = SOC_TOLERANCE, lo: float | None = None,
+            hi: float | None = None, max_iter: int = 24) -> tuple[float, np.ndarray]:
+    """mu* of ``cyc`` by the middle-point method: bisect on mu* until the final SOC (with the
+    PI adaptation (31) on) is within ``tol`` of the initial SOC.  A larger mu makes electric
+    energy dearer, so the final SOC grows with mu*.  Returns (mu*, stats of that run); if the
+    bracket collapses without reaching ``tol`` the run closest to charge-sustaining is returned."""
+    soc0 = st.P[L.P_SOC0]
+    lo = st.P[L.P_MU_MIN] if lo is None else lo
+    hi = st.P[L.P_MU_MAX] if hi is None else hi
+    best = None
+
+    def final(mu):
+        nonlocal best
+        _, S = _run_compiled(st.with_params(mu_star=mu), cyc, 1, record=False)
+        _check_follow(cyc, S)
+        d = S[L.S_SOC_FINAL] - soc0
+        if best is None or abs(d) < abs(best[1]):
+            best = (mu, d, S)
+        return d
+
+    d_lo, d_hi = final(lo), final(hi)
+    if d_lo > 0 or d_hi < 0:
+        return best[0], best[2]
+    for _ in range(max_iter):
+        if abs(best[1]) <= tol:
+            break
+        mid = 0.5 * (lo + hi)
+        d = final(mid)
+        if d > 0:
+            hi = mid
+        else:
+            lo = mid
+        if hi - lo < 1e-4:
+            break
+    return best[0], best[2]
+
+
+def simulate(cycle: Cycle | str, vehicle: Vehicle | str | None = None, soc0: float = 0.6,
+             mu: float | str | None = None, dt: float = 0.01, rate: float | None = None,
+             adapt: bool = True, record: bool = True) -> SimResult:
+    """Simulate ``cycle`` (a :class:`Cycle` or a name/path) with ``vehicle``.
+
+    ``mu``: a float mu*, ``"auto"`` (bisection for charge sustaining) or None (``[ecms] mu0``).
+    ``rate``: output rate [Hz], default 1/dt (every step); must divide the step rate.
+    Bad input raises :class:`HevvalInputError` before anything is written.
+    """
+    from hevval.run import Run, RunMeta
+
+    cyc = cycle if isinstance(cycle, Cycle) else load_cycle(cycle)
+    st = setup(vehicle, soc0=soc0, dt=dt)
+    if not adapt:
+        st = st.with_params(mu_adapt=0.0)
+    rate = 1.0 / dt if rate is None else float(rate)
+    decim = (1.0 / dt) / rate if rate > 0 else 0
+    if not rate > 0 or abs(decim - round(decim)) > 1e-6 or round(decim) < 1:
+        raise HevvalInputError(None, f"--rate {rate} Hz must divide the step rate {1.0 / dt:g} Hz")
+    decim = int(round(decim))
+    if isinstance(mu, str):
+        if mu.lower() != "auto":
+            try:
+                mu = float(mu)
+            except ValueError:
+                raise HevvalInputError(None, f"--mu must be 'auto' or a number, got {mu!r}") from None
+    if mu is None:
+        mu_star = float(st.P[L.P_MU_STAR])
+    elif isinstance(mu, str):
+        mu_star, _ = find_mu(cyc, st)
+    else:
+        mu_star = float(mu)
+        if not (st.P[L.P_MU_MIN] <= mu_star <= st.P[L.P_MU_MAX]):
+            raise HevvalInputError(None, f"--mu {mu_star} outside the table range "
+                                         f"[{st.P[L.P_MU_MIN]}, {st.P[L.P_MU_MAX]}]")
+    st = st.with_params(mu_star=mu_star)
+    rec, S = _run_compiled(st, cyc, decim, record=record)
+    _check_follow(cyc, S)
+    summary = _summary(cyc, st, S, mu_star)
+    run = None
+    if record:
+        t = np.arange(rec.shape[0]) * dt * decim
+        data = {name: rec[:, i] for i, name in enumerate(L.RECORD)}
+        meta = RunMeta(source=None, extra={"format": "simulation", "cycle": cyc.name, "vehicle": st.vehicle.name,
+                                           "dt": dt, "mu_star": mu_star, "soc0": soc0})
+        run = Run.from_arrays(t, data, meta=meta)
+    return SimResult(run=run, summary=summary, stats=S)
