@@ -247,8 +247,9 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
                 sync_t_start = t
                 w_tgt = ratios[gear_cmd - 1] * w_out
                 j_sync = j_in + j_m + (j_e if cl_state == LOCK else 0.0)
-                t_avail = 0.7 * (t_m_hi if w_tgt > w_in else -t_m_lo) + (0.0 if cl_state != LOCK else 40.0)
-                sync_dur = max(P[P_SYNC_TIME], j_sync * abs(w_tgt - w_in) / max(t_avail, 1.0) * 1.5)
+                # a reference the motor (plus the engine's drag or torque when locked) can follow
+                t_avail = 0.85 * (t_m_hi if w_tgt > w_in else -t_m_lo) + (0.0 if cl_state != LOCK else 40.0)
+                sync_dur = max(P[P_SYNC_TIME], 1.15 * j_sync * abs(w_tgt - w_in) / max(t_avail, 1.0))
         elif shift_phase == 2:
             w_tgt = ratios[gear_cmd - 1] * w_out
             w_ref, dw_ref = sync_reference(sync_w0, w_tgt, shift_tau, sync_dur)
@@ -276,7 +277,7 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
                 last_shift_t = t
                 S[S_N_SHIFTS] += 1.0
                 S[S_SHIFT_TIME_SUM] += t - shift_t_start
-                after_shift = 1.0
+                after_shift = 5.0  # catch-up after the shift: excluded until the error is back under 1 km/h
         if shift_phase != 0:
             shift_tau += dt
 
@@ -310,7 +311,8 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
                 cl_pos_cmd = P[P_X_KISS]
                 t_m_tgt = min(max(t_dem, t_m_lo_b), t_m_hi_b)
                 t_e_tgt = 0.0
-                if abs(w_e - w_e_ref) < P[P_CL_WINDOW] and cl_tau > 0.05:
+                # an engine above the target may start slipping at once: the clutch load slows it
+                if w_e > w_e_ref - P[P_CL_WINDOW] and cl_tau > 0.05:
                     cl_phase = 2
                     cl_tau = 0.0
             if cl_phase == 2:
@@ -551,6 +553,8 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
             S[S_ERR_N] += 1.0
             S[S_ERR_MAX] = max(S[S_ERR_MAX], e_kmh)
         after_shift -= dt
+        if e_kmh < 1.0:
+            after_shift = 0.0
         if (v_ref - v) * 3.6 > P[P_FOLLOW_ERR]:
             follow_t += dt
             if follow_t > P[P_FOLLOW_TIME]:
