@@ -548,7 +548,9 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         e_kmh = abs(v_ref - v) * 3.6
         S[S_ERR_SQ_SUM_ALL] += e_kmh * e_kmh
         S[S_ERR_MAX_ALL] = max(S[S_ERR_MAX_ALL], e_kmh)
-        if shift_phase == 0 and after_shift <= 0.0:
+        # tracking is judged outside gear shifts (and their catch-up) and outside full-accelerator
+        # driving, where the error measures the vehicle's power limit, not the model's tracking
+        if shift_phase == 0 and after_shift <= 0.0 and accel < 0.999:
             S[S_ERR_SQ_SUM] += e_kmh * e_kmh
             S[S_ERR_N] += 1.0
             S[S_ERR_MAX] = max(S[S_ERR_MAX], e_kmh)

@@ -1,0 +1,41 @@
+"""``hevval simulate``: the integrated powertrain-controller model over a drive cycle."""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import typer
+
+from hevval.cli._common import guarded
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("simulate")
+    @guarded
+    def simulate_cmd(
+        cycle: str = typer.Option(..., "--cycle", help="Shipped cycle name (see `hevval cycles`) or a CSV path."),
+        output: str = typer.Option(..., "-o", "--output", help="Output run (.csv, .mcap or .parquet)."),
+        vehicle: Optional[str] = typer.Option(None, "--vehicle", help="Vehicle directory (default: reference bus)."),
+        soc0: float = typer.Option(0.6, "--soc0", help="Initial state of charge, 0..1."),
+        mu: Optional[str] = typer.Option(None, "--mu", help="Equivalence factor mu*: a number or 'auto'."),
+        dt: float = typer.Option(0.01, "--dt", help="Fixed step [s]."),
+        rate: float = typer.Option(100.0, "--rate", help="Output rate [Hz]; must divide 1/dt."),
+        summary: bool = typer.Option(False, "--summary", help="Print fuel, SOC, shifts, tracking error."),
+    ) -> None:
+        """Simulate the vehicle over a cycle and write every canonical channel."""
+        from pathlib import Path
+
+        from hevval.errors import HevvalInputError
+        from hevval.ingest import WRITERS, write
+        from hevval.sim.simulate import simulate
+
+        out = Path(output)
+        if out.suffix.lower() not in WRITERS:
+            raise HevvalInputError(out, f"unknown output type '{out.suffix or '(none)'}' "
+                                        f"(known: {', '.join(sorted(WRITERS))})")
+        res = simulate(cycle, vehicle=vehicle, soc0=soc0, mu=mu, dt=dt, rate=rate)
+        write(res.run, out)
+        if summary:
+            for line in res.summary.lines():
+                typer.echo(line)
+        typer.echo(f"wrote {out} ({len(res.run)} samples, {len(res.run.names)} channels)")
