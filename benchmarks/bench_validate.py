@@ -36,7 +36,7 @@ def main() -> None:
     args = ap.parse_args()
     py = [sys.executable, "-m", "hevval"]
     rows = [("hevval --help", py + ["--help"], 0.5)]
-    for name in ("sample.mcap", "sample.csv"):
+    for name in ("ctcbc_bench.mcap", "ctcbc_bench.csv.gz"):
         p = ROOT / "datasets" / "bench" / name
         if p.exists():
             rows.append((f"hevval validate {name}", py + ["validate", str(p), "-q"], 2.0))

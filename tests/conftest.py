@@ -10,7 +10,8 @@ sys.path.insert(0, os.path.dirname(__file__))
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "tests" / "data"
-SAMPLE_CSV = ROOT / "datasets" / "bench" / "sample.csv"
+SAMPLE = ROOT / "datasets" / "bench" / "ctcbc_bench.mcap"
+SAMPLE_CSV = ROOT / "datasets" / "bench" / "ctcbc_bench.csv.gz"
 
 
 @pytest.fixture(scope="session")
@@ -24,7 +25,7 @@ def vehicle():
 def sample_run():
     from hevval import ingest
 
-    return ingest.read(SAMPLE_CSV)
+    return ingest.read(SAMPLE)
 
 
 @pytest.fixture

@@ -44,13 +44,14 @@ def test_battery_checks_exact_on_model_data(vehicle):
         assert m.slope == pytest.approx(1, abs=1e-9) and m.r2 == pytest.approx(1, abs=1e-12) and m.rmse < 1e-9
 
 
-def test_validate_sample_passes_default_gates(sample_run, vehicle):
+def test_validate_bench_run_passes_default_gates(sample_run, vehicle):
     from hevval.metrics.gates import load_gates
     from hevval.validate import DEFAULT_GATES
 
     res = validate(sample_run, vehicle, load_gates(DEFAULT_GATES))
     assert all(c.status == "ok" for c in res.checks)
     assert res.passed, [g.message for g in res.failed_gates]
-    # the sample is made with these models plus noise: voltage fits to the noise level
-    assert res.check("battery_voltage").metrics.rmse < 0.5
-    assert res.check("vehicle_speed").metrics.r2 > 0.999
+    # the emulated bench is not the nominal model: voltage fits worse than SOC, as in the paper
+    m = {c.name: c.metrics for c in res.checks}
+    assert m["battery_voltage"].r2 < m["soc"].r2
+    assert m["vehicle_speed"].r2 > 0.99

@@ -126,9 +126,11 @@ def test_gzipped_logs_read_like_plain_ones(tmp_path):
 
     from conftest import SAMPLE_CSV
 
+    plain = tmp_path / "sample.csv"
+    plain.write_bytes(gzip.decompress(SAMPLE_CSV.read_bytes()))
     gz = tmp_path / "sample.csv.gz"
-    gz.write_bytes(gzip.compress(SAMPLE_CSV.read_bytes()))
-    a, b = ingest.read(SAMPLE_CSV), ingest.read(gz)
+    gz.write_bytes(gzip.compress(plain.read_bytes()))
+    a, b = ingest.read(plain), ingest.read(gz)
     for n in a.names:
         np.testing.assert_array_equal(a[n], b[n])
     assert b.meta.source == str(gz)

@@ -7,33 +7,35 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from conftest import ROOT, SAMPLE_CSV
+from conftest import ROOT, SAMPLE, SAMPLE_CSV
 
 
 def test_validate_sample_exit_0_with_json_and_traces(cli, tmp_path):
-    code, out, err = cli("validate", SAMPLE_CSV, "--json", tmp_path / "o.json", "--traces", tmp_path / "t.parquet")
+    code, out, err = cli("validate", SAMPLE, "--json", tmp_path / "o.json", "--traces", tmp_path / "t.parquet")
     assert code == 0, err
     assert "battery_voltage" in out and "all 16 gates passed" in out
     doc = json.loads((tmp_path / "o.json").read_text())
-    assert doc["passed"] is True and doc["input"]["sha256"] == __import__("hevval.run").run.file_sha256(SAMPLE_CSV)
+    assert doc["passed"] is True and doc["input"]["sha256"] == __import__("hevval.run").run.file_sha256(SAMPLE)
     assert doc["hevval_version"] and doc["vehicle"]["name"] == "reference_bus"
     assert {c["name"] for c in doc["checks"]} == {"battery_voltage", "battery_current", "soc", "fuel_rate",
                                                   "amt_torque", "vehicle_speed"}
     tr = pd.read_parquet(tmp_path / "t.parquet")
-    assert len(tr) == 26261 and "soc.simulation" in tr and "soc.experiment" in tr
-    sample = pd.read_csv(SAMPLE_CSV)
-    np.testing.assert_array_equal(tr["soc.experiment"], sample["battery.soc"])
+    from hevval import ingest
+
+    run = ingest.read(SAMPLE)
+    assert len(tr) == len(run) > 26000 and "soc.simulation" in tr and "soc.experiment" in tr
+    np.testing.assert_array_equal(tr["soc.experiment"], run["battery.soc"])
 
 
 def test_failing_gate_exit_1(cli, tmp_path):
     g = tmp_path / "g.toml"
     g.write_text('[battery_voltage]\nrmse = { max = 0.01 }\n')
-    code, out, err = cli("validate", SAMPLE_CSV, "--gates", g)
+    code, out, err = cli("validate", SAMPLE, "--gates", g)
     assert code == 1 and "battery_voltage" in out and "rmse" in out
 
 
 def test_skipped_check_fails_its_gates_unless_ignored(cli, tmp_path):
-    df = pd.read_csv(SAMPLE_CSV).drop(columns=["battery.voltage"])
+    df = pd.read_csv(SAMPLE_CSV).drop(columns=["battery.voltage"])  # the bench run's CSV copy
     p = tmp_path / "run.csv"
     df.to_csv(p, index=False)
     g = tmp_path / "g.toml"

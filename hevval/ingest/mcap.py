@@ -302,11 +302,30 @@ def write(run: Run, path: str | os.PathLike, *, compression: str | None = "zstd"
     summary : write the summary section (repeated schemas/channels,
         statistics, chunk and metadata indexes, summary offsets).
 
-    Log and publish times are ``round(start_time * 1e9) + round(t * 1e9)`` [ns],
-    with ``start_time = 0`` when the run has none; floats are stored in their
-    shortest exact decimal form, so they read back bit for bit.  NaN and
-    infinite values have no JSON form: they are written as null, which the
-    reader treats as no sample.
+    One message per topic and sample, all of the topic's channels as fields
+    (see :func:`write_streams` for times and number formats).
+    """
+    topics = _topics_of(run)
+    streams = [(topic, run.t, {fld: run.data[name] for fld, name in fields}) for topic, fields in topics.items()]
+    write_streams(path, streams, start_time=run.meta.start_time, compression=compression, chunked=chunked,
+                  summary=summary, metadata={"hevval": {
+                      "source": run.meta.source or "",
+                      "sha256": run.meta.sha256 or "",
+                      "start_time_known": "false" if run.meta.start_time is None else "true",
+                  }})
+
+
+def write_streams(path: str | os.PathLike, streams, *, start_time: float | None = None,
+                  metadata: dict[str, dict[str, str]] | None = None, compression: str | None = "zstd",
+                  chunked: bool = True, summary: bool = True, message_index: bool = True) -> None:
+    """Write ``streams`` -- a list of ``(topic, stamps [s], {field: values})`` -- atomically.
+
+    Log and publish times are ``round(start_time * 1e9) + round(stamp * 1e9)``
+    [ns] (``start_time`` 0 when None); floats are stored in their shortest
+    exact decimal form, NaN as null (read back as no sample).  ``metadata``
+    maps MCAP metadata record names to string maps.  ``message_index=False``
+    leaves out the per-chunk message indexes (16 bytes a message, about half of
+    a compressed file of many small messages); chunk indexes and statistics stay.
     """
     import orjson
     from mcap.writer import CompressionType, IndexType, Writer
@@ -316,36 +335,48 @@ def write(run: Run, path: str | os.PathLike, *, compression: str | None = "zstd"
     comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, None: CompressionType.NONE}
     if compression not in comp:
         raise ValueError(f"compression must be 'zstd', 'lz4' or None, got {compression!r}")
-    topics = _topics_of(run)
-    base = 0 if run.meta.start_time is None else int(round(run.meta.start_time * 1e9))
-    stamps = [base + int(x) for x in np.round(np.asarray(run.t, dtype=float) * 1e9).astype(np.int64).tolist()]
+    base = 0 if start_time is None else int(round(start_time * 1e9))
+    fields_of: dict[str, list[str]] = {}
+    for topic, _stamps, cols in streams:
+        fields_of.setdefault(topic, [])
+        fields_of[topic] += [f for f in cols if f not in fields_of[topic]]
+    order = {("/" + t): i for i, t in enumerate(TOPICS)}
+    topics = sorted(fields_of, key=lambda t: (order.get(t, len(order)), t))
+
+    # one (time, channel, payload) list for all streams, sorted by time (stable: stream order breaks ties)
+    events = []
+    for k, (topic, stamps, cols) in enumerate(streams):
+        ns = base + np.round(np.asarray(stamps, dtype=float) * 1e9).astype(np.int64)
+        keys = list(cols)
+        rows = zip(*[np.asarray(cols[f], dtype=float).tolist() for f in keys])
+        payloads = [orjson.dumps({f: (None if v != v or v in (float("inf"), float("-inf")) else v)
+                                  for f, v in zip(keys, row)}) for row in rows]
+        events.append((ns, np.full(ns.size, k), topic, payloads))
+    all_ns = np.concatenate([e[0] for e in events]) if events else np.empty(0, np.int64)
+    which = np.concatenate([e[1] for e in events]) if events else np.empty(0, int)
+    index = np.concatenate([np.arange(e[0].size) for e in events]) if events else np.empty(0, int)
+    perm = np.lexsort((index, which, all_ns))
+
     with atomic_path(path) as tmp, open(tmp, "wb") as f:
         w = Writer(f, compression=comp[compression], use_chunking=chunked,
-                   index_types=IndexType.ALL if summary else IndexType.NONE,
+                   index_types=(IndexType.ALL if message_index else IndexType.ALL & ~IndexType.MESSAGE)
+                   if summary else IndexType.NONE,
                    repeat_channels=summary, repeat_schemas=summary, use_statistics=summary,
                    use_summary_offsets=summary)
         w.start(profile="", library="hevval")
-        channel_ids = {}
-        for topic, fields in topics.items():
-            schema = {"type": "object", "properties": {fld: {"type": "number"} for fld, _ in fields}}
-            sid = w.register_schema(name=topic.lstrip("/") or topic, encoding="jsonschema",
-                                    data=orjson.dumps(schema))
-            channel_ids[topic] = w.register_channel(topic=topic, message_encoding="json", schema_id=sid)
-        # Payloads per topic up front: one list of rows per topic, then the
-        # messages interleaved in time as a logger would write them.
-        payloads = {}
-        for topic, fields in topics.items():
-            keys = [fld for fld, _ in fields]
-            cols = [np.asarray(run.data[name], dtype=float).tolist() for _, name in fields]
-            payloads[topic] = [orjson.dumps(dict(zip(keys, row))) for row in zip(*cols)]
-        order = [(channel_ids[t], payloads[t]) for t in topics]
-        add = w.add_message
-        for i, ns in enumerate(stamps):
-            for cid, rows in order:
-                add(channel_id=cid, log_time=ns, data=rows[i], publish_time=ns, sequence=i)
-        w.add_metadata("hevval", {
-            "source": run.meta.source or "",
-            "sha256": run.meta.sha256 or "",
-            "start_time_known": "false" if run.meta.start_time is None else "true",
-        })
+        cid = {}
+        for topic in topics:
+            schema = {"type": "object", "title": topic,
+                      "properties": {fld: {"type": "number"} for fld in fields_of[topic]}}
+            sid = w.register_schema(name=topic.lstrip("/") or topic, encoding="jsonschema", data=orjson.dumps(schema))
+            cid[topic] = w.register_channel(topic=topic, message_encoding="json", schema_id=sid)
+        seq = dict.fromkeys(topics, 0)
+        for j in perm.tolist():
+            ns, _k, topic, payloads = events[which[j]]
+            i = index[j]
+            w.add_message(channel_id=cid[topic], log_time=int(ns[i]), data=payloads[i], publish_time=int(ns[i]),
+                          sequence=seq[topic])
+            seq[topic] += 1
+        for name, values in (metadata or {}).items():
+            w.add_metadata(name, {k: str(v) for k, v in values.items()})
         w.finish()

@@ -1,0 +1,141 @@
+"""The true plant of the emulated bench: perturbed parameters, the RC
+battery, the compliant driveline -- everything that makes a real bus differ
+from its nominal model.
+
+Parameter tolerances (:class:`Tolerances`) are half-widths; each factor is
+drawn from a normal distribution with sigma = tolerance / 2, clipped at the
+tolerance, from the seed.  They are the spreads an engineer would expect
+between a bus on the bench and its data sheet.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, replace
+
+import numpy as np
+
+from hevval.emulate.battery import RcBattery, simulate_rc
+from hevval.emulate.driveline import Driveline, compliant_torque, crank_angle
+from hevval.models.maps import Curve, Map2D
+from hevval.models.params import Vehicle
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Relative half-widths of the parameter spread."""
+
+    mass: float = 0.015  # payload and fuel level
+    road_load_a: float = 0.05  # tyre pressure and temperature
+    road_load_c: float = 0.05  # body fit, ambient air
+    fuel_map: float = 0.015  # engine-to-engine spread of fuel flow
+    full_load: float = 0.02  # engine torque
+    motor_losses: float = 0.08  # inverter/motor loss spread
+    battery_resistance: float = 0.10  # cell-to-cell and ageing
+    battery_capacity: float = 0.03
+    inertia: float = 0.10  # rotating inertias
+    clutch_capacity: float = 0.08  # friction coefficient of the facing
+
+
+@dataclass(frozen=True)
+class Imperfections:
+    """Switches for each effect of the emulated bench (all on by default)."""
+
+    perturb: bool = True  # parameters within Tolerances
+    rc_battery: bool = True  # RC branches instead of R-int
+    hysteresis: bool = True  # OCV hysteresis (with rc_battery)
+    compliance: bool = True  # torsional mode on the measured output torque
+    ripple: bool = True  # engine firing ripple on the measured output torque
+    noise: bool = True  # sensor noise
+    quantisation: bool = True  # sensor/CAN resolution
+    offsets: bool = True  # sensor offsets and gain errors
+    fuel_meter_lag: bool = True  # slow fuel flow meter
+    jitter: bool = True  # sample-time jitter of CAN frames
+    drops: bool = True  # occasional dropped CAN frames
+    clock_offset: bool = True  # constant offset between CAN logger and bench DAQ
+    tolerances: Tolerances = field(default_factory=Tolerances)
+    battery: RcBattery = field(default_factory=RcBattery)
+    driveline: Driveline = field(default_factory=Driveline)
+
+    @classmethod
+    def none(cls) -> "Imperfections":
+        """A perfect bench: the nominal plant measured exactly (at the logged rates)."""
+        flags = {k: False for k, v in asdict(cls()).items() if isinstance(v, bool)}
+        return cls(**flags)
+
+    def without(self, *names: str) -> "Imperfections":
+        return replace(self, **{n: False for n in names})
+
+
+def _factor(rng: np.random.Generator, tol: float) -> float:
+    return float(1.0 + np.clip(rng.normal(0.0, tol / 2), -tol, tol))
+
+
+def perturb_vehicle(v: Vehicle, rng: np.random.Generator, tol: Tolerances) -> tuple[Vehicle, dict]:
+    """A copy of ``v`` with each toleranced parameter scaled by a drawn factor; returns (vehicle, factors)."""
+    f = {name: _factor(rng, getattr(tol, name)) for name in (
+        "mass", "road_load_a", "road_load_c", "fuel_map", "full_load", "motor_losses",
+        "battery_resistance", "battery_capacity", "inertia", "clutch_capacity")}
+    e, m, b, c, a, body = v.engine, v.motor, v.battery, v.clutch, v.amt, v.body
+    w, tq = np.meshgrid(m.power_map.x, m.power_map.y, indexing="ij")
+    p_mech = w * tq
+    losses = m.power_map.z - p_mech
+    engine = replace(e, fuel_map=Map2D(e.fuel_map.x, e.fuel_map.y, e.fuel_map.z * f["fuel_map"]),
+                     full_load=Curve(e.full_load.x, e.full_load.y * f["full_load"]),
+                     inertia=e.inertia * f["inertia"])
+    motor = replace(m, power_map=Map2D(m.power_map.x, m.power_map.y, p_mech + losses * f["motor_losses"]),
+                    inertia=m.inertia * f["inertia"])
+    battery = replace(b, r_charge=b.r_charge * f["battery_resistance"],
+                      r_discharge=b.r_discharge * f["battery_resistance"], capacity=b.capacity * f["battery_capacity"])
+    clutch = replace(c, torque_curve=Curve(c.torque_curve.x, c.torque_curve.y * f["clutch_capacity"]))
+    amt = replace(a, input_inertia=a.input_inertia * f["inertia"])
+    body = replace(body, mass=body.mass * f["mass"], road_load_a=body.road_load_a * f["road_load_a"],
+                   road_load_c=body.road_load_c * f["road_load_c"])
+    return replace(v, engine=engine, motor=motor, battery=battery, clutch=clutch, amt=amt, body=body), f
+
+
+@dataclass(frozen=True)
+class TruePlant:
+    """What really happened on the bench, at the simulation step."""
+
+    run: object  # hevval.run.Run: every channel, true values
+    vehicle: Vehicle  # the true (perturbed) parameters
+    factors: dict  # the drawn parameter factors
+    mu_star: float
+    summary: object  # hevval.sim Summary of the true-plant run
+
+
+def true_plant(cycle, seed: int, imperfections: Imperfections = Imperfections(), vehicle=None,
+               soc0: float = 0.6, dt: float = 0.01) -> TruePlant:
+    """Run the true plant over ``cycle`` (name, path or Cycle).
+
+    The HCU is the nominal one (mu* found on the nominal vehicle, then the
+    online PI adapts), as on a real bench where the controller is calibrated
+    on the model and meets the hardware.
+    """
+    from hevval.models import amt as amt_model
+    from hevval.models.params import default_vehicle_dir, load_vehicle
+    from hevval.sim.cycles import Cycle, load_cycle
+    from hevval.sim.simulate import find_mu, setup, simulate
+
+    rng = np.random.default_rng([seed, 0])
+    nominal = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle or default_vehicle_dir())
+    cyc = cycle if isinstance(cycle, Cycle) else load_cycle(cycle)
+    truth, factors = perturb_vehicle(nominal, rng, imperfections.tolerances) if imperfections.perturb else (nominal, {})
+    mu_star, _ = find_mu(cyc, setup(nominal, soc0=soc0, dt=dt))
+    sim = simulate(cyc, truth, soc0=soc0, mu=mu_star, dt=dt)
+    run = sim.run
+    t = run.t
+    new = {}
+    if imperfections.rc_battery:
+        i, v, soc = simulate_rc(t, run["battery.power"], soc0, truth.battery, imperfections.battery,
+                                hysteresis=imperfections.hysteresis)
+        new.update({"battery.current": i, "battery.voltage": v, "battery.soc": soc, "battery.power": i * v})
+    to = run["amt.output_torque"]
+    if imperfections.compliance:
+        to = compliant_torque(t, to, imperfections.driveline)
+    new["amt.output_torque"] = to
+    new["engine.crank_angle"] = crank_angle(t, run["engine.speed"])
+    # the ripple is evaluated at the sensor's sample instants (sensors.py); keep what it needs
+    new["amt.ratio_eff"] = amt_model.output_torque(np.ones(t.size), run["amt.gear"], truth.amt)
+    run = run.with_channels(new, kinds={"engine.crank_angle": "continuous", "amt.ratio_eff": "continuous"})
+    return TruePlant(run=run, vehicle=truth, factors=factors, mu_star=mu_star, summary=sim.summary)
