@@ -140,3 +140,25 @@ def test_bad_traces_suffix_writes_nothing(cli, tmp_path):
     assert code == 2 and ".csv or .parquet" in err
     assert list(tmp_path.iterdir()) == []
 
+
+
+def test_csv_and_every_mcap_variant_give_identical_json_metrics(cli, tmp_path):
+    """One run as CSV and as MCAP (chunked zstd, chunked lz4, unchunked, no summary): same metrics, bit for bit."""
+    from hevval import ingest
+    from hevval.ingest import csv as csv_io
+    from hevval.ingest import mcap as mcap_io
+
+    run = ingest.read(SAMPLE).window(0, 300)
+    csv_io.write(run, tmp_path / "r.csv")
+    variants = {"zstd": dict(compression="zstd"), "lz4": dict(compression="lz4"),
+                "unchunked": dict(chunked=False), "nosummary": dict(summary=False)}
+    for name, kw in variants.items():
+        mcap_io.write(run, tmp_path / f"{name}.mcap", **kw)
+    docs = {}
+    for name in ["r.csv"] + [f"{v}.mcap" for v in variants]:
+        code, _, err = cli("validate", tmp_path / name, "--json", tmp_path / f"{name}.json", "-q")
+        assert code in (0, 1), err
+        doc = json.loads((tmp_path / f"{name}.json").read_text())
+        docs[name] = [c["metrics"] for c in doc["checks"]]
+    for name, metrics in docs.items():
+        assert metrics == docs["r.csv"], name
