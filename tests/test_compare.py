@@ -79,3 +79,16 @@ def test_compare_cli(cli, tmp_path):
     assert all(e["error_percent"] in (0, None) for e in doc["energy"])
     code, _, err = cli("compare", SAMPLE_CSV, SAMPLE_CSV, "-c", "nope.channel")
     assert code == 2 and "nope.channel" in err
+
+
+def test_nominal_simulation_against_the_shipped_bench_run(sample_run):
+    """Issue 4 acceptance: every Table-5 quantity within 5 %, fuel within 2 % (the paper: -1.3 %)."""
+    from hevval.sim.simulate import simulate
+
+    sim = simulate("ctcbc", mu="auto").run.resample(20.0)
+    r = compare(sim, sample_run)
+    for q in ("fuel_per_100km", "motor_generated", "battery_stored", "battery_drawn", "motor_propelling"):
+        assert abs(r.row(q).error_percent) < 5.0, (q, r.row(q))
+    assert abs(r.row("fuel_per_100km").error_percent) < 2.0
+    for f in r.fits:  # the control signals of Fig. 14 follow the bench's
+        assert f.metrics.r2 > 0.8, f.channel
