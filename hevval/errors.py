@@ -21,3 +21,19 @@ class HevvalInputError(Exception):
 
     def __str__(self) -> str:
         return f"{self.path}: {self.what}" if self.path else self.what
+
+
+def read_toml(path: str | os.PathLike, what: str) -> dict:
+    """Parse the TOML file ``path`` (a ``what``: "mapping", "gate file", ...);
+    a missing or malformed file is a :class:`HevvalInputError` naming it."""
+    import tomllib
+
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except FileNotFoundError:
+        raise HevvalInputError(path, f"{what} not found") from None
+    except IsADirectoryError:
+        raise HevvalInputError(path, f"{what} is a directory, not a file") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise HevvalInputError(path, f"not a valid TOML {what}: {e}") from None

@@ -30,7 +30,6 @@ Format-specific sections (``[mcap]``, ``[can]``, ...) are kept in
 from __future__ import annotations
 
 import os
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -38,7 +37,7 @@ import numpy as np
 
 from hevval import units
 from hevval.channels import CHANNELS, CONTINUOUS, DISCRETE, unit_of
-from hevval.errors import HevvalInputError
+from hevval.errors import HevvalInputError, read_toml
 from hevval.ingest.raw import RawLog
 from hevval.run import Signal
 
@@ -76,14 +75,7 @@ class Mapping:
 
 def load(path: str | os.PathLike) -> Mapping:
     """Read and check a mapping file; errors name the file and the offending key."""
-    path = Path(path)
-    try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise HevvalInputError(path, "mapping file not found") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise HevvalInputError(path, f"not a valid TOML mapping: {e}") from None
-    return from_dict(doc, path=str(path))
+    return from_dict(read_toml(path, "mapping file"), path=str(path))
 
 
 def from_dict(doc: dict, path: str | None = None) -> Mapping:

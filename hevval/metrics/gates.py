@@ -20,11 +20,10 @@ from __future__ import annotations
 
 import math
 import os
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from hevval.errors import HevvalInputError
+from hevval.errors import HevvalInputError, read_toml
 from hevval.metrics.fit import NAMES, FitMetrics
 
 PASS, FAIL, SKIP = "pass", "fail", "skipped"
@@ -88,12 +87,7 @@ def _bound(path, check: str, metric: str, spec) -> Bound:
 def load_gates(path: str | os.PathLike, known_checks: set[str] | None = None) -> GateSet:
     """Read a gate file; errors name the file and the offending table or key."""
     path = Path(path)
-    try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise HevvalInputError(path, "gate file not found") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise HevvalInputError(path, f"not a valid TOML gate file: {e}") from None
+    doc = read_toml(path, "gate file")
     on_skipped = doc.pop("on_skipped", FAIL)
     if on_skipped not in (FAIL, "ignore"):
         raise HevvalInputError(path, f"on_skipped must be 'fail' or 'ignore', got {on_skipped!r}")

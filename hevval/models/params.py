@@ -14,13 +14,12 @@ from __future__ import annotations
 
 import math
 import os
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from hevval.errors import HevvalInputError
+from hevval.errors import HevvalInputError, read_toml
 from hevval.models.maps import Curve, Map2D
 
 RPM = 2.0 * math.pi / 60.0
@@ -233,10 +232,7 @@ def load_vehicle(directory: str | os.PathLike) -> Vehicle:
     path = d / "vehicle.toml" if d.is_dir() else d
     if not path.exists():
         raise HevvalInputError(path, "vehicle file not found (a vehicle directory holds vehicle.toml)")
-    try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise HevvalInputError(path, f"not valid TOML: {e}") from None
+    doc = read_toml(path, "vehicle file")
 
     e = _Section(doc, "engine", path)
     csv, fl = e.table("full_load", ["speed_rpm", "max_torque_Nm", "motoring_torque_Nm"])
