@@ -1,0 +1,157 @@
+"""Rerun recording: read back with rr.chunk.RrdReader, every series with its samples and values,
+static metrics, colours, and a blueprint with one time-series view per check."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import report_results
+from hevval.report import write_outputs
+from hevval.report import rerun as rrep
+from hevval.report.sections import Plot, Section, Series, Table
+from hevval.result import OK
+
+rr = pytest.importorskip("rerun")
+
+
+def _read(path):
+    """entity path -> {"series": (t [s], values), "static": {component: value}} from the recording store."""
+    reader = rr.chunk.RrdReader(str(path))
+    out: dict[str, dict] = {}
+    for ch in reader.stream():
+        rb = ch.to_record_batch()
+        ent = out.setdefault(ch.entity_path, {"t": [], "v": [], "static": {}})
+        if ch.is_static:
+            for f in rb.schema:
+                if f.name != "rerun.controls.RowId":
+                    v = rb.column(f.name).to_pylist()[0]
+                    ent["static"][f.name] = v[0] if isinstance(v, list) and len(v) == 1 else v
+        elif "Scalars:scalars" in rb.schema.names:
+            ent["t"].append(rb.column(rrep.TIMELINE).cast("int64").to_numpy() / 1e9)
+            ent["v"].append(np.concatenate(rb.column("Scalars:scalars").to_pylist()))
+    for ent in out.values():
+        if ent["t"]:
+            order = np.argsort(np.concatenate(ent["t"]), kind="stable")
+            ent["t"] = np.concatenate(ent["t"])[order]
+            ent["v"] = np.concatenate(ent["v"])[order]
+    return reader, out
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory):
+    result = report_results.mixed_result()
+    path = tmp_path_factory.mktemp("rrd") / "report.rrd"
+    sections = [Section("compare", "Control signals", text="sections as hevval compare passes them",
+                        tables=(Table("energy", ("quantity", "bench", "sim"), (("fuel [kg]", 1.5, 1.45),)),),
+                        plots=(Plot("torque_cmd", "engine torque command", "engine torque", "N m", result.t,
+                                    (Series("bench", result.run["engine.torque"], "experiment"),
+                                     Series("simulation", 0.5 * result.run["engine.torque"], "simulation"))),))]
+    rrep.write(result, path, sections=sections)
+    reader, ents = _read(path)
+    return result, path, reader, ents
+
+
+def test_every_check_has_experiment_simulation_and_residual(recording):
+    result, _, _, ents = recording
+    n = result.t.size
+    ran = [c for c in result.checks if c.status == OK]
+    assert len(ran) == 5
+    for c in ran:
+        for role, values in (("experiment", c.experiment), ("simulation", c.simulation), ("residual", c.residual)):
+            ent = ents[f"/checks/{c.name}/{role}"]
+            assert ent["v"].size == n, (c.name, role)
+            np.testing.assert_array_equal(ent["v"], values)
+            np.testing.assert_allclose(ent["t"], result.t, atol=1e-9)
+    skipped = [c for c in result.checks if c.status != OK]
+    for c in skipped:
+        assert f"/checks/{c.name}/experiment" not in ents
+        assert c.reason in ents[f"/checks/{c.name}/metrics"]["static"]["TextDocument:text"]
+
+
+def test_metrics_are_static_text_and_values(recording):
+    result, _, _, ents = recording
+    c = result.check("amt_torque")
+    st = ents["/checks/amt_torque/metrics"]["static"]
+    assert st["TextDocument:media_type"] == "text/markdown"
+    assert f"{c.metrics.r2:.6g}" in st["TextDocument:text"] and "fail" in st["TextDocument:text"]
+    assert st["r2"] == pytest.approx(c.metrics.r2) and st["slope"] == pytest.approx(c.metrics.slope)
+    summary = ents["/report/summary"]["static"]["TextDocument:text"]
+    assert result.sha256 in summary and "FAIL" in summary and "| amt_torque |" in summary
+    props = ents["/__properties/hevval"]["static"]
+    assert props["sha256"] == result.sha256 and props["passed"] is False
+
+
+def test_consistent_colours(recording):
+    result, _, _, ents = recording
+    colours = {role: {ents[f"/checks/{c.name}/{role}"]["static"]["SeriesLines:colors"]
+                      for c in result.checks if c.status == OK} for role in ("experiment", "simulation")}
+    assert len(colours["experiment"]) == 1 and len(colours["simulation"]) == 1
+    assert colours["experiment"] != colours["simulation"]
+    # the same colours as the HTML report
+    from hevval.report import html
+
+    rgba = colours["experiment"].pop()
+    assert "#%02x%02x%02x" % (rgba >> 24, (rgba >> 16) & 255, (rgba >> 8) & 255) == html.COLOURS["experiment"]
+
+
+def test_drivability_states_and_sections(recording):
+    result, _, _, ents = recording
+    d = result.extras["drivability"]
+    for name, values in (("speed", d.speed), ("acceleration", d.acceleration), ("jerk", d.jerk)):
+        np.testing.assert_array_equal(ents[f"/drivability/{name}"]["v"], values)
+    np.testing.assert_array_equal(ents["/drivability/limits/jerk_upper"]["v"], [1.5, 1.5])
+    assert "-3 dB at 4 Hz" in ents["/drivability/summary"]["static"]["TextDocument:text"]
+    np.testing.assert_array_equal(ents["/states/amt.gear"]["v"], result.run["amt.gear"])
+    np.testing.assert_array_equal(ents["/states/clutch.state"]["v"], result.run["clutch.state"])
+    np.testing.assert_array_equal(ents["/sections/compare/torque_cmd/simulation"]["v"],
+                                  0.5 * result.run["engine.torque"])
+    assert "| fuel [kg] | 1.5 | 1.45 |" in ents["/sections/compare/tables"]["static"]["TextDocument:text"]
+
+
+def test_blueprint_has_one_time_series_view_per_check(recording):
+    result, _, reader, _ = recording
+    (bp,) = reader.blueprints()
+    views, contents = {}, {}
+    for ch in reader.stream(store=bp):
+        rb = ch.to_record_batch()
+        path = ch.entity_path
+        if "ViewBlueprint:class_identifier" in rb.schema.names:
+            views[path] = (rb.column("ViewBlueprint:class_identifier").to_pylist()[0][0],
+                           rb.column("ViewBlueprint:space_origin").to_pylist()[0][0])
+        if "ViewContents:query" in rb.schema.names:
+            contents[path.rsplit("/", 1)[0]] = rb.column("ViewContents:query").to_pylist()[0]
+    for c in result.checks:
+        if c.status != OK:
+            continue
+        match = [p for p, (kind, origin) in views.items() if kind == "TimeSeries" and origin == f"/checks/{c.name}"]
+        assert len(match) == 1, c.name
+        assert sorted(contents[match[0]]) == [f"/checks/{c.name}/experiment", f"/checks/{c.name}/simulation"]
+    assert any(kind == "TextDocument" and origin == "/report/summary" for kind, origin in views.values())
+
+
+def test_series_are_sent_as_columns(tmp_path, monkeypatch):
+    calls = {"log": 0, "send_columns": 0}
+    for name in calls:
+        original = getattr(rr.RecordingStream, name)
+
+        def spy(self, *a, _name=name, _orig=original, **kw):
+            calls[_name] += 1
+            return _orig(self, *a, **kw)
+
+        monkeypatch.setattr(rr.RecordingStream, name, spy)
+    result = report_results.sample_result()
+    write_outputs(result, rerun=tmp_path / "r.rrd")
+    n_series = 3 * sum(c.status == OK for c in result.checks) + 3 + 4 + sum(
+        n in result.run for n in rrep.STATE_CHANNELS)
+    assert calls["send_columns"] == n_series
+    # static styles, documents and properties only, never one call per sample
+    assert result.t.size > 20000 and calls["log"] < 200
+
+
+def test_suffix_is_checked(tmp_path):
+    from hevval.errors import HevvalInputError
+
+    with pytest.raises(HevvalInputError):
+        write_outputs(report_results.sample_result(), rerun=tmp_path / "r.mcap")
+    assert list(tmp_path.iterdir()) == []
