@@ -105,3 +105,32 @@ def test_provenance_in_properties(tmp_path):
     assert props["hevval_version"] == result.hevval_version and props["vehicle"] == result.vehicle_name
     assert suite.failures == 0 and suite.errors == 0 and suite.skipped == 0
     assert suite.name == f"hevval validate {result.source}"
+
+
+def test_cli_writes_every_report_and_keeps_exit_codes(tmp_path):
+    from junitparser import JUnitXml
+    from typer.testing import CliRunner
+
+    from hevval.cli import app
+
+    gates = tmp_path / "strict.toml"
+    gates.write_text(report_results.MIXED_GATES)
+    out = {k: tmp_path / f"report.{k}" for k in ("html", "rrd", "xml")}
+    args = ["validate", str(report_results.SAMPLE), "-q", "--gates", str(gates),
+            "--html", str(out["html"]), "--rrd", str(out["rrd"]), "--junit", str(out["xml"])]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 1, res.output  # a gate failed: exit 1, reports still written
+    suite = next(iter(JUnitXml.fromfile(str(out["xml"]))))
+    assert suite.failures == 2 and suite.tests == 6 + 8
+    assert out["html"].stat().st_size > 1_000_000 and out["rrd"].stat().st_size > 1_000_000
+
+    res = CliRunner().invoke(app, ["validate", str(report_results.SAMPLE), "-q", "--junit", str(tmp_path / "ok.xml")])
+    assert res.exit_code == 0 and next(iter(JUnitXml.fromfile(str(tmp_path / "ok.xml")))).failures == 0
+
+    bad = tmp_path / "missing.csv"
+    res = CliRunner().invoke(app, ["validate", str(bad), "--junit", str(tmp_path / "bad.xml")])
+    assert res.exit_code == 2 and not (tmp_path / "bad.xml").exists()
+    # a wrong suffix is refused before anything is written
+    res = CliRunner().invoke(app, ["validate", str(report_results.SAMPLE), "-q", "--junit", str(tmp_path / "j.xml"),
+                                   "--html", str(tmp_path / "r.pdf")])
+    assert res.exit_code == 2 and not (tmp_path / "j.xml").exists()

@@ -24,6 +24,9 @@ def validate(
     rate: float = typer.Option(20.0, "--rate", help="Common time base [Hz]."),
     json_out: Optional[Path] = typer.Option(None, "--json", help="Write all metrics and verdicts as JSON."),
     traces: Optional[Path] = typer.Option(None, "--traces", help="Write aligned series (.csv or .parquet)."),
+    html: Optional[Path] = typer.Option(None, "--html", help="Write a self-contained HTML report (opens offline)."),
+    rrd: Optional[Path] = typer.Option(None, "--rrd", help="Write a Rerun recording (.rrd; open with `rerun FILE`)."),
+    junit: Optional[Path] = typer.Option(None, "--junit", help="Write JUnit XML: one test case per check and gate."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No table on the terminal."),
     verbose: bool = typer.Option(False, "--verbose", "-v", help="Also list each check's inputs and equations."),
 ) -> None:
@@ -33,7 +36,7 @@ def validate(
     result = validate_file(run, mapping=mapping, dbc=dbc or None, vehicle_dir=vehicle, gates_path=gates, rate=rate)
     from hevval.report import write_outputs
 
-    write_outputs(result, json=json_out, traces=traces)
+    write_outputs(result, json=json_out, traces=traces, html=html, rerun=rrd, junit=junit)
     if not quiet:
         from hevval.report import terminal
 
