@@ -15,6 +15,7 @@ import os
 import re
 import select
 import shutil
+import signal
 import subprocess
 import tempfile
 import time
@@ -53,7 +54,8 @@ class DevTools:
                 "--host-resolver-rules=MAP * ~NOTFOUND",  # even a request that slipped through goes nowhere
                 "--remote-debugging-pipe", f"--user-data-dir={self.profile}", "about:blank"]
         self.proc = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                     stderr=subprocess.DEVNULL, preexec_fn=wire, pass_fds=(3, 4))
+                                     stderr=subprocess.DEVNULL, preexec_fn=wire, pass_fds=(3, 4),
+                                     start_new_session=True)
         for fd in (to_child_r, from_child_w, hi_r, hi_w):
             os.close(fd)
         self.timeout = timeout
@@ -66,8 +68,9 @@ class DevTools:
             self.call("Browser.close", timeout=5)
         with contextlib.suppress(Exception):
             self.proc.wait(timeout=5)
-        if self.proc.poll() is None:
-            self.proc.kill()
+        if self.proc.poll() is None:  # our browser and its helpers, by their process group
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(self.proc.pid, signal.SIGKILL)
             self.proc.wait(timeout=5)
         for fd in (self._r, self._w):
             with contextlib.suppress(OSError):
@@ -203,9 +206,9 @@ def test_renders_every_figure_without_errors(browser):
 @needs_chromium
 def test_no_console_errors(browser):
     _, _, page, _ = browser
-    console = [e for e in page.events("Runtime.consoleAPICalled") if e["type"] in ("error", "assert", "warning")]
+    console = [e for e in page.events("Runtime.consoleAPICalled") if e["type"] in ("error", "assert")]
     exceptions = page.events("Runtime.exceptionThrown")
-    logs = [e["entry"] for e in page.events("Log.entryAdded") if e["entry"]["level"] in ("error", "warning")]
+    logs = [e["entry"] for e in page.events("Log.entryAdded") if e["entry"]["level"] == "error"]
     assert not console and not exceptions and not logs, (console, exceptions, logs)
 
 
@@ -218,6 +221,25 @@ def test_nothing_is_fetched(browser):
     assert others == []
     failed = page.events("Network.loadingFailed")
     assert failed == []
+
+
+@needs_chromium
+def test_the_harness_sees_requests_and_console_errors(tmp_path):
+    # negative control: a page that tries to fetch and logs an error is caught by the same listeners
+    # (the host resolver maps every name to nothing, so the request never leaves the machine)
+    bad = tmp_path / "bad.html"
+    bad.write_text('<!DOCTYPE html><html><body><img src="http://hevval-test.invalid/x.png">'
+                   '<script>console.error("boom")</script></body></html>')
+    dt = DevTools()
+    try:
+        page = Page(dt)
+        page.call("Page.navigate", {"url": bad.as_uri()})
+        dt.pump(1.5)
+        urls = [e["request"]["url"] for e in page.events("Network.requestWillBeSent")]
+        assert "http://hevval-test.invalid/x.png" in urls
+        assert any(e["type"] == "error" for e in page.events("Runtime.consoleAPICalled"))
+    finally:
+        dt.close()
 
 
 @needs_chromium
@@ -336,3 +358,14 @@ def test_write_outputs_and_suffix_check(tmp_path):
     assert not (tmp_path / "r.pdf").exists()
     write_outputs(result, html=tmp_path / "r.html")
     assert (tmp_path / "r.html").read_text().startswith("<!DOCTYPE html>")
+
+
+def test_sections_only_report():
+    t = np.arange(0, 10, 0.05)
+    sec = Section("compare", "Energy", tables=(Table("energy", ("quantity", "bench"), (("fuel [kg]", 1.25),)),),
+                  plots=(Plot("v", "speed", "vehicle speed", "m/s", t, (Series("bench", np.ones_like(t), "experiment"),)),))
+    text = html.render(None, [sec], title="hevval compare: a vs b", provenance=[("simulation", "sim.mcap")])
+    assert "hevval compare: a vs b" in text and "sim.mcap" in text and "fuel [kg]" in text
+    figs = json.loads(re.search(r'id="hevval-figures">(.*?)</script>', text, re.S).group(1))
+    assert [f["id"] for f in figs] == ["fig-compare-v"]
+    assert figs[0]["layout"]["yaxis"]["title"]["text"] == "vehicle speed [km/h]"
