@@ -14,9 +14,9 @@ from typer.testing import CliRunner
 from hevval.cli import app
 from hevval.drivability import drivability_of_run
 from hevval.errors import HevvalInputError
-from hevval.metrics.drivability import ACCEL, JERK, drivability, zero_phase_lowpass
+from hevval.metrics.drivability import ACCEL, JERK, drivability
 from hevval.run import Run, RunMeta
-from hevval import signal
+from hevval.signal import lowpass
 
 RATE = 20.0
 
@@ -40,7 +40,7 @@ def _gains_db(lowpass, cutoff, order):
 
 @pytest.mark.parametrize("cutoff,order", [(4.0, 4), (2.0, 2), (1.0, 6), (6.0, 4), (3.0, 8)])
 def test_zero_phase_filter_is_minus_3_db_at_the_cutoff(cutoff, order):
-    gain_db = _gains_db(zero_phase_lowpass, cutoff, order)
+    gain_db = _gains_db(lowpass, cutoff, order)
     assert gain_db[cutoff] == pytest.approx(-3.0103, abs=0.01)  # |H| = 1/sqrt(2)
     assert gain_db[0.5 * cutoff] > -0.5 and gain_db[1.5 * cutoff] < -4.0
 
@@ -61,17 +61,11 @@ def test_frequency_response_of_the_forward_backward_filter():
     n = 1 << 14
     x = np.zeros(n)
     x[n // 2] = 1.0
-    h = zero_phase_lowpass(x, RATE, 4.0, 4)
+    h = lowpass(x, RATE, 4.0, 4)
     freqs = np.fft.rfftfreq(n, 1 / RATE)
     mag = np.abs(np.fft.rfft(h))
     assert np.interp(4.0, freqs, mag) == pytest.approx(1 / math.sqrt(2), abs=2e-3)
     assert mag[0] == pytest.approx(1.0, abs=1e-9)
-
-
-@pytest.mark.xfail(strict=True, reason="hevval.signal.lowpass corrects the analog cutoff, which the bilinear "
-                                       "transform warps: -2.3 dB at 4 Hz (fix proposed for hevval/signal.py)")
-def test_signal_lowpass_is_minus_3_db_at_the_cutoff():
-    assert _gains_db(signal.lowpass, 4.0, 4)[4.0] == pytest.approx(-3.0103, abs=0.01)
 
 
 def test_constant_acceleration_ramp_gives_that_acceleration_and_zero_jerk():

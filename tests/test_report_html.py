@@ -325,7 +325,8 @@ def test_header_gates_and_table(report):
     rows = doc.xpath("//section[@id='table3']//tbody/tr")
     assert [r.xpath("td[1]")[0].text_content() for r in rows] == [c.name for c in result.checks]
     amt = next(r for r in rows if r.xpath("td[1]")[0].text_content() == "amt_torque")
-    assert "0.8962" in amt.text_content() and "FAIL" in amt.text_content()
+    r2 = result.check("amt_torque").metrics.r2
+    assert f"{r2:.4g}" in amt.text_content() and "FAIL r2, sdfe" in amt.text_content()
     for c in result.checks:
         assert doc.xpath(f"//section[@id='check-{c.name}']")
 

@@ -69,7 +69,8 @@ def test_one_case_per_check_and_gate_with_metric_bound_and_value(tmp_path):
         assert len(res) == 1 and isinstance(res[0], Failure) and res[0].type == "GateFailure"
         assert res[0].message == g.message
     amt = cases["amt_torque.r2"].result[0].message
-    assert amt.startswith("r2 = 0.896") and "gate r2 >= 0.95" in amt  # metric, value and bound
+    r2 = result.check("amt_torque").metrics.r2
+    assert r2 < 0.95 and amt == f"r2 = {r2:.6g}, gate r2 >= 0.95"  # metric, value and bound
     for g in result.gates:
         if g.status == PASS:
             assert cases[f"{g.check}.{g.metric}"].is_passed

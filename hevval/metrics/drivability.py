@@ -2,7 +2,7 @@
 
 The method is the paper's: the vehicle speed is put on a uniform grid at
 ``rate`` (20 Hz), low-passed with a zero-phase Butterworth filter
-(:func:`zero_phase_lowpass`, -3 dB at ``cutoff``, 4 Hz by default) and
+(:func:`hevval.signal.lowpass`, -3 dB at ``cutoff``, 4 Hz by default) and
 differentiated by central differences for the acceleration [m/s^2]; the
 filtered acceleration is differentiated again for the jerk [m/s^3].
 
@@ -22,6 +22,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from hevval.signal import lowpass
 
 PERCENTILES = (1, 5, 50, 95, 99)
 ACCEL, JERK = "acceleration", "jerk"
@@ -103,39 +105,6 @@ class Drivability:
         return d
 
 
-def zero_phase_design_cutoff(cutoff: float, order: int, rate: float) -> float:
-    """Design frequency [Hz] of the digital Butterworth whose forward-backward
-    response is -3 dB (|H|^2 = 1/sqrt(2)) at ``cutoff`` [Hz].
-
-    ``scipy.signal.butter`` designs through the bilinear transform, whose
-    magnitude is 1/sqrt(1 + (tan(pi f/fs) / tan(pi fd/fs))^(2 order)); the
-    correction for the squared (zero-phase) response therefore acts on the
-    pre-warped frequency tan(pi f/fs), not on f itself.
-    """
-    k = (math.sqrt(2.0) - 1.0) ** (-1.0 / (2 * order))
-    return rate / math.pi * math.atan(math.tan(math.pi * cutoff / rate) * k)
-
-
-def zero_phase_lowpass(x, rate: float, cutoff: float, order: int = 4) -> np.ndarray:
-    """Zero-phase Butterworth low-pass of ``x`` at ``rate`` [Hz], -3 dB at ``cutoff`` [Hz].
-
-    Same filter and edge padding as :func:`hevval.signal.lowpass`, but with the
-    design frequency of :func:`zero_phase_design_cutoff`: ``signal.lowpass``
-    applies the analog correction ``cutoff / (sqrt(2) - 1)^(1/(2 order))`` to
-    the digital design, which the bilinear transform warps, so at 20 Hz its
-    4 Hz filter is -2.3 dB at 4 Hz (and -3 dB near 4.4 Hz).  Once
-    ``hevval.signal`` designs this way, this function can become ``lowpass``.
-    """
-    from scipy.signal import butter, sosfiltfilt
-
-    x = np.asarray(x, dtype=float)
-    if not 0 < cutoff < rate / 2:
-        raise ValueError(f"cutoff {cutoff} Hz must lie between 0 and the Nyquist frequency {rate / 2:g} Hz")
-    sos = butter(order, zero_phase_design_cutoff(cutoff, order, rate), btype="low", fs=rate, output="sos")
-    padlen = min(3 * (2 * len(sos) + 1), x.size - 1)
-    return sosfiltfilt(sos, x, padlen=padlen)
-
-
 def _uniform(t: np.ndarray, rate: float) -> np.ndarray:
     n = int(math.floor((t[-1] - t[0]) * rate + 1e-6)) + 1
     return t[0] + np.arange(n) / rate
@@ -210,7 +179,7 @@ def drivability(t, speed, *, rate: float = 20.0, cutoff: float = 4.0, order: int
     v_grid = np.interp(grid, t, v)
     shift = _hold(t, shift_active, grid, "shift_active")
     clutch = _hold(t, clutch_active, grid, "clutch_active")
-    v_f = zero_phase_lowpass(v_grid, rate, cutoff, order)
+    v_f = lowpass(v_grid, rate, cutoff, order)
     dt = 1.0 / rate
     a = np.gradient(v_f, dt)
     j = np.gradient(a, dt)
