@@ -66,3 +66,15 @@ def mixed_result(on_skipped: str = "fail"):
     run = replace(run, data={k: v for k, v in run.data.items() if k != "engine.fuel_rate"},
                   kinds={k: v for k, v in run.kinds.items() if k != "engine.fuel_rate"})
     return _validate(run, MIXED_GATES.replace('"fail"', f'"{on_skipped}"'), "mixed.toml")
+
+
+@functools.lru_cache(maxsize=None)
+def compare_result():
+    """The sample run (as A, "simulation") against a copy with a throttle 10 % high and a motor
+    torque command 20 N m low (as B, the reference)."""
+    from hevval.compare import compare
+
+    b = sample_run()
+    a = b.with_channels({"engine.throttle": 1.1 * b["engine.throttle"],
+                         "motor.torque_cmd": b["motor.torque_cmd"] - 20.0})
+    return compare(a, b)

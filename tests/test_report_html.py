@@ -370,3 +370,26 @@ def test_sections_only_report():
     figs = json.loads(re.search(r'id="hevval-figures">(.*?)</script>', text, re.S).group(1))
     assert [f["id"] for f in figs] == ["fig-compare-v"]
     assert figs[0]["layout"]["yaxis"]["title"]["text"] == "vehicle speed [km/h]"
+
+
+def test_compare_result_becomes_energy_table_and_control_overlays(tmp_path):
+    from lxml import html as lh
+
+    r = report_results.compare_result()
+    out = tmp_path / "compare.html"
+    write_outputs(r, html=out)
+    text = out.read_text()
+    doc = lh.fromstring(text.encode())
+    assert doc.xpath("//h1")[0].text_content().startswith("hevval compare: ")
+    assert r.sha256_a in text and r.sha256_b in text
+    energy = doc.xpath("//section[@id='section-energy']//tbody/tr")
+    assert [row.xpath("td[1]")[0].text_content() for row in energy] == [e.description for e in r.energy]
+    figs = {f["id"]: f for f in json.loads(re.search(r'id="hevval-figures">(.*?)</script>', text, re.S).group(1))}
+    for fit in r.fits:
+        f = figs[f"fig-control-{fit.channel}"]
+        assert [t["name"] for t in f["data"]] == ["B (reference)", "A (under test)"]
+    assert figs["fig-control-engine.throttle"]["layout"]["yaxis"]["title"]["text"] == "engine.throttle [%]"
+    assert figs["fig-control-amt.gear_cmd"]["data"][0]["line"]["shape"] == "hv"  # a discrete signal as steps
+    data = json.loads(re.search(r'id="hevval-data">(.*?)</script>', text, re.S).group(1))
+    a = np.frombuffer(base64.b64decode(data["x/control/engine.throttle/A_under_test"]["b64"]), dtype="<f4")
+    np.testing.assert_allclose(a, 100 * r.fits[1].a, rtol=1e-6)

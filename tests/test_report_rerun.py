@@ -155,3 +155,16 @@ def test_suffix_is_checked(tmp_path):
     with pytest.raises(HevvalInputError):
         write_outputs(report_results.sample_result(), rerun=tmp_path / "r.mcap")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_compare_result_as_sections(tmp_path):
+    r = report_results.compare_result()
+    path = tmp_path / "compare.rrd"
+    write_outputs(r, rerun=path)
+    _, ents = _read(path)
+    for fit in r.fits:
+        np.testing.assert_array_equal(ents[f"/sections/control/{fit.channel}/B_reference"]["v"], fit.b)
+        np.testing.assert_array_equal(ents[f"/sections/control/{fit.channel}/A_under_test"]["v"], fit.a)
+    tables = ents["/sections/energy/tables"]["static"]["TextDocument:text"]
+    assert all(e.description in tables for e in r.energy)
+    assert r.sha256_b in ents["/report/summary"]["static"]["TextDocument:text"]

@@ -27,7 +27,8 @@ from pathlib import Path
 import numpy as np
 
 from hevval.metrics.gates import FAIL, PASS, SKIP
-from hevval.report.sections import EXPERIMENT, RESIDUAL, SIMULATION, Plot, Section, Table, slug
+from hevval.report.sections import (EXPERIMENT, RESIDUAL, SIMULATION, Plot, Section, Table, compare_sections,
+                                    is_compare_result, slug)
 from hevval.result import OK, ValidationResult
 from hevval.units import from_si, to_si
 
@@ -499,8 +500,17 @@ def render(result: ValidationResult | None, sections: tuple[Section, ...] | list
     energy table and control-signal overlays of ``hevval compare``), drawn
     after the checks and the drivability figure; ``provenance`` adds
     ``(label, value)`` rows to the header.  ``result`` may be None for a
-    report made of sections only.
+    report made of sections only, or a comparison (``hevval compare``), whose
+    energy table and control-signal overlays become sections.
     """
+    if is_compare_result(result):
+        c_title, c_prov, c_sections = compare_sections(result)
+        title = title or c_title
+        provenance = c_prov + list(provenance or [])
+        sections = c_sections + list(sections)
+        result = None
+    from hevval import __version__ as hevval_version
+
     page = _Page()
     if title is None:
         name = Path(result.source).name if result is not None and result.source else ""
@@ -522,7 +532,7 @@ def render(result: ValidationResult | None, sections: tuple[Section, ...] | list
         body.append(_extra_section(page, sec))
         nav.append((f"section-{slug(sec.key)}", sec.title))
     nav_html = "<nav>" + "".join(f'<a href="#{_e(i)}">{_e(t)}</a>' for i, t in nav) + "</nav>"
-    version = result.hevval_version if result is not None else ""
+    version = result.hevval_version if result is not None else hevval_version
     body.insert(1, nav_html)
     return "".join([
         "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">",

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from hevval.metrics.gates import FAIL, PASS, SKIP
-from hevval.report.sections import EXPERIMENT, RESIDUAL, SIMULATION, Section, slug
+from hevval.report.sections import EXPERIMENT, RESIDUAL, SIMULATION, compare_sections, is_compare_result, slug
 from hevval.result import OK, ValidationResult
 
 TIMELINE = "time"
@@ -248,12 +248,20 @@ def write(result: ValidationResult | None, path: str | os.PathLike, sections=(),
     from hevval.atomic import atomic_path
 
     check_path(path)
+    provenance = None
+    if is_compare_result(result):  # hevval compare: its tables and overlays as sections
+        c_title, provenance, c_sections = compare_sections(result)
+        recording_name = recording_name or c_title
+        sections = c_sections + list(sections)
+        result = None
     views: dict[str, list] = {"checks": [], "residuals": [], "drivability": []}
     texts = []
     if result is not None:
         texts = [("report/summary", "summary")] + [(f"checks/{slug(c.name)}/metrics", c.name) for c in result.checks]
         if result.extras.get("drivability") is not None:
             texts.append(("drivability/summary", "drivability"))
+    if provenance:
+        texts.append(("report/summary", "summary"))
     texts += [(f"sections/{slug(s.key)}/tables", s.title) for s in sections if s.text or s.tables]
     rec = rr.RecordingStream("hevval", send_properties=True)
     with atomic_path(path) as tmp:
@@ -267,6 +275,9 @@ def write(result: ValidationResult | None, path: str | os.PathLike, sections=(),
                     input=str(result.source), sha256=str(result.sha256), hevval_version=result.hevval_version,
                     vehicle=result.vehicle_name, created=result.created, passed=result.passed))
                 _log_result(rec, result, views)
+            if provenance:
+                _markdown(rec, "report/summary", "\n".join(
+                    [f"# {recording_name}", ""] + [f"* {k}: `{v}`" for k, v in provenance]) + "\n")
             _log_sections(rec, sections, views)
             # the layout depends on what was logged, so it goes last (as the default blueprint)
             rec.send_blueprint(blueprint(views, texts), make_active=True, make_default=True)

@@ -68,3 +68,44 @@ _SAFE = re.compile(r"[^A-Za-z0-9_.-]+")
 def slug(name: str) -> str:
     """``name`` made safe for an HTML id and a Rerun entity path part."""
     return _SAFE.sub("_", name).strip("_") or "x"
+
+
+def _name(path) -> str:
+    from pathlib import Path
+
+    return Path(path).name if path else "?"
+
+
+def is_compare_result(result) -> bool:
+    """True for a :class:`hevval.compare.CompareResult` (duck-typed: no import of the compare module)."""
+    return result is not None and all(hasattr(result, k) for k in ("energy", "fits", "source_a", "source_b"))
+
+
+def compare_sections(r) -> tuple[str, list[tuple[str, str]], list[Section]]:
+    """Title, provenance rows and sections of a comparison (``hevval compare``): the
+    Table-5-like energy table, the control-signal fit table and their overlays (Fig. 14).
+    Run B is the reference (drawn as the experiment), run A the run under test."""
+    from hevval.channels import DISCRETE, kind_of
+
+    dur = float(r.t[-1] - r.t[0]) if len(r.t) else 0.0
+    title = f"hevval compare: {_name(r.source_a)} against {_name(r.source_b)}"
+    provenance = [("run A (under test)", r.source_a), ("SHA-256 of A", r.sha256_a),
+                  ("run B (reference)", r.source_b), ("SHA-256 of B", r.sha256_b),
+                  ("hevval version", r.hevval_version), ("date (UTC)", r.created),
+                  ("time base", f"{r.rate:g} Hz, {dur:.1f} s after alignment, {len(r.t)} samples"),
+                  ("lag of B behind A", f"{r.lag_s:+.3f} s (on {r.lag_channel or 'no common speed channel'})"),
+                  ("fuel density", f"{r.energy_a.fuel_density:g} kg/m³")]
+    energy = Table("Energy statistics (as Table 5)", ("quantity", "unit", "A", "B (reference)", "error %"),
+                   tuple((e.description, e.unit, e.a, e.b, e.error_percent) for e in r.energy),
+                   note="error = (A − B) / B; totals over each whole run, before alignment")
+    fits = Table("Control signals: A against B", ("channel", "unit", "n", "slope a", "offset b", "R²", "SDFE",
+                                                  "RMSE", "FIT %", "lag s"),
+                 tuple((f.channel, f.unit or "-", f.metrics.n, f.metrics.slope, f.metrics.offset, f.metrics.r2,
+                        f.metrics.sdfe, f.metrics.rmse, f.metrics.fit_percent, f.metrics.lag_s) for f in r.fits),
+                 note="X = B (reference), Y = A; SI units")
+    plots = tuple(Plot(key=f.channel, title=f"{f.channel}: A and B over time", quantity=f.channel,
+                       unit=f.unit or "1", t=np.asarray(r.t, dtype=float),
+                       series=(Series("B (reference)", f.b, EXPERIMENT), Series("A (under test)", f.a, SIMULATION)),
+                       step=kind_of(f.channel) == DISCRETE) for f in r.fits)
+    return title, provenance, [Section("energy", "Energy statistics (as Table 5)", tables=(energy,)),
+                               Section("control", "Control signals (as Fig. 14)", tables=(fits,), plots=plots)]
