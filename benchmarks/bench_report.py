@@ -1,4 +1,4 @@
-"""Report generation time for a 1313 s, 20 Hz run (the shipped sample): HTML, Rerun, JUnit.
+"""Report generation time for a 1314 s, 20 Hz run (the shipped CTCBC bench run): HTML, Rerun, JUnit.
 
     python benchmarks/bench_report.py [--repeat 5] [--out DIR]
 
@@ -37,7 +37,7 @@ def main(argv=None) -> int:
     from hevval.report import html, junit, rerun
     from hevval.validate import DEFAULT_GATES, validate
 
-    run = ingest.read(ROOT / "datasets" / "bench" / "sample.csv")
+    run = ingest.read(ROOT / "datasets" / "bench" / "ctcbc_bench.mcap")
     result = validate(run, load_vehicle(default_vehicle_dir()), load_gates(DEFAULT_GATES))
     result.extras["drivability"] = drivability_of_run(run)
     print(f"run: {run.meta.source}, {run.duration:.0f} s at {run.rate:g} Hz, {len(run)} samples, "

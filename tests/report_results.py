@@ -1,6 +1,6 @@
 """Validation results the report tests share (built once per session from the sample run).
 
-* :func:`sample_result` -- the shipped 1313 s, 20 Hz sample with the default gates, all passing,
+* :func:`sample_result` -- the shipped CTCBC bench run (MCAP, 20 Hz) with the default gates, all passing,
   drivability attached as ``hevval validate`` will attach it;
 * :func:`mixed_result` -- the same run without ``engine.fuel_rate`` and with gates some of
   which fail: one skipped check, failing and passing gates.
@@ -13,7 +13,7 @@ from dataclasses import replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-SAMPLE = ROOT / "datasets" / "bench" / "sample.csv"
+SAMPLE = ROOT / "datasets" / "bench" / "ctcbc_bench.mcap"
 
 MIXED_GATES = """
 on_skipped = "fail"

@@ -1,5 +1,5 @@
 """HTML report: self-contained, renders in headless Chromium with no console error and no
-network request, every check's figures drawn, not blank, under 10 MB for the 1313 s sample.
+network request, every check's figures drawn, not blank, under 10 MB for the 1314 s CTCBC bench run.
 
 The browser is driven over the Chrome DevTools protocol on ``--remote-debugging-pipe``
 (NUL-delimited JSON on file descriptors 3 and 4), so no websocket client is needed.
