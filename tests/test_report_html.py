@@ -334,6 +334,7 @@ def test_header_gates_and_table(report):
 def test_large_run_scatter_is_thinned_but_overlay_is_not():
     result = report_results.sample_result()
     text = html.render(result)
+    assert len(text.encode()) < 10 * 1024 * 1024  # the whole 1314 s run with drivability
     figs = json.loads(re.search(r'id="hevval-figures">(.*?)</script>', text, re.S).group(1))
     data = json.loads(re.search(r'id="hevval-data">(.*?)</script>', text, re.S).group(1))
     sc = next(f for f in figs if f["id"] == "fig-battery_voltage-scatter")
@@ -393,3 +394,27 @@ def test_compare_result_becomes_energy_table_and_control_overlays(tmp_path):
     data = json.loads(re.search(r'id="hevval-data">(.*?)</script>', text, re.S).group(1))
     a = np.frombuffer(base64.b64decode(data["x/control/engine.throttle/A_under_test"]["b64"]), dtype="<f4")
     np.testing.assert_allclose(a, 100 * r.fits[1].a, rtol=1e-6)
+
+
+def test_nan_samples_and_undefined_metrics_render(tmp_path):
+    from dataclasses import replace
+
+    from hevval.metrics.fit import fit_metrics
+
+    base = report_results.sample_result()
+    c = base.check("vehicle_speed")
+    exp = c.experiment.copy()
+    exp[100:200] = np.nan  # e.g. a speed undefined in neutral
+    flat = np.full_like(exp, 3.0)  # a constant experiment: slope, R² and FIT undefined
+    checks = [replace(c, experiment=exp, metrics=fit_metrics(exp, c.simulation, dt=0.05)),
+              replace(base.check("soc"), experiment=flat, metrics=fit_metrics(flat, base.check("soc").simulation))]
+    result = replace(base, checks=checks, gates=[], extras={})
+    assert np.isnan(checks[1].metrics.slope)
+    out = tmp_path / "nan.html"
+    html.write(result, out)  # the figure specs are strict JSON: a NaN in them would raise here
+    text = out.read_text()
+    assert "no gates applied" in text and checks[1].metrics.reason in text
+    figs = {f["id"]: f for f in json.loads(re.search(r'id="hevval-figures">(.*?)</script>', text, re.S).group(1))}
+    assert [t["name"] for t in figs["fig-soc-scatter"]["data"]][1] == "1:1"
+    assert not any(t["name"].startswith("fit") for t in figs["fig-soc-scatter"]["data"])
+    assert any(t["name"].startswith("fit") for t in figs["fig-vehicle_speed-scatter"]["data"])
