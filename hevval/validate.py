@@ -43,11 +43,17 @@ def validate(run: Run, vehicle: Vehicle, gates: _gates.GateSet | None = None,
     if gates is not None:
         for r in results:
             verdicts += _gates.evaluate(gates, r.name, r.metrics, r.reason)
+    extras = {}
+    if "vehicle.speed" in run and len(run) >= 3:  # the drivability figures (Fig. 17)
+        from hevval.drivability import drivability_of_run
+
+        extras["drivability"] = drivability_of_run(run)
     return ValidationResult(
         source=run.meta.source, sha256=run.meta.sha256, start_time=run.meta.start_time,
         hevval_version=__version__, vehicle_name=vehicle.name, vehicle_path=vehicle.path,
         rate=run.rate, created=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-        t=run.t, checks=results, gates=verdicts, gates_source=None if gates is None else gates.source, run=run)
+        t=run.t, checks=results, gates=verdicts, gates_source=None if gates is None else gates.source, run=run,
+        extras=extras)
 
 
 def validate_file(path: str | os.PathLike, mapping=None, dbc=None, vehicle_dir=None, gates_path=None,

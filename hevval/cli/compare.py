@@ -25,16 +25,19 @@ def compare(
     rate: float = typer.Option(20.0, "--rate", help="Common time base [Hz]."),
     fuel_density: float = typer.Option(835.0, "--fuel-density", help="Fuel density [kg/m^3] (diesel 835)."),
     json_out: Optional[Path] = typer.Option(None, "--json", help="Write the comparison as JSON."),
+    html: Optional[Path] = typer.Option(None, "--html", help="Write a self-contained HTML report (opens offline)."),
+    rrd: Optional[Path] = typer.Option(None, "--rrd", help="Write a Rerun recording (.rrd; open with `rerun FILE`)."),
 ) -> None:
     """Compare two runs of the same cycle: energies (Table 5) and control signals (Fig. 14)."""
     import json
 
     from hevval.atomic import write_text
     from hevval.compare import compare_files, to_dict
-    from hevval.report import compare_terminal
+    from hevval.report import compare_terminal, write_outputs
 
     result = compare_files(a, b, mapping_a=mapping_a, mapping_b=mapping_b, dbc=dbc or None,
                            channels=tuple(channel or ()), rate=rate, fuel_density=fuel_density)
+    write_outputs(result, html=html, rerun=rrd)  # checks both suffixes before writing either
     if json_out is not None:
         write_text(json_out, json.dumps(to_dict(result), indent=2) + "\n")
     compare_terminal.render(result)

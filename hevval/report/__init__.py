@@ -4,6 +4,10 @@ comparison result) and writes one output; none computes a metric.
 * :mod:`terminal` -- the Table-3-like table (rich)
 * :mod:`json` -- every metric, gate verdict and the provenance
 * :mod:`traces` -- the aligned experiment/simulation series (CSV or Parquet)
+* :mod:`html` -- one self-contained, offline HTML report (Figs. 12-14, 17; Tables 3, 5)
+* :mod:`rerun` -- a Rerun recording with a prepared blueprint
+* :mod:`junit` -- JUnit XML, one test case per check and gate, for CI
+* :mod:`sections` -- the generic report structure html and rerun draw from
 """
 
 

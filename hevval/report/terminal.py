@@ -50,6 +50,12 @@ def render(result: ValidationResult, console=None, verbose: bool = False) -> Non
     for c in result.checks:
         if c.status == OK and c.metrics.reason:
             console.print(f"  [yellow]{c.name}[/]: {c.metrics.reason}")
+    d = result.extras.get("drivability")
+    if d is not None:
+        a, j = d.acceleration_stats, d.jerk_stats
+        console.print(f"drivability ({d.cutoff:g} Hz zero-phase Butterworth, order {d.order}, {d.rate:g} Hz): "
+                      f"acceleration {a.min:+.2f} .. {a.max:+.2f} m/s², {100 * a.share_beyond:.2f} % beyond ±{a.limit:g}; "
+                      f"jerk {j.min:+.2f} .. {j.max:+.2f} m/s³, {100 * j.share_beyond:.2f} % beyond ±{j.limit:g}")
     failed = result.failed_gates
     if not result.gates:
         console.print("no gates applied")
