@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hevval.checks import Check
 from hevval.metrics.fit import FitMetrics
 from hevval.metrics.gates import FAIL, GateResult
 from hevval.run import Run
@@ -22,19 +23,22 @@ OK, SKIPPED = "ok", "skipped"
 
 @dataclass(frozen=True)
 class CheckResult:
-    name: str
-    title: str
-    inputs: tuple[str, ...]
-    initial: tuple[str, ...]
-    output: str
-    unit: str
-    equations: str
-    verifies: str
+    check: Check  # what was checked (Table 2 entry)
+    unit: str  # SI unit of the compared channel
     status: str  # OK or SKIPPED
     reason: str | None = None
     experiment: np.ndarray | None = None
     simulation: np.ndarray | None = None
     metrics: FitMetrics | None = None
+
+    # the check's description, read through (reporters use these names)
+    name = property(lambda self: self.check.name)
+    title = property(lambda self: self.check.title)
+    inputs = property(lambda self: self.check.inputs)
+    initial = property(lambda self: self.check.initial)
+    output = property(lambda self: self.check.output)
+    equations = property(lambda self: self.check.equations)
+    verifies = property(lambda self: self.check.verifies)
 
     @property
     def residual(self) -> np.ndarray | None:

@@ -23,9 +23,7 @@ DEFAULT_GATES = Path(__file__).resolve().parents[1] / "datasets" / "gates" / "de
 
 def run_check(check: Check, run: Run, vehicle: Vehicle) -> CheckResult:
     """One check: its model driven by the measured inputs, scored against the measured output."""
-    base = dict(name=check.name, title=check.title, inputs=check.inputs, initial=check.initial,
-                output=check.output, unit=unit_of(check.output) or "", equations=check.equations,
-                verifies=check.verifies)
+    base = dict(check=check, unit=unit_of(check.output) or "")
     missing = run.missing(check.required)
     if missing:
         return CheckResult(**base, status=SKIPPED, reason="missing channel(s): " + ", ".join(missing))
