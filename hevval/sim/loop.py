@@ -118,6 +118,9 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
     cl_te0 = 0.0
     cl_launch = False
     t_gi_prev = 0.0
+    t_e_prev = 0.0
+    tm_tgt_prev = 0.0
+    te_tgt_prev = 0.0
     follow_t = 0.0
     after_shift = 0.0
 
@@ -169,7 +172,9 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
 
         # ---------------- HCU: mode (30) with hysteresis and dwell ---------------------
         mode_t += dt
-        braking = accel < P[P_REGEN_PEDAL] and v > 0.3
+        # released accelerator while moving = regenerative braking; leaving it needs a clear
+        # press (3x the threshold) so that a pedal hovering at the threshold does not chatter
+        braking = accel < P[P_REGEN_PEDAL] * (3.0 if mode == REGEN else 1.0) and v > 0.3
         w_tab = max(w_in, w_idle)
         t_star = interp2(e_mu, e_w, e_tdem, mu, w_tab)
         t_mh = interp2(e_mu, e_w, e_tmh, mu, w_tab)
@@ -206,7 +211,7 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         else:  # regenerative braking: motor first within its limits, mechanical brake for the rest
             i_tot = ratios[g_drv - 1] * i0
             b_dem = brake * P[P_BRAKE_MAX] + P[P_COAST_REGEN] * i_tot / (effs[g_drv - 1] * eta0)
-            if amt_state == ENGAGED and shift_phase == 0 and v > 1.0:
+            if amt_state == ENGAGED and (shift_phase == 0 or shift_phase == 3) and v > 1.0:
                 t_regen = -b_dem * effs[g_drv - 1] * eta0 / i_tot
                 t_m_tgt = max(t_regen, t_m_lo_b)
                 brake_wheel = b_dem + t_m_tgt * i_tot / (effs[g_drv - 1] * eta0)
@@ -218,7 +223,7 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
 
         # ---------------- HCU: shift map and gearshift phases (3.2) --------------------
         w_out = v * i0 / r
-        if shift_phase == 0 and cl_phase == 0 and mode != REGEN and t - last_shift_t >= P[P_SHIFT_INTERVAL]:
+        if shift_phase == 0 and cl_phase <= 1 and mode != REGEN and t - last_shift_t >= P[P_SHIFT_INTERVAL]:
             g_new = gear
             if v < P[P_V_STANDSTILL] and v_ref < P[P_V_STANDSTILL] and gear != 1:
                 g_new = 1
@@ -231,8 +236,9 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
                 shift_phase = 1
                 shift_tau = 0.0
                 shift_t_start = t
-                shift_te0 = t_e_tgt if cl_state == LOCK else 0.0
-                shift_tm0 = t_m_tgt
+                # phase A ramps from the torques the shafts carry now
+                shift_te0 = max(t_e_prev, 0.0) if cl_state == LOCK else 0.0
+                shift_tm0 = t_m
         eng_speed_mode = False
         w_e_ref = w_idle
         if shift_phase == 1:
@@ -251,15 +257,21 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
                 t_avail = 0.85 * (t_m_hi if w_tgt > w_in else -t_m_lo) + (0.0 if cl_state != LOCK else 40.0)
                 sync_dur = max(P[P_SYNC_TIME], 1.15 * j_sync * abs(w_tgt - w_in) / max(t_avail, 1.0))
         elif shift_phase == 2:
+            if v < P[P_V_STANDSTILL] and gear_cmd != 1:
+                gear_cmd = 1  # the vehicle stopped during the shift: go for the launch gear
             w_tgt = ratios[gear_cmd - 1] * w_out
             w_ref, dw_ref = sync_reference(sync_w0, w_tgt, shift_tau, sync_dur)
             j_sync = j_in + j_m + (j_e if cl_state == LOCK else 0.0)
             t_m_tgt = j_sync * dw_ref + P[P_SYNC_KP] * (w_ref - w_in)
             t_m_tgt = min(max(t_m_tgt, t_m_lo), t_m_hi)
             t_e_tgt = 0.0
-            if cl_state == LOCK:
+            if amt_state == SPEED_TEST:
+                # in the window: hold the speed with the motor alone and let the engine's torque
+                # fall to zero, so the gear engages without a torque step at the output
+                t_m_tgt = min(max(P[P_SYNC_KP] * (w_tgt - w_in), t_m_lo), t_m_hi)
+            elif cl_state == LOCK:
                 eng_speed_mode = True
-                w_e_ref = w_ref
+                w_e_ref = max(w_ref, w_idle)
             brake_wheel = brake * P[P_BRAKE_MAX]
             if amt_state == ENGAGED:
                 S[S_SYNC_TIME_SUM] += t - sync_t_start
@@ -268,6 +280,8 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         elif shift_phase == 3:
             f = ramp_up(shift_tau, P[P_RAMP_UP])
             if mode == REGEN:
+                # the regeneration not yet ramped in is braked mechanically
+                brake_wheel += (1.0 - f) * (-t_m_tgt) * ratios[g_drv - 1] * i0 / (effs[g_drv - 1] * eta0)
                 t_m_tgt = f * t_m_tgt
             else:
                 t_e_tgt = f * t_e_tgt
@@ -278,20 +292,34 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
                 S[S_N_SHIFTS] += 1.0
                 S[S_SHIFT_TIME_SUM] += t - shift_t_start
                 after_shift = 5.0  # catch-up after the shift: excluded until the error is back under 1 km/h
+        if shift_phase == 1 or shift_phase == 3:
+            # inside phases A and C no set point moves faster than the ramps, whatever the driver does
+            rate_m = max(t_m_hi, -t_m_lo) * dt / min(P[P_RAMP_DOWN], P[P_RAMP_UP])
+            rate_e = t_e_max * dt / min(P[P_RAMP_DOWN], P[P_RAMP_UP])
+            t_m_tgt = min(max(t_m_tgt, tm_tgt_prev - rate_m), tm_tgt_prev + rate_m)
+            t_e_tgt = min(max(t_e_tgt, te_tgt_prev - rate_e), te_tgt_prev + rate_e)
         if shift_phase != 0:
             shift_tau += dt
 
         # ---------------- HCU: clutch intention (28) and engagement phases (3.3) -----------
-        want_closed = mode == HEV
+        # (28): closed in HEV; an engagement starts only where the engine can run at the
+        # clutch speed, or from the launch gear (slip launch); otherwise the shift map downshifts first
+        want_closed = mode == HEV and (cl_state == LOCK or cl_phase != 0 or gear == 1 or w_in >= w_idle)
         cl_pos_cmd = 0.0
         if shift_phase != 0:
-            # a shift keeps the clutch where it is
-            cl_pos_cmd = P[P_X_MAX] if cl_state == LOCK else 0.0
+            # a shift keeps a locked clutch locked while the engine can run at the new gear's
+            # speed; otherwise it opens (the engine goes to idle control)
+            keep = (cl_state == LOCK and ratios[gear_cmd - 1] * w_out >= 1.02 * w_idle
+                    and w_e >= 0.95 * w_idle)
+            cl_pos_cmd = P[P_X_MAX] if keep else 0.0
             if cl_phase != 0:
                 cl_phase = 0
         elif not want_closed:
             cl_phase = 0
             cl_pos_cmd = 0.0
+            if mode == HEV:  # HEV asked for but the clutch cannot close yet: the motor does what it can
+                t_m_tgt = min(max(t_dem, t_m_lo_b), t_m_hi_b)
+                t_e_tgt = 0.0
         elif cl_state == LOCK and cl_phase == 0:
             cl_pos_cmd = P[P_X_MAX]
             if w_in < 0.95 * w_idle:  # the engine would stall: open and drive electrically
@@ -367,10 +395,14 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
             i_idle = 0.0
         thr = lag(thr, thr_cmd, a_thr)
         t_e = engine_torque(thr, w_e, fl_x, fl_max, fl_mot)
+        t_e_prev = t_e
+        tm_tgt_prev = t_m_tgt
+        te_tgt_prev = t_e_tgt
         mf = fuel_rate(t_e, w_e, fm_x, fm_y, fm_z)
 
         # ---------------- plant: motor (4)-(5), clutch actuator (12)-(13), brake ----------
-        t_m_cmd = min(max(t_m_tgt, t_m_lo), t_m_hi)
+        # the HCU never commands beyond the envelope (4) or the battery's SOC/voltage limits
+        t_m_cmd = min(max(t_m_tgt, t_m_lo_b), t_m_hi_b)
         t_m = lag(t_m, t_m_cmd, a_m)
         t_m = min(max(t_m, t_m_lo), t_m_hi)
         cl_pos = lag(cl_pos, cl_pos_cmd, a_c)

@@ -1,0 +1,87 @@
+"""Compiled twins (hevval.sim.plant) against the model functions (hevval.models) on random inputs."""
+
+import numpy as np
+import pytest
+
+from hevval.models import amt, battery, clutch, default_vehicle_dir, engine, load_vehicle, motor, vehicle
+from hevval.models.dynamics import first_order_lag
+from hevval.sim import plant
+
+VEH = load_vehicle(default_vehicle_dir())
+RNG = np.random.default_rng(7)
+N = 300
+
+
+def test_engine_twins():
+    e = VEH.engine
+    w = RNG.uniform(0.5 * e.idle_speed, 1.1 * e.max_speed, N)
+    thr = RNG.uniform(-0.2, 1.2, N)
+    tq = RNG.uniform(-150, 1000, N)
+    fl = e.full_load
+    for k in range(N):
+        assert plant.engine_torque(thr[k], w[k], fl.x, fl.y, e.motoring.y) == pytest.approx(
+            float(engine.torque(thr[k], w[k], e)), abs=1e-9)
+        assert plant.throttle_for_torque(tq[k], w[k], fl.x, fl.y, e.motoring.y) == pytest.approx(
+            float(engine.throttle_for_torque(tq[k], w[k], e)), abs=1e-9)
+        assert plant.fuel_rate(tq[k], w[k], e.fuel_map.x, e.fuel_map.y, e.fuel_map.z) == pytest.approx(
+            float(engine.fuel_rate(tq[k], w[k], e)), rel=1e-12, abs=1e-15)
+
+
+def test_motor_twins():
+    m = VEH.motor
+    w = RNG.uniform(-50, 450, N)
+    tq = RNG.uniform(-300, 300, N)
+    for k in range(N):
+        lo, hi = plant.motor_limits(w[k], m.max_torque.x, m.max_torque.y, m.min_torque.y)
+        elo, ehi = motor.torque_limits(w[k], m)
+        assert (lo, hi) == pytest.approx((float(elo), float(ehi)), abs=1e-9)
+        assert plant.motor_power(tq[k], w[k], m.power_map.x, m.power_map.y, m.power_map.z) == pytest.approx(
+            float(motor.electric_power(tq[k], w[k], m)), rel=1e-12, abs=1e-9)
+
+
+def test_battery_twins():
+    b = VEH.battery
+    soc = RNG.uniform(0.0, 1.0, N)
+    p = RNG.uniform(-80e3, 60e3, N)
+    for k in range(N):
+        assert plant.battery_ocv(soc[k], b.soc, b.ocv) == pytest.approx(float(battery.open_circuit_voltage(soc[k], b)))
+        i = plant.battery_current(p[k], soc[k], b.soc, b.ocv, b.r_discharge, b.r_charge)
+        assert i == pytest.approx(float(battery.current_from_power(p[k], soc[k], b)), rel=1e-12, abs=1e-9)
+        assert plant.battery_resistance(soc[k], i, b.soc, b.r_discharge, b.r_charge) == pytest.approx(
+            float(battery.internal_resistance(soc[k], i, b)))
+
+
+def test_clutch_twins_and_inverse():
+    c = VEH.clutch
+    x = RNG.uniform(-0.1, 0.9, N)
+    for k in range(N):
+        cap = plant.clutch_capacity(x[k], c.torque_curve.x, c.torque_curve.y)
+        assert cap == pytest.approx(float(clutch.torque_capacity(x[k], c)))
+        if 0 < cap < c.torque_curve.y[-1]:
+            xi = plant.clutch_position_for_torque(cap, c.torque_curve.x, c.torque_curve.y)
+            assert float(clutch.torque_capacity(xi, c)) == pytest.approx(cap, rel=1e-9)
+
+
+def test_lag_twin():
+    u = RNG.uniform(-1, 1, 50)
+    dt, tau = 0.01, 0.05
+    ref = first_order_lag(u, dt, tau, 0.3)
+    y, a = 0.3, np.exp(-dt / tau)
+    for k in range(1, 50):
+        y = plant.lag(y, u[k - 1], a)
+        assert y == pytest.approx(ref[k], abs=1e-12)
+
+
+def test_driveline_twins():
+    a = VEH.amt
+    body = VEH.body
+    tq = RNG.uniform(-800, 800, N)
+    g = RNG.integers(1, a.n_gears + 1, N)
+    v = RNG.uniform(-1, 30, N)
+    for k in range(N):
+        assert plant.through_efficiency(tq[k], a.ratios[g[k] - 1], a.efficiencies[g[k] - 1]) == pytest.approx(
+            float(amt.output_torque(tq[k], g[k], a)))
+        assert plant.through_efficiency(tq[k], body.final_drive_ratio, body.final_drive_efficiency) == pytest.approx(
+            float(vehicle.wheel_torque(tq[k], body)))
+        assert plant.road_load(v[k], body.road_load_a, body.road_load_b, body.road_load_c) == pytest.approx(
+            float(vehicle.road_load(v[k], body)))
