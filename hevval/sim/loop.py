@@ -44,7 +44,7 @@ ENG_IDLE, ENG_THROTTLE, ENG_SPEED = 0, 1, 2
 EV, HEV, REGEN, ENGINE_ONLY = 0, 1, 2, 3
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath=True)
 def solve_engaged(t_src, j_up, k, eta_g, eta0, f_b, f_rl, m_eff):
     """Vehicle acceleration [m/s^2], gearbox input torque [N m] and efficiency factor E
     with the gear engaged (rigid input shaft)."""
@@ -62,11 +62,13 @@ def solve_engaged(t_src, j_up, k, eta_g, eta0, f_b, f_rl, m_eff):
     return a, t_gi, e
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=True)
 def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp_x, mp_y, mp_z,
              b_soc, b_ocv, b_rd, b_rc, c_x, c_t, ratios, effs, e_mu, e_w, e_tdem, e_tmh,
-             sh_p, sh_up, sh_dn, cyc_t, cyc_v, n_steps, decim, rec, S):
-    """Simulate ``n_steps`` steps of ``P[P_DT]`` seconds; write every ``decim``-th step into
+             sh_p, sh_up, sh_dn, ref_v, ref_a, n_steps, decim, rec, S):
+    """Simulate ``n_steps`` steps of ``P[P_DT]`` seconds of the cycle given at every step by
+    ``ref_v`` [m/s] and the driver's feed-forward acceleration ``ref_a`` [m/s^2] (see
+    :func:`hevval.sim.driver.reference`); write every ``decim``-th step into
     ``rec`` (rows x :data:`RECORD`) and the accumulators into ``S`` (:data:`STATS`).
     ``S[S_STATUS]`` is 0 when the cycle was completed, 1 when the vehicle could not follow it."""
     dt = P[P_DT]
@@ -80,10 +82,9 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
     a_c = math.exp(-dt / P[P_TAU_C])
     gamma = P[P_GAMMA]
     n_gears = ratios.shape[0]
-    t_end = cyc_t[cyc_t.shape[0] - 1]
 
     # -- state ----------------------------------------------------------------------
-    v = cyc_v[0]
+    v = ref_v[0]
     x = 0.0
     gear = 1
     gear_cmd = 1
@@ -130,10 +131,8 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
     for k in range(n_steps):
         t = k * dt
         # ---------------- cycle and driver ----------------------------------------
-        v_ref = interp1(cyc_t, cyc_v, t)
-        tp = t + P[P_PREVIEW]
-        a_ff = (interp1(cyc_t, cyc_v, min(tp + 0.5, t_end)) - interp1(cyc_t, cyc_v, max(tp - 0.5, 0.0)))
-        a_ff /= max(min(tp + 0.5, t_end) - max(tp - 0.5, 0.0), dt)
+        v_ref = ref_v[k]
+        a_ff = ref_a[k]
         err = v_ref - v
         g_drv = gear if amt_state == ENGAGED else gear_cmd
         i_g_drv = ratios[g_drv - 1]

@@ -13,14 +13,41 @@ import math
 
 from numba import njit
 
-from hevval.models.maps import interp1_scalar, interp2_scalar
+from hevval.models.maps import interp1_scalar
 
-interp1 = njit(cache=True)(interp1_scalar)
-interp2 = njit(cache=True)(interp2_scalar)
+interp1 = njit(cache=True, error_model="numpy", fastmath=True)(interp1_scalar)
+
+
+@njit(cache=True, error_model="numpy", fastmath=True)
+def _cell(xs, x):
+    """Index i of the grid cell [xs[i], xs[i+1]] holding ``x`` (already clamped), by bisection."""
+    lo, hi = 0, xs.shape[0] - 1
+    while hi - lo > 1:
+        mid = (lo + hi) >> 1
+        if xs[mid] <= x:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+@njit(cache=True, error_model="numpy", fastmath=True)
+def interp2(xs, ys, z, x, y):
+    """Twin of :func:`hevval.models.maps.interp2` (clamped bilinear); the same arithmetic as
+    :func:`hevval.models.maps.interp2_scalar` with a bisection instead of a linear cell search."""
+    nx, ny = xs.shape[0], ys.shape[0]
+    x = min(max(x, xs[0]), xs[nx - 1])
+    y = min(max(y, ys[0]), ys[ny - 1])
+    i = _cell(xs, x)
+    j = _cell(ys, y)
+    fx = (x - xs[i]) / (xs[i + 1] - xs[i])
+    fy = (y - ys[j]) / (ys[j + 1] - ys[j])
+    return ((1 - fx) * (1 - fy) * z[i, j] + fx * (1 - fy) * z[i + 1, j]
+            + (1 - fx) * fy * z[i, j + 1] + fx * fy * z[i + 1, j + 1])
 
 
 # -- engine (2)-(3) ---------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath=True)
 def engine_torque(throttle, w, fl_x, fl_max, fl_mot):
     """Twin of :func:`hevval.models.engine.torque`, eq. (2): T_mot + a (T_max - T_mot) [N m]."""
     a = min(max(throttle, 0.0), 1.0)
@@ -29,7 +56,7 @@ def engine_torque(throttle, w, fl_x, fl_max, fl_mot):
     return t_mot + a * (t_max - t_mot)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath=True)
 def throttle_for_torque(t_dem, w, fl_x, fl_max, fl_mot):
     """Twin of :func:`hevval.models.engine.throttle_for_torque`: throttle 0..1 giving ``t_dem`` [N m]."""
     t_max = interp1(fl_x, fl_max, w)
@@ -38,34 +65,34 @@ def throttle_for_torque(t_dem, w, fl_x, fl_max, fl_mot):
     return min(max((t_dem - t_mot) / span, 0.0), 1.0)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath=True)
 def fuel_rate(t_e, w, fm_x, fm_y, fm_z):
     """Twin of :func:`hevval.models.engine.fuel_rate`, eq. (3): fuel mass flow [kg/s], >= 0."""
     return max(interp2(fm_x, fm_y, fm_z, w, t_e), 0.0)
 
 
 # -- motor (4)-(7) ----------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath=True)
 def motor_limits(w, ml_x, ml_max, ml_min):
     """Twin of :func:`hevval.models.motor.torque_limits`, eq. (4): (min <= 0, max >= 0) [N m]."""
     aw = abs(w)
     return interp1(ml_x, ml_min, aw), interp1(ml_x, ml_max, aw)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath=True)
 def motor_power(t_m, w, mp_x, mp_y, mp_z):
     """Twin of :func:`hevval.models.motor.electric_power`, eqs. (6)-(7): P_el [W], + drawn from the bus."""
     return interp2(mp_x, mp_y, mp_z, abs(w), t_m)
 
 
 # -- battery (8)-(11) -------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath=True)
 def battery_ocv(soc, b_soc, b_ocv):
     """Twin of :func:`hevval.models.battery.open_circuit_voltage` [V]."""
     return interp1(b_soc, b_ocv, soc)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath=True)
 def battery_resistance(soc, current, b_soc, b_rd, b_rc):
     """Twin of :func:`hevval.models.battery.internal_resistance`, eq. (9) [ohm]; charge R for I > 0."""
     if current > 0:
@@ -73,7 +100,7 @@ def battery_resistance(soc, current, b_soc, b_rd, b_rc):
     return interp1(b_soc, b_rd, soc)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath=True)
 def battery_current(power, soc, b_soc, b_ocv, b_rd, b_rc):
     """Twin of :func:`hevval.models.battery.current_from_power`, eq. (10): I [A, + charging]
     from terminal power [W, + charging]; a discharge beyond V_oc^2/(4R) is clipped."""
@@ -84,13 +111,13 @@ def battery_current(power, soc, b_soc, b_ocv, b_rd, b_rc):
 
 
 # -- clutch (12)-(13) -------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath=True)
 def clutch_capacity(x, c_x, c_t):
     """Twin of :func:`hevval.models.clutch.torque_capacity`, eq. (13): kinetic capacity [N m]."""
     return interp1(c_x, c_t, x)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath=True)
 def clutch_position_for_torque(t_c, c_x, c_t):
     """Inverse of eq. (13): the smallest actuator position [rad] whose capacity reaches ``t_c`` [N m]."""
     n = c_x.shape[0]
@@ -106,7 +133,7 @@ def clutch_position_for_torque(t_c, c_x, c_t):
     return c_x[n - 1]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath=True)
 def lag(y, u, a):
     """One exact (zero-order-hold) step of tau dy/dt + y = u with a = exp(-dt/tau): eqs. (5), (12),
     the same discretisation as :func:`hevval.models.dynamics.first_order_lag`."""
@@ -114,7 +141,7 @@ def lag(y, u, a):
 
 
 # -- AMT (16) and driveline (23)-(25) ---------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath=True)
 def through_efficiency(t_in, ratio, eta):
     """Twin of eq. (16)/(23) (:func:`hevval.models.amt.output_torque`, :func:`hevval.models.vehicle.wheel_torque`):
     T_out = i eta T_in when driving, i T_in / eta when dragged (T_in < 0)."""
@@ -123,7 +150,7 @@ def through_efficiency(t_in, ratio, eta):
     return ratio * t_in / eta
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath=True)
 def road_load(v, a, b, c):
     """Twin of :func:`hevval.models.vehicle.road_load`, eq. (25): A + B V + C V^2 [N] for V > 0, else 0."""
     if v > 0.0:

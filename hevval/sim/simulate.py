@@ -230,15 +230,16 @@ def energy_balance(S: np.ndarray) -> tuple[dict, float, float]:
 
 
 def _run_compiled(st: SimSetup, cyc: Cycle, decim: int, record: bool = True):
+    from hevval.sim.driver import reference
     from hevval.sim.loop import run_loop
 
     dt = st.P[L.P_DT]
     n = int(round(cyc.duration / dt)) + 1
     rows = (n - 1) // decim + 1 if record else 1
-    rec = np.zeros((rows, L.N_RECORD))
+    rec = np.empty((rows, L.N_RECORD))
     S = np.zeros(L.N_STATS)
-    got = run_loop(st.P, *st.arrays, np.ascontiguousarray(cyc.t), np.ascontiguousarray(cyc.v), n,
-                   decim if record else n + 1, rec, S)
+    ref_v, ref_a = reference(cyc.t, cyc.v, dt, n, float(st.P[L.P_PREVIEW]))
+    got = run_loop(st.P, *st.arrays, ref_v, ref_a, n, decim if record else n + 1, rec, S)
     return rec[:got], S
 
 

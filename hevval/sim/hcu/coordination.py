@@ -20,19 +20,19 @@ from hevval.sim.plant import motor_power
 NONE, PHASE_A, PHASE_B, PHASE_C = 0, 1, 2, 3
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath=True)
 def ramp_down(tau, duration):
     """Factor 1 -> 0 over ``duration`` [s] (linear), phase A of a shift."""
     return max(1.0 - tau / duration, 0.0)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath=True)
 def ramp_up(tau, duration):
     """Factor 0 -> 1 over ``duration`` [s] (linear), phase C of a shift or an engagement."""
     return min(tau / duration, 1.0)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath=True)
 def sync_reference(w0, w_target, tau, duration):
     """Speed reference [rad/s] and its derivative [rad/s^2] for phase B: a smooth step
     (3 s^2 - 2 s^3) from ``w0`` to ``w_target`` over ``duration``; the target moves with
@@ -43,7 +43,7 @@ def sync_reference(w0, w_target, tau, duration):
     return w0 + (w_target - w0) * (3.0 * s * s - 2.0 * s * s * s), (w_target - w0) * 6.0 * s * (1.0 - s) / duration
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath=True)
 def motor_torque_within_power(t_lim, w, p_el_limit, mp_x, mp_y, mp_z):
     """The motor torque nearest ``t_lim`` (same sign) whose electric power respects the battery's
     power limit: P_el(T) <= p_el_limit for T > 0, P_el(T) >= p_el_limit for T < 0 (bisection;

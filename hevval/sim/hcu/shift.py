@@ -16,7 +16,7 @@ from numba import njit
 from hevval.sim.plant import interp1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath=True)
 def shift_decision(gear, w_in, pedal, sh_p, sh_up, sh_dn, ratios, w_emax):
     """Gear [1..N] the map asks for from ``gear`` at input speed ``w_in`` [rad/s] and pedal 0..1."""
     n = ratios.shape[0]
