@@ -81,38 +81,47 @@ class Cycle:
 
 
 def _parse(path: Path, name: str) -> Cycle:
-    import pandas as pd
+    # the stdlib csv module: a cycle is two columns, and this keeps pandas out of the
+    # start-up path of a simulation
+    import csv
 
     if not path.exists():
         raise HevvalInputError(path, "cycle file not found")
     try:
-        df = pd.read_csv(path, comment="#", skipinitialspace=True)
-    except (pd.errors.EmptyDataError, pd.errors.ParserError, UnicodeDecodeError) as e:
-        raise HevvalInputError(path, f"not a readable cycle CSV: {str(e).strip().splitlines()[-1]}") from None
-    cols = {str(c).strip().lower(): c for c in df.columns}
-    tcol = next((cols[c] for c in _TIME_COLS if c in cols), None)
-    scol = next(((cols[c], f) for c, f in _SPEED_UNITS.items() if c in cols), None)
+        with open(path, newline="", encoding="utf-8") as f:
+            rows = [r for r in csv.reader(line for line in f if not line.lstrip().startswith("#")) if r]
+    except (UnicodeDecodeError, csv.Error) as e:
+        raise HevvalInputError(path, f"not a readable cycle CSV: {e}") from None
+    if not rows:
+        raise HevvalInputError(path, "empty cycle file")
+    header = [c.strip() for c in rows[0]]
+    cols = {c.lower(): i for i, c in enumerate(header)}
+    tcol = next((c for c in _TIME_COLS if c in cols), None)
+    scol = next((c for c in _SPEED_UNITS if c in cols), None)
     if tcol is None or scol is None:
         raise HevvalInputError(path, "a cycle needs a time column (time_s) and a speed column with its unit "
-                                     f"({', '.join(_SPEED_UNITS)}); has: {', '.join(map(str, df.columns))}")
-    if len(df) < 2:
+                                     f"({', '.join(_SPEED_UNITS)}); has: {', '.join(header)}")
+    data = rows[1:]
+    if len(data) < 2:
         raise HevvalInputError(path, "a cycle needs at least 2 rows")
     out = []
-    for col, what in ((tcol, "time"), (scol[0], "speed")):
-        x = pd.to_numeric(df[col], errors="coerce")
-        if x.isna().any():
-            i = int(x.isna().to_numpy().argmax())
-            raise HevvalInputError(path, f"{what} column '{col}' is missing or non-numeric at data row {i + 1} "
-                                         f"({df[col].iloc[i]!r})")
-        x = x.to_numpy(dtype=float)
-        if not np.all(np.isfinite(x)):
-            i = int(np.argmax(~np.isfinite(x)))
-            raise HevvalInputError(path, f"{what} column '{col}' is not finite at data row {i + 1}")
+    for col, what in ((tcol, "time"), (scol, "speed")):
+        j = cols[col]
+        x = np.empty(len(data))
+        for i, r in enumerate(data):
+            cell = r[j].strip() if j < len(r) else ""
+            try:
+                x[i] = float(cell)
+            except ValueError:
+                x[i] = np.nan
+            if not np.isfinite(x[i]):
+                raise HevvalInputError(path, f"{what} column '{header[j]}' is missing, non-numeric or not finite "
+                                             f"at data row {i + 1} ({cell!r})")
         out.append(x)
-    t, v = out[0], out[1] * scol[1]
+    t, v = out[0], out[1] * _SPEED_UNITS[scol]
     if np.any(v < 0):
         i = int(np.argmax(v < 0))
-        raise HevvalInputError(path, f"negative speed {df[scol[0]].iloc[i]} at data row {i + 1} (t = {t[i]:g} s)")
+        raise HevvalInputError(path, f"negative speed {out[1][i]:g} at data row {i + 1} (t = {t[i]:g} s)")
     if np.any(np.diff(t) <= 0):
         i = int(np.argmax(np.diff(t) <= 0))
         raise HevvalInputError(path, f"time not increasing at data row {i + 2} ({t[i]:g} -> {t[i + 1]:g} s)")

@@ -11,7 +11,7 @@ name lists below.
 from __future__ import annotations
 
 PARAMS = (
-    "dt", "soc0", "mu_star", "mu_adapt",
+    "dt", "soc0", "mu_star", "mu_adapt", "soc_ref_given",
     # body / driveline
     "mass", "wheel_radius", "wheel_inertia", "rl_a", "rl_b", "rl_c", "i0", "eta0",
     # engine

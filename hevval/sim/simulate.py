@@ -13,7 +13,9 @@ adaptation (31) active, so that the run ends charge-sustaining.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+import os
+from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
 
@@ -47,7 +49,9 @@ def _num(veh: Vehicle, sec: str, key: str, default: float, lo: float | None = No
 class SimSetup:
     """Everything the compiled loop needs: the parameter vector and the tables."""
 
-    vehicle: Vehicle
+    name: str
+    fuel_density: float  # [kg/m^3]
+    fuel_lhv: float  # [J/kg]
     P: np.ndarray
     arrays: tuple
     stable_dt: float
@@ -56,25 +60,93 @@ class SimSetup:
         P = self.P.copy()
         for k, v in kw.items():
             P[L.PARAMS.index(k)] = v
-        return SimSetup(self.vehicle, P, self.arrays, self.stable_dt)
+        return replace(self, P=P)
+
+
+_CACHE_VERSION = "1"
+
+
+def _cache_key(directory: Path) -> str | None:
+    """A digest of everything a setup depends on: the vehicle directory's files and this code."""
+    import hashlib
+
+    h = hashlib.sha256(_CACHE_VERSION.encode())
+    here = Path(__file__).resolve().parent
+    for f in (here / "simulate.py", here / "layout.py"):
+        h.update(f.read_bytes())
+    files = sorted(p for p in directory.iterdir() if p.is_file() and p.suffix in (".toml", ".csv"))
+    if not any(p.name == "vehicle.toml" for p in files):
+        return None
+    for p in files:
+        h.update(p.name.encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()[:32]
+
+
+def _cache_dir() -> Path:
+    return Path(os.environ.get("HEVVAL_CACHE_DIR") or Path.home() / ".cache" / "hevval")
 
 
 def setup(vehicle: Vehicle | str | None = None, soc0: float = 0.6, dt: float = 0.01) -> SimSetup:
-    """Parameter vector and tables of ``vehicle`` (a :class:`Vehicle`, a directory, or the reference bus)."""
-    from hevval.sim.hcu.ecms import load_tables
+    """Parameter vector and tables of ``vehicle`` (a :class:`Vehicle`, a directory, or the reference bus).
 
-    veh = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle or default_vehicle_dir())
-    e, m, b, c, a, body = veh.engine, veh.motor, veh.battery, veh.clutch, veh.amt, veh.body
-    if not (b.soc_min <= soc0 <= b.soc_max):
-        raise HevvalInputError(None, f"--soc0 {soc0} outside the battery's window [{b.soc_min}, {b.soc_max}]")
-    thr_tau = _num(veh, "plant", "throttle_time_constant_s", 0.05, 1e-4)
+    A directory's setup is cached (``$HEVVAL_CACHE_DIR`` or ``~/.cache/hevval``) under a digest of
+    its files and of this code, so a repeated simulation skips parsing the maps; any change of a
+    file makes a new digest.  Only a vehicle that loaded without error is ever cached.
+    """
+    if isinstance(vehicle, Vehicle):
+        return _finish(_build(vehicle), soc0, dt)
+    d = Path(vehicle or default_vehicle_dir())
+    key = _cache_key(d) if d.is_dir() else None
+    cached = _cache_dir() / f"sim-setup-{key}.npz" if key else None
+    if cached is not None and cached.exists():
+        try:
+            z = np.load(cached, allow_pickle=False)
+            base = SimSetup(str(z["name"]), float(z["fuel_density"]), float(z["fuel_lhv"]), z["P"],
+                            tuple(np.ascontiguousarray(z[f"a{i}"]) for i in range(int(z["n_arrays"]))), 0.0)
+            return _finish(base, soc0, dt)
+        except (OSError, KeyError, ValueError):
+            pass  # a damaged cache entry is rebuilt below
+    base = _build(load_vehicle(d))
+    if cached is not None:
+        try:
+            from hevval.atomic import atomic_path
+
+            cached.parent.mkdir(parents=True, exist_ok=True)
+            with atomic_path(cached) as tmp:
+                with open(tmp, "wb") as f:
+                    np.savez(f, name=base.name, fuel_density=base.fuel_density, fuel_lhv=base.fuel_lhv, P=base.P,
+                             n_arrays=len(base.arrays), **{f"a{i}": a for i, a in enumerate(base.arrays)})
+        except OSError:
+            pass  # a read-only home: simply no cache
+    return _finish(base, soc0, dt)
+
+
+def _finish(base: SimSetup, soc0: float, dt: float) -> SimSetup:
+    """Apply and check the run options (initial SOC, step) on a vehicle's setup."""
+    P = base.P
+    if not (P[L.P_SOC_MIN] <= soc0 <= P[L.P_SOC_MAX]):
+        raise HevvalInputError(None, f"--soc0 {soc0} outside the battery's window [{P[L.P_SOC_MIN]}, {P[L.P_SOC_MAX]}]")
     # The lags (5), (12) are discretised exactly, but the clutch lock test and the PI loops
     # around them assume they are resolved: a step above half the fastest time constant is refused.
-    stable = 0.5 * min(c.actuator_time_constant, m.time_constant, thr_tau)
+    stable = 0.5 * min(P[L.P_TAU_C], P[L.P_TAU_M], P[L.P_THR_TAU])
     if not (dt > 0) or dt > stable + 1e-12:
-        raise HevvalInputError(veh.path, f"step dt = {dt} s is unstable for the clutch/motor/throttle time constants "
-                                         f"(actuator {c.actuator_time_constant} s, motor {m.time_constant} s, "
-                                         f"throttle {thr_tau} s): use dt <= {stable:g} s")
+        raise HevvalInputError(None, f"step dt = {dt} s is unstable for the clutch/motor/throttle time constants "
+                                     f"(actuator {P[L.P_TAU_C]:g} s, motor {P[L.P_TAU_M]:g} s, "
+                                     f"throttle {P[L.P_THR_TAU]:g} s): use dt <= {stable:g} s")
+    st = base.with_params(dt=dt, soc0=soc0)
+    if P[L.P_SOC_REF_GIVEN] == 0.0:
+        st = st.with_params(soc_ref=soc0)
+    return replace(st, stable_dt=stable)
+
+
+def _build(veh: Vehicle) -> SimSetup:
+    """Read the simulator's parameters of ``veh`` (its [plant], [driver], [hcu], [shift], [ecms] sections)."""
+    from hevval.sim.hcu.ecms import load_tables
+
+    soc0, dt = 0.6, 0.01  # placeholders, set by _finish
+    e, m, b, c, a, body = veh.engine, veh.motor, veh.battery, veh.clutch, veh.amt, veh.body
+    thr_tau = _num(veh, "plant", "throttle_time_constant_s", 0.05, 1e-4)
     kiss = float(c.torque_curve.x[np.argmax(c.torque_curve.y > 0)] - 1e-9) if np.any(c.torque_curve.y > 0) else 0.0
     kiss = max(kiss - 0.03, 0.0)  # a little short of touching: no torque before phase B
     vals = dict(
@@ -116,8 +188,7 @@ def setup(vehicle: Vehicle | str | None = None, soc0: float = 0.6, dt: float = 0
         v_standstill=_num(veh, "shift", "standstill_kmh", 1.0, 0.0) / 3.6,
     )
     # the soc reference of the mu PI follows the initial SOC (charge sustaining) unless set
-    if "soc_ref" not in _sec(veh, "hcu"):
-        vals["soc_ref"] = soc0
+    vals["soc_ref_given"] = 1.0 if "soc_ref" in _sec(veh, "hcu") else 0.0
     P = np.array([float(vals[n]) for n in L.PARAMS])
     sh = _sec(veh, "shift")
     try:
@@ -134,10 +205,11 @@ def setup(vehicle: Vehicle | str | None = None, soc0: float = 0.6, dt: float = 0
               m.max_torque.x, m.max_torque.y, m.min_torque.y, m.power_map.x, m.power_map.y, m.power_map.z,
               b.soc, b.ocv, b.r_discharge, b.r_charge, c.torque_curve.x, c.torque_curve.y,
               a.ratios, a.efficiencies, tab.mu, tab.w, tab.t_dem_ev, tab.t_m_hev, sh_p, sh_up, sh_dn)
-    arrays = tuple(np.ascontiguousarray(x, dtype=np.float64) for x in arrays)
+    # writeable contiguous copies: one compiled signature whatever the loader returned
+    arrays = tuple(np.array(x, dtype=np.float64, order="C", copy=True) for x in arrays)
     if not np.array_equal(e.motoring.x, fl.x):
         raise HevvalInputError(veh.path, "engine motoring and full-load curves must share their speed axis")
-    return SimSetup(veh, P, arrays, stable)
+    return SimSetup(veh.name, veh.engine.fuel_density, veh.engine.fuel_lhv, P, arrays, 0.0)
 
 
 # -- results -----------------------------------------------------------------------------
@@ -245,15 +317,14 @@ def _run_compiled(st: SimSetup, cyc: Cycle, decim: int, record: bool = True):
 
 def _summary(cyc: Cycle, st: SimSetup, S: np.ndarray, mu_star: float) -> Summary:
     P = st.P
-    veh = st.vehicle
     dist_km = S[L.S_DISTANCE_M] / 1000.0
-    litres = S[L.S_FUEL_KG] / veh.engine.fuel_density * 1000.0
+    litres = S[L.S_FUEL_KG] / st.fuel_density * 1000.0
     # SOC correction: the stored electric energy change valued at a mean engine-and-charging efficiency
     d_chem = S[L.S_E_BATT_CHEM]  # + stored
     e_fuel = S[L.S_E_FUEL]
     eta_path = 0.35  # engine (Willans) x motor/generator x battery round trip, typical of this drivetrain
-    corr_kg = d_chem / (eta_path * veh.engine.fuel_lhv)
-    litres_c = (S[L.S_FUEL_KG] + corr_kg) / veh.engine.fuel_density * 1000.0
+    corr_kg = d_chem / (eta_path * st.fuel_lhv)
+    litres_c = (S[L.S_FUEL_KG] + corr_kg) / st.fuel_density * 1000.0
     flows, res, rel = energy_balance(S)
     n_err = max(S[L.S_ERR_N], 1.0)
     n_all = max(S[L.S_STEPS_DONE], 1.0)
@@ -360,7 +431,7 @@ def simulate(cycle: Cycle | str, vehicle: Vehicle | str | None = None, soc0: flo
     if record:
         t = np.arange(rec.shape[0]) * dt * decim
         data = {name: rec[:, i] for i, name in enumerate(L.RECORD)}
-        meta = RunMeta(source=None, extra={"format": "simulation", "cycle": cyc.name, "vehicle": st.vehicle.name,
+        meta = RunMeta(source=None, extra={"format": "simulation", "cycle": cyc.name, "vehicle": st.name,
                                            "dt": dt, "mu_star": mu_star, "soc0": soc0})
         run = Run.from_arrays(t, data, meta=meta)
     return SimResult(run=run, summary=summary, stats=S)
