@@ -85,3 +85,23 @@ def test_driveline_twins():
             float(vehicle.wheel_torque(tq[k], body)))
         assert plant.road_load(v[k], body.road_load_a, body.road_load_b, body.road_load_c) == pytest.approx(
             float(vehicle.road_load(v[k], body)))
+
+
+def test_interp2_twins_match_the_map():
+    from hevval.models.maps import interp2 as model_interp2
+
+    m = VEH.engine.fuel_map
+    m2 = VEH.motor.power_map
+    x = RNG.uniform(m.x[0] - 10, m.x[-1] + 10, N)
+    y = RNG.uniform(m.y[0] - 10, m.y[-1] + 10, N)
+    ref = model_interp2(m.x, m.y, m.z, x, y)
+    z2 = m.z * 2.0 + 1.0
+    for k in range(N):
+        assert plant.interp2(m.x, m.y, m.z, x[k], y[k]) == pytest.approx(ref[k], rel=1e-12, abs=1e-15)
+        a, b = plant.interp2_pair(m.x, m.y, m.z, z2, x[k], y[k])
+        assert a == pytest.approx(ref[k], rel=1e-12, abs=1e-15) and b == pytest.approx(2 * ref[k] + 1, rel=1e-12)
+    xm = RNG.uniform(-10, 450, N)
+    ym = RNG.uniform(-300, 300, N)
+    refm = model_interp2(m2.x, m2.y, m2.z, xm, ym)
+    for k in range(N):
+        assert plant.interp2(m2.x, m2.y, m2.z, xm[k], ym[k]) == pytest.approx(refm[k], rel=1e-12, abs=1e-9)

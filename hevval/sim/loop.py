@@ -33,7 +33,7 @@ from hevval.sim.hcu.coordination import (motor_torque_within_power, ramp_down, r
                                          sync_reference)
 from hevval.sim.hcu.shift import shift_decision
 from hevval.sim.layout import *  # noqa: F403  (index constants)
-from hevval.sim.plant import (battery_current, battery_ocv, battery_resistance, clutch_capacity,
+from hevval.sim.plant import (battery_ocv, battery_resistance, clutch_capacity, interp2_pair,
                               clutch_position_for_torque, engine_torque, fuel_rate, interp1, interp2,
                               lag, motor_limits, motor_power, road_load, throttle_for_torque,
                               through_efficiency)
@@ -175,8 +175,7 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         # press (3x the threshold) so that a pedal hovering at the threshold does not chatter
         braking = accel < P[P_REGEN_PEDAL] * (3.0 if mode == REGEN else 1.0) and v > 0.3
         w_tab = max(w_in, w_idle)
-        t_star = interp2(e_mu, e_w, e_tdem, mu, w_tab)
-        t_mh = interp2(e_mu, e_w, e_tmh, mu, w_tab)
+        t_star, t_mh = interp2_pair(e_mu, e_w, e_tdem, e_tmh, mu, w_tab)
         new_mode = mode
         if braking:
             new_mode = REGEN
@@ -543,12 +542,12 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         # ---------------- plant: battery (8)-(11) -------------------------------------------
         p_el = motor_power(t_m, w_in0, mp_x, mp_y, mp_z)
         p_term = -(p_el + P[P_P_AUX])
-        voc = battery_ocv(soc, b_soc, b_ocv)
-        i_b = battery_current(p_term, soc, b_soc, b_ocv, b_rd, b_rc)
-        r_b = battery_resistance(soc, i_b, b_soc, b_rd, b_rc)
+        # (10) with the V_oc and R of this step's SOC, already looked up by the HCU (the same
+        # arithmetic as plant.battery_current, which the twin test checks against the model)
+        r_b = r_c if p_term > 0.0 else r_d
+        i_b = (-voc + math.sqrt(max(voc * voc + 4.0 * r_b * p_term, 0.0))) / (2.0 * r_b)
         u_b = voc + r_b * i_b
         i_eff = P[P_ETA_C] * i_b if i_b > 0.0 else i_b
-        soc_prev = soc
         soc += i_eff * dt / P[P_CAPACITY]
 
         # ---------------- energy book-keeping (mid-step speeds) ---------------------------
@@ -566,7 +565,7 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         S[S_E_BATT_TERMINAL] += u_b * i_b * dt
         S[S_E_BATT_OHMIC] += r_b * i_b * i_b * dt
         S[S_E_BATT_COULOMBIC] += voc * (i_b - i_eff) * dt
-        S[S_E_BATT_CHEM] += battery_ocv(soc_prev, b_soc, b_ocv) * i_eff * dt
+        S[S_E_BATT_CHEM] += voc * i_eff * dt
         if engaged:
             wo_mid = wi_mid / i_g
             S[S_E_GEAR_LOSS] += (t_gi * wi_mid - t_go * wo_mid) * dt

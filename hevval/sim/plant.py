@@ -46,6 +46,21 @@ def interp2(xs, ys, z, x, y):
             + (1 - fx) * fy * z[i, j + 1] + fx * fy * z[i + 1, j + 1])
 
 
+@njit(cache=True, error_model="numpy", fastmath=True)
+def interp2_pair(xs, ys, z1, z2, x, y):
+    """:func:`interp2` of two maps on the same grid at the same point (one cell search)."""
+    nx, ny = xs.shape[0], ys.shape[0]
+    x = min(max(x, xs[0]), xs[nx - 1])
+    y = min(max(y, ys[0]), ys[ny - 1])
+    i = _cell(xs, x)
+    j = _cell(ys, y)
+    fx = (x - xs[i]) / (xs[i + 1] - xs[i])
+    fy = (y - ys[j]) / (ys[j + 1] - ys[j])
+    a, b, c, d = (1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy
+    return (a * z1[i, j] + b * z1[i + 1, j] + c * z1[i, j + 1] + d * z1[i + 1, j + 1],
+            a * z2[i, j] + b * z2[i + 1, j] + c * z2[i, j + 1] + d * z2[i + 1, j + 1])
+
+
 # -- engine (2)-(3) ---------------------------------------------------------------------
 @njit(cache=True, error_model="numpy", fastmath=True)
 def engine_torque(throttle, w, fl_x, fl_max, fl_mot):
