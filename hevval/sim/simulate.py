@@ -391,7 +391,8 @@ def find_mu(cyc: Cycle, st: SimSetup, tol: float = SOC_TOLERANCE, lo: float | No
 def simulate(cycle: Cycle | str, vehicle: Vehicle | str | None = None, soc0: float = 0.6,
              mu: float | str | None = None, dt: float = 0.01, rate: float | None = None,
              adapt: bool = True, record: bool = True) -> SimResult:
-    """Simulate ``cycle`` (a :class:`Cycle` or a name/path) with ``vehicle``.
+    """Simulate ``cycle`` (a :class:`Cycle` or a name/path) with ``vehicle`` (a :class:`Vehicle`,
+    a directory, a :class:`SimSetup` already made by :func:`setup`, or None for the reference bus).
 
     ``mu``: a float mu*, ``"auto"`` (bisection for charge sustaining) or None (``[ecms] mu0``).
     ``rate``: output rate [Hz], default 1/dt (every step); must divide the step rate.
@@ -400,7 +401,7 @@ def simulate(cycle: Cycle | str, vehicle: Vehicle | str | None = None, soc0: flo
     from hevval.run import Run, RunMeta
 
     cyc = cycle if isinstance(cycle, Cycle) else load_cycle(cycle)
-    st = setup(vehicle, soc0=soc0, dt=dt)
+    st = _finish(vehicle, soc0, dt) if isinstance(vehicle, SimSetup) else setup(vehicle, soc0=soc0, dt=dt)
     if not adapt:
         st = st.with_params(mu_adapt=0.0)
     rate = 1.0 / dt if rate is None else float(rate)

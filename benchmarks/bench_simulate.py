@@ -1,0 +1,136 @@
+"""hevval's bus over HWFET at 10 ms steps against NREL FASTSim 3's hybrid over HWFET at 1 s steps.
+
+    python benchmarks/bench_simulate.py [--repeat 15] [--processes 5]
+
+Side by side, in one run:
+
+* in-process, per cycle: the median of ``--repeat`` simulations after the first
+  (FASTSim: ``SimDrive(veh, cyc)`` + ``walk()``; hevval: ``simulate(cycle,
+  setup, mu=2.6)`` with all channels recorded, and the bare loop); the first
+  hevval call (numba compile or cache load) is reported separately;
+* whole process: the median wall time of ``--processes`` fresh interpreters that
+  import the package, load the vehicle and cycle and simulate once (no output
+  written by either); hevval's includes numba's cache load.
+
+FASTSim 3 is installed with ``pip install fastsim``; without it only hevval's
+figures are printed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+FASTSIM_CHILD = """
+import fastsim as fsim
+veh = fsim.Vehicle.from_resource("2016_TOYOTA_Prius_Two.yaml")
+cyc = fsim.Cycle.from_resource("hwfet.csv")
+sd = fsim.SimDrive(veh, cyc)
+sd.walk()
+"""
+
+HEVVAL_CHILD = """
+from hevval.sim.simulate import simulate
+simulate("hwfet", mu=2.6)
+"""
+
+
+def _median_process(code: str, n: int, env=None) -> float:
+    ts = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT, env=env,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        ts.append(time.perf_counter() - t0)
+    return statistics.median(ts)
+
+
+def fastsim_figures(repeat: int, processes: int):
+    try:
+        t0 = time.perf_counter()
+        import fastsim as fsim
+        t_import = time.perf_counter() - t0
+    except ImportError as e:
+        print(f"FASTSim not available ({e}); install it with `pip install fastsim` to compare")
+        return None
+    veh = fsim.Vehicle.from_resource("2016_TOYOTA_Prius_Two.yaml")
+    cyc = fsim.Cycle.from_resource("hwfet.csv")
+    n_steps = len(cyc.to_pydict()["time_seconds"]) if hasattr(cyc, "to_pydict") else None
+    sd = fsim.SimDrive(veh, cyc)
+    sd.walk()  # warm-up
+    ts, walk_only = [], []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        sd = fsim.SimDrive(veh, cyc)
+        t1 = time.perf_counter()
+        sd.walk()
+        t2 = time.perf_counter()
+        ts.append(t2 - t0)
+        walk_only.append(t2 - t1)
+    proc = _median_process(FASTSIM_CHILD, processes)
+    return {"version": getattr(fsim, "__version__", "?"), "import_s": t_import, "steps": n_steps,
+            "in_process_s": statistics.median(ts), "walk_s": statistics.median(walk_only), "process_s": proc}
+
+
+def hevval_figures(repeat: int, processes: int):
+    sys.path.insert(0, str(ROOT))
+    t0 = time.perf_counter()
+    from hevval.sim.cycles import load_cycle
+    from hevval.sim.simulate import _run_compiled, setup, simulate
+    t_import = time.perf_counter() - t0
+    cyc = load_cycle("hwfet")
+    st = setup(None, soc0=0.6, dt=0.01)
+    t0 = time.perf_counter()
+    simulate(cyc, st, mu=2.6)
+    first = time.perf_counter() - t0
+    ts, loop = [], []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        res = simulate(cyc, st, mu=2.6)
+        ts.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        _run_compiled(st.with_params(mu_star=2.6), cyc, 1, record=True)
+        loop.append(time.perf_counter() - t0)
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = _median_process(HEVVAL_CHILD, processes, env=env)
+    return {"import_s": t_import, "first_call_s": first, "steps": int(round(cyc.duration / 0.01)) + 1,
+            "in_process_s": statistics.median(ts), "loop_s": statistics.median(loop), "process_s": proc,
+            "channels": len(res.run.names)}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=15)
+    ap.add_argument("--processes", type=int, default=5)
+    args = ap.parse_args(argv)
+    fs = fastsim_figures(args.repeat, args.processes)
+    hv = hevval_figures(args.repeat, args.processes)
+    print(f"\nHWFET (765 s): hevval bus at 10 ms ({hv['steps']} steps, {hv['channels']} channels recorded)"
+          + (f" vs FASTSim {fs['version']} Prius hybrid at 1 s ({fs['steps'] or 766} steps)" if fs else ""))
+    print(f"{'':34s}{'hevval':>12s}{'FASTSim':>12s}{'hevval/FASTSim':>16s}")
+
+    def row(label, h, f):
+        fstr = f"{f * 1e3:10.1f}ms" if f is not None else f"{'-':>12s}"
+        ratio = f"{h / f:16.2f}" if f else f"{'-':>16s}"
+        print(f"{label:34s}{h * 1e3:10.1f}ms{fstr}{ratio}")
+
+    row("in-process per cycle (median)", hv["in_process_s"], fs["in_process_s"] if fs else None)
+    row("  bare loop / walk() only", hv["loop_s"], fs["walk_s"] if fs else None)
+    row("whole process (median)", hv["process_s"], fs["process_s"] if fs else None)
+    row("package import", hv["import_s"], fs["import_s"] if fs else None)
+    print(f"hevval first call (numba compile or cache load, excluded above): {hv['first_call_s'] * 1e3:.0f} ms")
+    if fs:
+        ok = hv["in_process_s"] <= fs["in_process_s"] and hv["process_s"] <= fs["process_s"]
+        print("hevval no slower than FASTSim on both figures: " + ("yes" if ok else "NO"))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
