@@ -169,3 +169,12 @@ def test_soc_and_voltage_limits_respected(ctcbc):
     assert run["battery.soc"].min() >= b.soc_min - 1e-3 and run["battery.soc"].max() <= b.soc_max + 1e-3
     assert run["battery.voltage"].min() >= b.voltage_min - 1.0
     assert run["battery.voltage"].max() <= b.voltage_max + 1.0
+
+
+def test_soc_correction_sign():
+    """Energy left in the pack was paid for with fuel: a run ending above its initial SOC has a
+    lower SOC-corrected consumption, and the other way round."""
+    hi = simulate("ece15", mu=3.4, adapt=False, record=False).summary
+    lo = simulate("ece15", mu=1.6, adapt=False, record=False).summary
+    assert hi.soc_final > hi.soc0 and hi.fuel_l_per_100km_soc_corrected < hi.fuel_l_per_100km
+    assert lo.soc_final < lo.soc0 and lo.fuel_l_per_100km_soc_corrected > lo.fuel_l_per_100km

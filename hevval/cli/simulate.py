@@ -33,6 +33,10 @@ def register(app: typer.Typer) -> None:
         if out.suffix.lower() not in WRITERS:
             raise HevvalInputError(out, f"unknown output type '{out.suffix or '(none)'}' "
                                         f"(known: {', '.join(sorted(WRITERS))})")
+        import importlib.util
+
+        if importlib.util.find_spec(WRITERS[out.suffix.lower()]) is None:
+            raise HevvalInputError(out, f"no writer for '{out.suffix}' in this installation")
         res = simulate(cycle, vehicle=vehicle, soc0=soc0, mu=mu, dt=dt, rate=rate)
         write(res.run, out)
         if summary:

@@ -319,11 +319,11 @@ def _summary(cyc: Cycle, st: SimSetup, S: np.ndarray, mu_star: float) -> Summary
     P = st.P
     dist_km = S[L.S_DISTANCE_M] / 1000.0
     litres = S[L.S_FUEL_KG] / st.fuel_density * 1000.0
-    # SOC correction: the stored electric energy change valued at a mean engine-and-charging efficiency
-    d_chem = S[L.S_E_BATT_CHEM]  # + stored
-    e_fuel = S[L.S_E_FUEL]
-    eta_path = 0.35  # engine (Willans) x motor/generator x battery round trip, typical of this drivetrain
-    corr_kg = d_chem / (eta_path * st.fuel_lhv)
+    # SOC correction: the change of stored electric energy valued with the run's own
+    # equivalence factor (the ECMS price of electric energy in fuel power): energy left in the
+    # pack was paid for with fuel, energy taken from it would have to be
+    d_chem = S[L.S_E_BATT_CHEM]  # [J], + stored
+    corr_kg = -mu_star * d_chem / st.fuel_lhv
     litres_c = (S[L.S_FUEL_KG] + corr_kg) / st.fuel_density * 1000.0
     flows, res, rel = energy_balance(S)
     n_err = max(S[L.S_ERR_N], 1.0)
@@ -341,7 +341,7 @@ def _summary(cyc: Cycle, st: SimSetup, S: np.ndarray, mu_star: float) -> Summary
         rms_error_kmh=math.sqrt(S[L.S_ERR_SQ_SUM] / n_err), max_error_kmh=float(S[L.S_ERR_MAX]),
         rms_error_all_kmh=math.sqrt(S[L.S_ERR_SQ_SUM_ALL] / n_all), max_error_all_kmh=float(S[L.S_ERR_MAX_ALL]),
         energy=flows, balance_residual_J=res, balance_relative=rel,
-    ) if e_fuel >= 0 else None
+    )
 
 
 def _check_follow(cyc: Cycle, S: np.ndarray) -> None:
