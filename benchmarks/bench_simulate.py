@@ -33,7 +33,7 @@ import fastsim as fsim
 veh = fsim.Vehicle.from_resource("2016_TOYOTA_Prius_Two.yaml")
 cyc = fsim.Cycle.from_resource("hwfet.csv")
 sd = fsim.SimDrive(veh, cyc)
-sd.walk()
+(sd.run if hasattr(sd, "run") else sd.walk)()
 """
 
 HEVVAL_CHILD = """
@@ -42,14 +42,20 @@ simulate("hwfet", mu=2.6)
 """
 
 
-def _median_process(code: str, n: int, env=None) -> float:
-    ts = []
+def _median_process(code: str, n: int, env=None) -> tuple[float, float]:
+    """Median wall time and median CPU time (user + system) of ``n`` fresh interpreters."""
+    import resource
+
+    ts, cpu = [], []
     for _ in range(n):
+        r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT, env=env,
                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         ts.append(time.perf_counter() - t0)
-    return statistics.median(ts)
+        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu.append(r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime)
+    return statistics.median(ts), statistics.median(cpu)
 
 
 def fastsim_figures(repeat: int, processes: int):
@@ -62,21 +68,23 @@ def fastsim_figures(repeat: int, processes: int):
         return None
     veh = fsim.Vehicle.from_resource("2016_TOYOTA_Prius_Two.yaml")
     cyc = fsim.Cycle.from_resource("hwfet.csv")
-    n_steps = len(cyc.to_pydict()["time_seconds"]) if hasattr(cyc, "to_pydict") else None
+    n_steps = len(cyc.to_dict()["time_seconds"]) if hasattr(cyc, "to_dict") else None
     sd = fsim.SimDrive(veh, cyc)
-    sd.walk()  # warm-up
+    go = "run" if hasattr(sd, "run") else "walk"
+    getattr(sd, go)()  # warm-up
     ts, walk_only = [], []
     for _ in range(repeat):
         t0 = time.perf_counter()
         sd = fsim.SimDrive(veh, cyc)
         t1 = time.perf_counter()
-        sd.walk()
+        getattr(sd, go)()
         t2 = time.perf_counter()
         ts.append(t2 - t0)
         walk_only.append(t2 - t1)
-    proc = _median_process(FASTSIM_CHILD, processes)
+    proc, cpu = _median_process(FASTSIM_CHILD, processes)
     return {"version": getattr(fsim, "__version__", "?"), "import_s": t_import, "steps": n_steps,
-            "in_process_s": statistics.median(ts), "walk_s": statistics.median(walk_only), "process_s": proc}
+            "in_process_s": statistics.median(ts), "in_process_min_s": min(ts), "walk_s": statistics.median(walk_only),
+            "process_s": proc, "process_cpu_s": cpu}
 
 
 def hevval_figures(repeat: int, processes: int):
@@ -99,10 +107,10 @@ def hevval_figures(repeat: int, processes: int):
         _run_compiled(st.with_params(mu_star=2.6), cyc, 1, record=True)
         loop.append(time.perf_counter() - t0)
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    proc = _median_process(HEVVAL_CHILD, processes, env=env)
+    proc, cpu = _median_process(HEVVAL_CHILD, processes, env=env)
     return {"import_s": t_import, "first_call_s": first, "steps": int(round(cyc.duration / 0.01)) + 1,
-            "in_process_s": statistics.median(ts), "loop_s": statistics.median(loop), "process_s": proc,
-            "channels": len(res.run.names)}
+            "in_process_s": statistics.median(ts), "in_process_min_s": min(ts), "loop_s": statistics.median(loop),
+            "process_s": proc, "process_cpu_s": cpu, "channels": len(res.run.names)}
 
 
 def main(argv=None) -> int:
@@ -122,10 +130,13 @@ def main(argv=None) -> int:
         print(f"{label:34s}{h * 1e3:10.1f}ms{fstr}{ratio}")
 
     row("in-process per cycle (median)", hv["in_process_s"], fs["in_process_s"] if fs else None)
-    row("  bare loop / walk() only", hv["loop_s"], fs["walk_s"] if fs else None)
-    row("whole process (median)", hv["process_s"], fs["process_s"] if fs else None)
+    row("in-process per cycle (best)", hv["in_process_min_s"], fs["in_process_min_s"] if fs else None)
+    row("  bare loop / run() only (median)", hv["loop_s"], fs["walk_s"] if fs else None)
+    row("whole process, wall (median)", hv["process_s"], fs["process_s"] if fs else None)
+    row("whole process, CPU (median)", hv["process_cpu_s"], fs["process_cpu_s"] if fs else None)
     row("package import", hv["import_s"], fs["import_s"] if fs else None)
     print(f"hevval first call (numba compile or cache load, excluded above): {hv['first_call_s'] * 1e3:.0f} ms")
+    print(f"machine load average: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores (timings are noisy above 1 per core)")
     if fs:
         ok = hv["in_process_s"] <= fs["in_process_s"] and hv["process_s"] <= fs["process_s"]
         print("hevval no slower than FASTSim on both figures: " + ("yes" if ok else "NO"))
