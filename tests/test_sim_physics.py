@@ -174,7 +174,7 @@ def test_soc_and_voltage_limits_respected(ctcbc):
 def test_soc_correction_sign():
     """Energy left in the pack was paid for with fuel: a run ending above its initial SOC has a
     lower SOC-corrected consumption, and the other way round."""
-    hi = simulate("ece15", mu=3.4, adapt=False, record=False).summary
-    lo = simulate("ece15", mu=1.6, adapt=False, record=False).summary
+    hi = simulate("ece15", mu=4.5, adapt=False, record=False).summary
+    lo = simulate("ece15", mu=1.5, adapt=False, record=False).summary
     assert hi.soc_final > hi.soc0 and hi.fuel_l_per_100km_soc_corrected < hi.fuel_l_per_100km
     assert lo.soc_final < lo.soc0 and lo.fuel_l_per_100km_soc_corrected > lo.fuel_l_per_100km

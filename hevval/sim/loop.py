@@ -110,6 +110,7 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
     sync_w0 = 0.0
     sync_dur = 0.5
     sync_t_start = 0.0
+    shift_open = False
     last_shift_t = -1e9
     speedtest_t = 0.0
     cl_phase = 0
@@ -234,6 +235,7 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
                 shift_phase = 1
                 shift_tau = 0.0
                 shift_t_start = t
+                shift_open = False
                 # phase A ramps from the torques the shafts carry now
                 shift_te0 = max(t_e_prev, 0.0) if cl_state == LOCK else 0.0
                 shift_tm0 = t_m
@@ -250,9 +252,12 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
                 sync_w0 = w_in
                 sync_t_start = t
                 w_tgt = ratios[gear_cmd - 1] * w_out
-                j_sync = j_in + j_m + (j_e if cl_state == LOCK else 0.0)
+                # an upshift opens the clutch for the synchronisation (the motor then moves only the
+                # input shaft; the engine comes down in speed control and re-engages by slipping)
+                shift_open = P[P_UPSHIFT_CLUTCH_OPEN] > 0.0 and w_tgt < w_in
+                j_sync = j_in + j_m + (j_e if (cl_state == LOCK and not shift_open) else 0.0)
                 # a reference the motor (plus the engine's drag or torque when locked) can follow
-                t_avail = 0.85 * (t_m_hi if w_tgt > w_in else -t_m_lo) + (0.0 if cl_state != LOCK else 40.0)
+                t_avail = 0.85 * (t_m_hi if w_tgt > w_in else -t_m_lo) + (40.0 if j_sync > j_in + j_m else 0.0)
                 sync_dur = max(P[P_SYNC_TIME], 1.15 * j_sync * abs(w_tgt - w_in) / max(t_avail, 1.0))
         elif shift_phase == 2:
             if v < P[P_V_STANDSTILL] and gear_cmd != 1:
@@ -260,6 +265,9 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
             w_tgt = ratios[gear_cmd - 1] * w_out
             w_ref, dw_ref = sync_reference(sync_w0, w_tgt, shift_tau, sync_dur)
             j_sync = j_in + j_m + (j_e if cl_state == LOCK else 0.0)
+            if shift_open:
+                eng_speed_mode = True
+                w_e_ref = max(w_tgt, w_idle)
             t_m_tgt = j_sync * dw_ref + P[P_SYNC_KP] * (w_ref - w_in)
             t_m_tgt = min(max(t_m_tgt, t_m_lo), t_m_hi)
             t_e_tgt = 0.0
@@ -309,6 +317,8 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
             # speed; otherwise it opens (the engine goes to idle control)
             keep = (cl_state == LOCK and ratios[gear_cmd - 1] * w_out >= 1.02 * w_idle
                     and w_e >= 0.95 * w_idle)
+            if shift_open and shift_phase >= 2:
+                keep = False
             cl_pos_cmd = P[P_X_MAX] if keep else 0.0
             if cl_phase != 0:
                 cl_phase = 0
