@@ -35,6 +35,9 @@ def test_energy_balance_closes(ece, ctcbc):
         for k in ("fuel_chemical", "engine_loss", "motor_inverter_loss", "battery_ohmic_loss", "gearbox_loss",
                   "final_drive_loss", "brake", "road_load", "clutch_slip_loss"):
             assert e[k] > 0, k
+        # and no loss is ever negative (the discrete snaps of locking and synchronising dissipate)
+        for k in ("clutch_slip_loss", "synchroniser_loss", "battery_coulombic_loss", "brake"):
+            assert e[k] >= 0, k
 
 
 def test_energy_flows_match_the_channels(ece):
@@ -101,7 +104,7 @@ def test_gearshift_and_synchronisation_durations(ctcbc):
     durs = np.array([(b - a) * dt for a, b in moving])
     syncs = np.array([np.sum(run["hcu.shift_phase"][a:b] == 2) * dt for a, b in moving])
     assert 1.2 < np.median(durs) < 3.0  # about 2 s
-    assert 0.3 < np.median(syncs) < 1.2  # about 0.6 s
+    assert 0.4 < np.median(syncs) < 0.9  # about 0.6 s
     # the AMT is in neutral or speed testing only inside phase B and its end, and the input
     # shaft is synchronised within the window when the gear engages
     for a, b in moving:

@@ -436,12 +436,19 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
                     if speedtest_t >= P[P_T_SPEEDTEST]:
                         amt_state = ENGAGED
                         gear = gear_cmd
-                        # the synchroniser absorbs the remaining speed difference
+                        # the synchroniser absorbs the remaining speed difference: a plastic
+                        # impact of the input shaft with the vehicle (reflected through the new
+                        # gear), momentum kept, the kinetic energy lost booked as synchroniser loss
                         j_up = j_in + j_m + (j_e if cl_state == LOCK else 0.0)
-                        S[S_E_SYNC_LOSS] += 0.5 * j_up * (w_in * w_in - w_tgt * w_tgt)
-                        w_in = w_tgt
+                        kk_new = ratios[gear_cmd - 1] * i0 / r
+                        j_v = m_eff / (kk_new * kk_new)
+                        w_c = (j_up * w_in + j_v * w_tgt) / (j_up + j_v)
+                        S[S_E_SYNC_LOSS] += 0.5 * j_up * j_v / (j_up + j_v) * (w_in - w_tgt) ** 2
+                        w_in = w_c
+                        v = w_c / kk_new
+                        w_out = v * i0 / r
                         if cl_state == LOCK:
-                            w_e = w_tgt
+                            w_e = w_c
 
         # ---------------- plant: dynamics (14)-(27) -----------------------------------------
         f_rl = road_load(v, P[P_RL_A], P[P_RL_B], P[P_RL_C])
@@ -495,8 +502,15 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
                 dw_in = (tc_try + t_m) / (j_in + j_m)
             slip_next = slip + dt * ((t_e - tc_try) / j_e - dw_in)
             if (abs(slip) < P[P_W_LOCK] or slip * slip_next < 0.0) and abs(t_c_req) <= gamma * cap:
-                S[S_E_CLUTCH_LOSS] += 0.5 * j_e * (w_e * w_e - w_in * w_in)
-                w_e = w_in
+                # locking is a plastic impact of the engine with the rest of the driveline
+                # (momentum kept; the kinetic energy lost is clutch loss)
+                j_rest = j_in + j_m + (m_eff / (kk * kk) if engaged else 0.0)
+                w_c = (j_e * w_e + j_rest * w_in) / (j_e + j_rest)
+                S[S_E_CLUTCH_LOSS] += 0.5 * j_e * j_rest / (j_e + j_rest) * slip * slip
+                w_e = w_c
+                w_in = w_c
+                if engaged:
+                    v = w_c / kk
                 cl_state = LOCK
             else:
                 t_c = tc_try
