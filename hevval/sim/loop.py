@@ -42,6 +42,7 @@ OPEN, SLIP, LOCK = 0, 1, 2
 ENGAGED, NEUTRAL, SPEED_TEST = 0, 1, 2
 ENG_IDLE, ENG_THROTTLE, ENG_SPEED = 0, 1, 2
 EV, HEV, REGEN, ENGINE_ONLY = 0, 1, 2, 3
+SLIP_MIN = 25.0 * math.pi / 30.0  # [rad/s] slip from which a launch's slip decays to locking
 
 
 @njit(cache=True, error_model="numpy", fastmath=True)
@@ -118,6 +119,9 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
     cl_t_start = 0.0
     cl_tc = 0.0
     cl_te0 = 0.0
+    cl_s0 = 0.0
+    cl_ramp_tc = 0.0
+    a_in_prev = 0.0
     cl_launch = False
     t_gi_prev = 0.0
     t_e_prev = 0.0
@@ -241,6 +245,7 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
                 shift_tm0 = t_m
         eng_speed_mode = False
         w_e_ref = w_idle
+        spd_ff = 0.0
         if shift_phase == 1:
             f = ramp_down(shift_tau, P[P_RAMP_DOWN])
             t_e_tgt = f * shift_te0
@@ -351,11 +356,32 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
                 if w_e > w_e_ref - P[P_CL_WINDOW] and cl_tau > 0.05:
                     cl_phase = 2
                     cl_tau = 0.0
+                    cl_s0 = max(w_e - w_in, 0.0)
+                    cl_ramp_tc = 0.0
             if cl_phase == 2:
                 eng_speed_mode = True
-                # (36)-(37): clutch torque ramps at a fixed rate towards the engine's share
-                tc_goal = min(max(t_e_tgt, 30.0), 0.9 * interp1(fl_x, fl_max, w_e))
-                cl_tc = min(cl_tc + P[P_CL_RATE] * dt, tc_goal)
+                # the slip is steered to zero along s' = -s / tau_s: the engine speed reference
+                # is the clutch speed plus s (never below idle), so at locking the
+                # engine already accelerates with the driveline and the lock adds no torque step
+                # (held at w_idle - w_c while the idle speed limits the reference, and at least
+                # slip_min there, so a launch also ends with the engine accelerating)
+                s_next = cl_s0 * math.exp(-dt / P[P_SLIP_TAU])
+                if w_in + s_next <= w_idle:
+                    cl_s0 = max(w_idle - w_in, SLIP_MIN)
+                    dw_ref = 0.0
+                else:
+                    cl_s0 = s_next
+                    dw_ref = a_in_prev - cl_s0 / P[P_SLIP_TAU]
+                w_e_ref = max(w_idle, w_in + cl_s0)
+                # (36)-(37): clutch torque ramps at a fixed rate towards the engine's share, and is
+                # at least what slows an engine above the reference along it (an engine can only
+                # brake with its motoring torque)
+                t_emax_now = interp1(fl_x, fl_max, w_e)
+                tc_goal = min(max(t_e_tgt, 30.0), 0.9 * t_emax_now)
+                cl_ramp_tc = min(cl_ramp_tc + P[P_CL_RATE] * dt, tc_goal)
+                t_brake_e = interp1(fl_x, fl_mot, w_e) - j_e * dw_ref
+                cl_tc = min(max(cl_ramp_tc, t_brake_e, 0.0), 0.9 * t_emax_now)
+                spd_ff = cl_tc + j_e * dw_ref
                 cl_pos_cmd = clutch_position_for_torque(cl_tc, c_x, c_t)
                 # (38): the motor makes up the difference to the demand
                 t_m_tgt = min(max(t_dem - cl_tc, t_m_lo_b), t_m_hi_b)
@@ -382,7 +408,7 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         # ---------------- plant: engine ECU (1), engine (2)-(3) ------------------------------
         if eng_speed_mode:
             ew_err = w_e_ref - w_e
-            t_cmd = P[P_SPD_KP] * ew_err + i_spd
+            t_cmd = spd_ff + P[P_SPD_KP] * ew_err + i_spd
             i_spd = min(max(i_spd + P[P_SPD_KI] * ew_err * dt, -100.0), t_e_max)
             thr_cmd = throttle_for_torque(t_cmd, w_e, fl_x, fl_max, fl_mot)
             eng_mode = ENG_SPEED
@@ -561,6 +587,7 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         if cl_state == LOCK and engaged:
             t_c = t_e - j_e * kk * a_v
         t_gi_prev = t_gi
+        a_in_prev = (w_in - w_in0) / dt
         x += 0.5 * (v0 + v) * dt
 
         # ---------------- plant: battery (8)-(11) -------------------------------------------

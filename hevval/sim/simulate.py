@@ -185,6 +185,7 @@ def _build(veh: Vehicle) -> SimSetup:
         cl_rate=_num(veh, "hcu", "clutch_torque_rate_Nm_per_s", 600.0, 1.0),
         cl_window=_num(veh, "hcu", "clutch_phase_a_window_rpm", 50.0, 1.0) * RPM,
         cl_ramp=_num(veh, "hcu", "clutch_ramp_time_s", 0.5, 0.01),
+        slip_tau=_num(veh, "hcu", "slip_time_constant_s", 0.3, 0.01),
         shift_interval=_num(veh, "shift", "min_interval_s", 3.0, 0.0),
         v_standstill=_num(veh, "shift", "standstill_kmh", 1.0, 0.0) / 3.6,
     )
@@ -376,7 +377,9 @@ def find_mu(cyc: Cycle, st: SimSetup, tol: float = SOC_TOLERANCE, lo: float | No
     if d_lo > 0 or d_hi < 0:
         return best[0], best[2]
     for _ in range(max_iter):
-        if abs(best[1]) <= tol:
+        # aim at half the tolerance: the final SOC is only piecewise continuous in mu* (the
+        # split is bang-bang), so the margin keeps a neighbouring jump from mattering
+        if abs(best[1]) <= 0.5 * tol:
             break
         mid = 0.5 * (lo + hi)
         d = final(mid)
