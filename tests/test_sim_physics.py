@@ -181,3 +181,16 @@ def test_soc_correction_sign():
     lo = simulate("ece15", mu=1.5, adapt=False, record=False).summary
     assert hi.soc_final > hi.soc0 and hi.fuel_l_per_100km_soc_corrected < hi.fuel_l_per_100km
     assert lo.soc_final < lo.soc0 and lo.fuel_l_per_100km_soc_corrected > lo.fuel_l_per_100km
+
+
+def test_clutch_locks_without_a_torque_step(ctcbc):
+    """Phase B steers the slip to zero with the engine already following the driveline, so
+    the lock adds (almost) no step to the AMT output torque: typically well under the ramp
+    limit of one step, and never a full reflected engine-inertia jolt."""
+    run = ctcbc.run
+    cs, to = run["clutch.state"], run["amt.output_torque"]
+    locks = np.flatnonzero((cs[1:] == 2) & (cs[:-1] == 1))
+    assert locks.size > 20
+    steps = np.array([np.abs(np.diff(to[k - 1:k + 3])).max() for k in locks])
+    assert np.median(steps) < 80.0
+    assert np.percentile(steps, 90) < 250.0
