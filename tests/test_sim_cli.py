@@ -134,3 +134,16 @@ def test_ecms_tables_regenerates_the_stored_file(tmp_path):
     res = runner.invoke(app, ["ecms-tables", "--vehicle", str(d)])
     assert res.exit_code == 0, res.output
     assert (d / "ecms_tables.csv").read_text() == stored
+
+
+@pytest.mark.parametrize("old, new, what", [
+    ("upshift_clutch_open = true", "upshift_clutch_open = 1", "true or false"),
+    ("mu_kp = 3.0", "mu_kp = -1.0", "mu_kp"),
+    ("upshift_rpm = [950.0, 1200.0, 1900.0]", "upshift_rpm = [600.0, 700.0, 800.0]", "[shift]"),
+])
+def test_bad_simulator_sections(tmp_path, old, new, what):
+    d = _bad_vehicle(tmp_path, **{old: new})
+    out = tmp_path / "o.csv"
+    line = _one_line_error(runner.invoke(app, ["simulate", "--cycle", "ece15", "--vehicle", str(d), "-o", str(out)]))
+    assert what in line
+    assert not out.exists()

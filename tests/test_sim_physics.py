@@ -194,3 +194,12 @@ def test_clutch_locks_without_a_torque_step(ctcbc):
     steps = np.array([np.abs(np.diff(to[k - 1:k + 3])).max() for k in locks])
     assert np.median(steps) < 80.0
     assert np.percentile(steps, 90) < 250.0
+
+
+def test_step_refinement_converges():
+    """Halving the step changes the results little: the fixed-step integration is resolved."""
+    a = simulate("ece15", mu=2.6, dt=0.01, record=False).summary
+    b = simulate("ece15", mu=2.6, dt=0.005, record=False).summary
+    assert b.fuel_l_per_100km == pytest.approx(a.fuel_l_per_100km, rel=0.03)
+    assert b.distance_km == pytest.approx(a.distance_km, rel=0.005)
+    assert abs(b.balance_relative) < 0.005

@@ -45,6 +45,13 @@ def _num(veh: Vehicle, sec: str, key: str, default: float, lo: float | None = No
     return float(v)
 
 
+def _flag(veh: Vehicle, sec: str, key: str, default: bool) -> float:
+    v = _sec(veh, sec).get(key, default)
+    if not isinstance(v, bool):
+        raise HevvalInputError(veh.path, f"[{sec}] '{key}' must be true or false, got {v!r}")
+    return 1.0 if v else 0.0
+
+
 @dataclass
 class SimSetup:
     """Everything the compiled loop needs: the parameter vector and the tables."""
@@ -180,7 +187,7 @@ def _build(veh: Vehicle) -> SimSetup:
         dem_hyst=_num(veh, "hcu", "demand_hysteresis", 0.1, 0.0, 0.9),
         ramp_down=_num(veh, "hcu", "ramp_down_time_s", 0.6, 0.01), sync_time=_num(veh, "hcu", "sync_time_s", 0.45, 0.01),
         ramp_up=_num(veh, "hcu", "ramp_up_time_s", 0.6, 0.01),
-        upshift_clutch_open=1.0 if _sec(veh, "hcu").get("upshift_clutch_open", False) is True else 0.0,
+        upshift_clutch_open=_flag(veh, "hcu", "upshift_clutch_open", False),
         sync_kp=_num(veh, "hcu", "sync_kp_Nm_per_radps", 8.0, 0.0),
         cl_rate=_num(veh, "hcu", "clutch_torque_rate_Nm_per_s", 600.0, 1.0),
         cl_window=_num(veh, "hcu", "clutch_phase_a_window_rpm", 50.0, 1.0) * RPM,
