@@ -79,7 +79,8 @@ def _cache_key(directory: Path) -> str | None:
 
     h = hashlib.sha256(_CACHE_VERSION.encode())
     here = Path(__file__).resolve().parent
-    for f in (here / "simulate.py", here / "layout.py"):
+    for f in (here / "simulate.py", here / "layout.py", here / "hcu" / "ecms.py",
+              here.parent / "models" / "params.py", here.parent / "models" / "maps.py"):
         h.update(f.read_bytes())
     files = sorted(p for p in directory.iterdir() if p.is_file() and p.suffix in (".toml", ".csv"))
     if not any(p.name == "vehicle.toml" for p in files):
