@@ -1,7 +1,6 @@
 """The simulate / cycles / ecms-tables commands, good and bad input (exit 2, one line, nothing written)."""
 
 import shutil
-from pathlib import Path
 
 import numpy as np
 import pytest

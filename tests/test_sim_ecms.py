@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from hevval.models import default_vehicle_dir, engine, load_vehicle, motor
+from hevval.models import default_vehicle_dir, engine, load_vehicle
 from hevval.sim.hcu.ecms import build_tables, load_tables, willans_fits
 
 VEH = load_vehicle(default_vehicle_dir())

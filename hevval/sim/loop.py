@@ -33,10 +33,9 @@ from hevval.sim.hcu.coordination import (motor_torque_within_power, ramp_down, r
                                          sync_reference)
 from hevval.sim.hcu.shift import shift_decision
 from hevval.sim.layout import *  # noqa: F403  (index constants)
-from hevval.sim.plant import (battery_ocv, battery_resistance, clutch_capacity, interp2_pair,
-                              clutch_position_for_torque, engine_torque, fuel_rate, interp1, interp2,
-                              lag, motor_limits, motor_power, road_load, throttle_for_torque,
-                              through_efficiency)
+from hevval.sim.plant import (battery_ocv, battery_resistance, clutch_capacity, clutch_position_for_torque,
+                              engine_torque, fuel_rate, interp1, interp2_pair, lag, motor_limits, motor_power,
+                              road_load, throttle_for_torque, through_efficiency)
 
 OPEN, SLIP, LOCK = 0, 1, 2
 ENGAGED, NEUTRAL, SPEED_TEST = 0, 1, 2
@@ -82,7 +81,6 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
     a_m = math.exp(-dt / P[P_TAU_M])
     a_c = math.exp(-dt / P[P_TAU_C])
     gamma = P[P_GAMMA]
-    n_gears = ratios.shape[0]
 
     # -- state ----------------------------------------------------------------------
     v = ref_v[0]
