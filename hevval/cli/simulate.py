@@ -18,8 +18,8 @@ def register(app: typer.Typer) -> None:
         vehicle: Optional[str] = typer.Option(None, "--vehicle", help="Vehicle directory (default: reference bus)."),
         soc0: float = typer.Option(0.6, "--soc0", help="Initial state of charge, 0..1."),
         mu: Optional[str] = typer.Option(None, "--mu", help="Equivalence factor mu*: a number or 'auto'."),
-        dt: float = typer.Option(0.01, "--dt", help="Fixed step [s]."),
-        rate: float = typer.Option(100.0, "--rate", help="Output rate [Hz]; must divide 1/dt."),
+        dt: float = typer.Option(0.01, "--dt", help="Fixed step, seconds."),
+        rate: float = typer.Option(100.0, "--rate", help="Output rate, Hz; must divide 1/dt."),
         summary: bool = typer.Option(False, "--summary", help="Print fuel, SOC, shifts, tracking error."),
     ) -> None:
         """Simulate the vehicle over a cycle and write every canonical channel."""
