@@ -146,3 +146,22 @@ def test_bad_simulator_sections(tmp_path, old, new, what):
     line = _one_line_error(runner.invoke(app, ["simulate", "--cycle", "ece15", "--vehicle", str(d), "-o", str(out)]))
     assert what in line
     assert not out.exists()
+
+
+def test_stale_ecms_tables_are_refused(tmp_path):
+    d = tmp_path / "veh"
+    shutil.copytree(default_vehicle_dir(), d)
+    fm = (d / "engine_fuel_map.csv").read_text().splitlines()
+    # a 10 % thirstier engine: new Willans lines, so the stored split no longer fits
+    head, rows = fm[0], fm[1:]
+    out_rows = []
+    for r in rows:
+        n, tq, f = r.split(",")
+        out_rows.append(f"{n},{tq},{float(f) * 1.1:.6g}")
+    (d / "engine_fuel_map.csv").write_text("\n".join([head, *out_rows]) + "\n")
+    out = tmp_path / "o.csv"
+    line = _one_line_error(runner.invoke(app, ["simulate", "--cycle", "ece15", "--vehicle", str(d), "-o", str(out)]))
+    assert "ecms-tables" in line and not out.exists()
+    assert runner.invoke(app, ["ecms-tables", "--vehicle", str(d)]).exit_code == 0
+    res = runner.invoke(app, ["simulate", "--cycle", "ece15", "--vehicle", str(d), "--rate", "1", "-o", str(out)])
+    assert res.exit_code == 0, res.output

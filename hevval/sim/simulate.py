@@ -150,7 +150,7 @@ def _finish(base: SimSetup, soc0: float, dt: float) -> SimSetup:
 
 def _build(veh: Vehicle) -> SimSetup:
     """Read the simulator's parameters of ``veh`` (its [plant], [driver], [hcu], [shift], [ecms] sections)."""
-    from hevval.sim.hcu.ecms import load_tables
+    from hevval.sim.hcu.ecms import build_tables, load_tables
 
     soc0, dt = 0.6, 0.01  # placeholders, set by _finish
     e, m, b, c, a, body = veh.engine, veh.motor, veh.battery, veh.clutch, veh.amt, veh.body
@@ -210,6 +210,15 @@ def _build(veh: Vehicle) -> SimSetup:
     if not (sh_p.size == sh_up.size == sh_dn.size >= 2) or np.any(np.diff(sh_p) <= 0) or np.any(sh_dn >= sh_up):
         raise HevvalInputError(veh.path, "[shift] lines need equal lengths >= 2, increasing pedal, downshift below upshift")
     tab = load_tables(veh)
+    # tables made from other maps would split the torque for another powertrain: refuse them
+    fresh = build_tables(veh, tab.mu[0], tab.mu[-1], float(np.round(tab.mu[1] - tab.mu[0], 10)))
+    if (fresh.w.shape != tab.w.shape or fresh.mu.shape != tab.mu.shape
+            or not np.allclose(fresh.t_dem_ev, tab.t_dem_ev, rtol=1e-4, atol=1e-2)
+            or not np.allclose(fresh.t_m_hev, tab.t_m_hev, rtol=1e-4, atol=1e-2)):
+        from hevval.sim.hcu.ecms import tables_path
+
+        raise HevvalInputError(tables_path(veh), "the ECMS tables do not match the engine and motor maps "
+                                                 "(run `hevval ecms-tables --vehicle DIR` after changing a map)")
     fl = e.full_load
     arrays = (fl.x, fl.y, e.motoring.y, e.fuel_map.x, e.fuel_map.y, e.fuel_map.z,
               m.max_torque.x, m.max_torque.y, m.min_torque.y, m.power_map.x, m.power_map.y, m.power_map.z,
