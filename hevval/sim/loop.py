@@ -83,6 +83,7 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
     gamma = P[P_GAMMA]
 
     # -- state ----------------------------------------------------------------------
+    # plant: vehicle speed [m/s] and distance [m], AMT, shaft speeds [rad/s], clutch, lags, SOC
     v = ref_v[0]
     x = 0.0
     gear = 1
@@ -95,10 +96,12 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
     thr = 0.0
     t_m = 0.0
     soc = P[P_SOC0]
+    # integrators of the idle and speed PIs (1), the driver and the mu adaptation (31)
     i_idle = 0.0
     i_spd = 0.0
     i_drv = 0.0
     i_mu = 0.0
+    # HCU: energy-management mode, gearshift phases (3.2), clutch engagement phases (3.3)
     mode = EV
     mode_t = 0.0
     shift_phase = 0
@@ -121,6 +124,7 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
     cl_ramp_tc = 0.0
     a_in_prev = 0.0
     cl_launch = False
+    # values of the previous step the controllers and state machines look at
     t_gi_prev = 0.0
     t_e_prev = 0.0
     tm_tgt_prev = 0.0
