@@ -207,3 +207,28 @@ def test_step_refinement_converges():
     assert b.fuel_l_per_100km == pytest.approx(a.fuel_l_per_100km, rel=0.03)
     assert b.distance_km == pytest.approx(a.distance_km, rel=0.005)
     assert abs(b.balance_relative) < 0.005
+
+
+def test_state_machines_follow_fig4_and_fig5(ctcbc):
+    """AMT (Fig. 5): engaged -> neutral -> speed testing (>= the minimum time, inside the window)
+    -> engaged; clutch (Fig. 4): open <-> slip <-> lock, never open <-> lock directly."""
+    from hevval.models import default_vehicle_dir, load_vehicle
+
+    amt = load_vehicle(default_vehicle_dir()).amt
+    run = ctcbc.run
+    dt = run.t[1] - run.t[0]
+    st = run["amt.state"].astype(int)
+    change = np.flatnonzero(np.diff(st) != 0)
+    allowed = {(0, 1), (1, 2), (2, 1), (2, 0)}
+    assert {(st[k], st[k + 1]) for k in change} <= allowed
+    # every engagement is preceded by at least the minimum speed-testing time
+    for k in change:
+        if (st[k], st[k + 1]) == (2, 0):
+            j = k
+            while j > 0 and st[j - 1] == 2:
+                j -= 1
+            assert (k - j + 1) * dt >= amt.min_speed_testing_time - 1e-9
+    cs = run["clutch.state"].astype(int)
+    pairs = {(cs[k], cs[k + 1]) for k in np.flatnonzero(np.diff(cs) != 0)}
+    assert pairs <= {(0, 1), (1, 0), (1, 2), (2, 1)}
+    assert {(0, 1), (1, 2), (2, 1)} <= pairs
