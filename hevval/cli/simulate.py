@@ -18,8 +18,8 @@ def register(app: typer.Typer) -> None:
         vehicle: Optional[str] = typer.Option(None, "--vehicle", help="Vehicle directory (default: reference bus)."),
         soc0: float = typer.Option(0.6, "--soc0", help="Initial state of charge, 0..1."),
         mu: Optional[str] = typer.Option(None, "--mu", help="Equivalence factor mu*: a number or 'auto'."),
-        dt: float = typer.Option(0.01, "--dt", help="Fixed step [s]."),
-        rate: float = typer.Option(100.0, "--rate", help="Output rate [Hz]; must divide 1/dt."),
+        dt: float = typer.Option(0.01, "--dt", help="Fixed step, seconds."),
+        rate: float = typer.Option(100.0, "--rate", help="Output rate, Hz; must divide 1/dt."),
         summary: bool = typer.Option(False, "--summary", help="Print fuel, SOC, shifts, tracking error."),
     ) -> None:
         """Simulate the vehicle over a cycle and write every canonical channel."""
@@ -33,6 +33,10 @@ def register(app: typer.Typer) -> None:
         if out.suffix.lower() not in WRITERS:
             raise HevvalInputError(out, f"unknown output type '{out.suffix or '(none)'}' "
                                         f"(known: {', '.join(sorted(WRITERS))})")
+        import importlib.util
+
+        if importlib.util.find_spec(WRITERS[out.suffix.lower()]) is None:
+            raise HevvalInputError(out, f"no writer for '{out.suffix}' in this installation")
         res = simulate(cycle, vehicle=vehicle, soc0=soc0, mu=mu, dt=dt, rate=rate)
         write(res.run, out)
         if summary:

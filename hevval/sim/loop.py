@@ -33,18 +33,18 @@ from hevval.sim.hcu.coordination import (motor_torque_within_power, ramp_down, r
                                          sync_reference)
 from hevval.sim.hcu.shift import shift_decision
 from hevval.sim.layout import *  # noqa: F403  (index constants)
-from hevval.sim.plant import (battery_current, battery_ocv, battery_resistance, clutch_capacity,
-                              clutch_position_for_torque, engine_torque, fuel_rate, interp1, interp2,
-                              lag, motor_limits, motor_power, road_load, throttle_for_torque,
-                              through_efficiency)
+from hevval.sim.plant import (battery_ocv, battery_resistance, clutch_capacity, clutch_position_for_torque,
+                              engine_torque, fuel_rate, interp1, interp2_pair, lag, motor_limits, motor_power,
+                              road_load, throttle_for_torque, through_efficiency)
 
 OPEN, SLIP, LOCK = 0, 1, 2
 ENGAGED, NEUTRAL, SPEED_TEST = 0, 1, 2
 ENG_IDLE, ENG_THROTTLE, ENG_SPEED = 0, 1, 2
 EV, HEV, REGEN, ENGINE_ONLY = 0, 1, 2, 3
+SLIP_MIN = 25.0 * math.pi / 30.0  # [rad/s] slip from which a launch's slip decays to locking
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath=True)
 def solve_engaged(t_src, j_up, k, eta_g, eta0, f_b, f_rl, m_eff):
     """Vehicle acceleration [m/s^2], gearbox input torque [N m] and efficiency factor E
     with the gear engaged (rigid input shaft)."""
@@ -62,11 +62,13 @@ def solve_engaged(t_src, j_up, k, eta_g, eta0, f_b, f_rl, m_eff):
     return a, t_gi, e
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=True)
 def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp_x, mp_y, mp_z,
              b_soc, b_ocv, b_rd, b_rc, c_x, c_t, ratios, effs, e_mu, e_w, e_tdem, e_tmh,
-             sh_p, sh_up, sh_dn, cyc_t, cyc_v, n_steps, decim, rec, S):
-    """Simulate ``n_steps`` steps of ``P[P_DT]`` seconds; write every ``decim``-th step into
+             sh_p, sh_up, sh_dn, ref_v, ref_a, n_steps, decim, rec, S):
+    """Simulate ``n_steps`` steps of ``P[P_DT]`` seconds of the cycle given at every step by
+    ``ref_v`` [m/s] and the driver's feed-forward acceleration ``ref_a`` [m/s^2] (see
+    :func:`hevval.sim.driver.reference`); write every ``decim``-th step into
     ``rec`` (rows x :data:`RECORD`) and the accumulators into ``S`` (:data:`STATS`).
     ``S[S_STATUS]`` is 0 when the cycle was completed, 1 when the vehicle could not follow it."""
     dt = P[P_DT]
@@ -79,11 +81,10 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
     a_m = math.exp(-dt / P[P_TAU_M])
     a_c = math.exp(-dt / P[P_TAU_C])
     gamma = P[P_GAMMA]
-    n_gears = ratios.shape[0]
-    t_end = cyc_t[cyc_t.shape[0] - 1]
 
     # -- state ----------------------------------------------------------------------
-    v = cyc_v[0]
+    # plant: vehicle speed [m/s] and distance [m], AMT, shaft speeds [rad/s], clutch, lags, SOC
+    v = ref_v[0]
     x = 0.0
     gear = 1
     gear_cmd = 1
@@ -95,10 +96,12 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
     thr = 0.0
     t_m = 0.0
     soc = P[P_SOC0]
+    # integrators of the idle and speed PIs (1), the driver and the mu adaptation (31)
     i_idle = 0.0
     i_spd = 0.0
     i_drv = 0.0
     i_mu = 0.0
+    # HCU: energy-management mode, gearshift phases (3.2), clutch engagement phases (3.3)
     mode = EV
     mode_t = 0.0
     shift_phase = 0
@@ -109,6 +112,7 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
     sync_w0 = 0.0
     sync_dur = 0.5
     sync_t_start = 0.0
+    shift_open = False
     last_shift_t = -1e9
     speedtest_t = 0.0
     cl_phase = 0
@@ -116,8 +120,15 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
     cl_t_start = 0.0
     cl_tc = 0.0
     cl_te0 = 0.0
+    cl_s0 = 0.0
+    cl_ramp_tc = 0.0
+    a_in_prev = 0.0
     cl_launch = False
+    # values of the previous step the controllers and state machines look at
     t_gi_prev = 0.0
+    t_e_prev = 0.0
+    tm_tgt_prev = 0.0
+    te_tgt_prev = 0.0
     follow_t = 0.0
     after_shift = 0.0
 
@@ -127,10 +138,8 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
     for k in range(n_steps):
         t = k * dt
         # ---------------- cycle and driver ----------------------------------------
-        v_ref = interp1(cyc_t, cyc_v, t)
-        tp = t + P[P_PREVIEW]
-        a_ff = (interp1(cyc_t, cyc_v, min(tp + 0.5, t_end)) - interp1(cyc_t, cyc_v, max(tp - 0.5, 0.0)))
-        a_ff /= max(min(tp + 0.5, t_end) - max(tp - 0.5, 0.0), dt)
+        v_ref = ref_v[k]
+        a_ff = ref_a[k]
         err = v_ref - v
         g_drv = gear if amt_state == ENGAGED else gear_cmd
         i_g_drv = ratios[g_drv - 1]
@@ -169,10 +178,11 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
 
         # ---------------- HCU: mode (30) with hysteresis and dwell ---------------------
         mode_t += dt
-        braking = accel < P[P_REGEN_PEDAL] and v > 0.3
+        # released accelerator while moving = regenerative braking; leaving it needs a clear
+        # press (3x the threshold) so that a pedal hovering at the threshold does not chatter
+        braking = accel < P[P_REGEN_PEDAL] * (3.0 if mode == REGEN else 1.0) and v > 0.3
         w_tab = max(w_in, w_idle)
-        t_star = interp2(e_mu, e_w, e_tdem, mu, w_tab)
-        t_mh = interp2(e_mu, e_w, e_tmh, mu, w_tab)
+        t_star, t_mh = interp2_pair(e_mu, e_w, e_tdem, e_tmh, mu, w_tab)
         new_mode = mode
         if braking:
             new_mode = REGEN
@@ -206,7 +216,7 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         else:  # regenerative braking: motor first within its limits, mechanical brake for the rest
             i_tot = ratios[g_drv - 1] * i0
             b_dem = brake * P[P_BRAKE_MAX] + P[P_COAST_REGEN] * i_tot / (effs[g_drv - 1] * eta0)
-            if amt_state == ENGAGED and shift_phase == 0 and v > 1.0:
+            if amt_state == ENGAGED and (shift_phase == 0 or shift_phase == 3) and v > 1.0:
                 t_regen = -b_dem * effs[g_drv - 1] * eta0 / i_tot
                 t_m_tgt = max(t_regen, t_m_lo_b)
                 brake_wheel = b_dem + t_m_tgt * i_tot / (effs[g_drv - 1] * eta0)
@@ -218,7 +228,7 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
 
         # ---------------- HCU: shift map and gearshift phases (3.2) --------------------
         w_out = v * i0 / r
-        if shift_phase == 0 and cl_phase == 0 and mode != REGEN and t - last_shift_t >= P[P_SHIFT_INTERVAL]:
+        if shift_phase == 0 and cl_phase <= 1 and mode != REGEN and t - last_shift_t >= P[P_SHIFT_INTERVAL]:
             g_new = gear
             if v < P[P_V_STANDSTILL] and v_ref < P[P_V_STANDSTILL] and gear != 1:
                 g_new = 1
@@ -231,10 +241,13 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
                 shift_phase = 1
                 shift_tau = 0.0
                 shift_t_start = t
-                shift_te0 = t_e_tgt if cl_state == LOCK else 0.0
-                shift_tm0 = t_m_tgt
+                shift_open = False
+                # phase A ramps from the torques the shafts carry now
+                shift_te0 = max(t_e_prev, 0.0) if cl_state == LOCK else 0.0
+                shift_tm0 = t_m
         eng_speed_mode = False
         w_e_ref = w_idle
+        spd_ff = 0.0
         if shift_phase == 1:
             f = ramp_down(shift_tau, P[P_RAMP_DOWN])
             t_e_tgt = f * shift_te0
@@ -246,20 +259,32 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
                 sync_w0 = w_in
                 sync_t_start = t
                 w_tgt = ratios[gear_cmd - 1] * w_out
-                j_sync = j_in + j_m + (j_e if cl_state == LOCK else 0.0)
+                # an upshift opens the clutch for the synchronisation (the motor then moves only the
+                # input shaft; the engine comes down in speed control and re-engages by slipping)
+                shift_open = P[P_UPSHIFT_CLUTCH_OPEN] > 0.0 and w_tgt < w_in
+                j_sync = j_in + j_m + (j_e if (cl_state == LOCK and not shift_open) else 0.0)
                 # a reference the motor (plus the engine's drag or torque when locked) can follow
-                t_avail = 0.85 * (t_m_hi if w_tgt > w_in else -t_m_lo) + (0.0 if cl_state != LOCK else 40.0)
+                t_avail = 0.85 * (t_m_hi if w_tgt > w_in else -t_m_lo) + (40.0 if j_sync > j_in + j_m else 0.0)
                 sync_dur = max(P[P_SYNC_TIME], 1.15 * j_sync * abs(w_tgt - w_in) / max(t_avail, 1.0))
         elif shift_phase == 2:
+            if v < P[P_V_STANDSTILL] and gear_cmd != 1:
+                gear_cmd = 1  # the vehicle stopped during the shift: go for the launch gear
             w_tgt = ratios[gear_cmd - 1] * w_out
             w_ref, dw_ref = sync_reference(sync_w0, w_tgt, shift_tau, sync_dur)
             j_sync = j_in + j_m + (j_e if cl_state == LOCK else 0.0)
+            if shift_open:
+                eng_speed_mode = True
+                w_e_ref = max(w_tgt, w_idle)
             t_m_tgt = j_sync * dw_ref + P[P_SYNC_KP] * (w_ref - w_in)
             t_m_tgt = min(max(t_m_tgt, t_m_lo), t_m_hi)
             t_e_tgt = 0.0
-            if cl_state == LOCK:
+            if amt_state == SPEED_TEST:
+                # in the window: hold the speed with the motor alone and let the engine's torque
+                # fall to zero, so the gear engages without a torque step at the output
+                t_m_tgt = min(max(P[P_SYNC_KP] * (w_tgt - w_in), t_m_lo), t_m_hi)
+            elif cl_state == LOCK:
                 eng_speed_mode = True
-                w_e_ref = w_ref
+                w_e_ref = max(w_ref, w_idle)
             brake_wheel = brake * P[P_BRAKE_MAX]
             if amt_state == ENGAGED:
                 S[S_SYNC_TIME_SUM] += t - sync_t_start
@@ -268,6 +293,8 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         elif shift_phase == 3:
             f = ramp_up(shift_tau, P[P_RAMP_UP])
             if mode == REGEN:
+                # the regeneration not yet ramped in is braked mechanically
+                brake_wheel += (1.0 - f) * (-t_m_tgt) * ratios[g_drv - 1] * i0 / (effs[g_drv - 1] * eta0)
                 t_m_tgt = f * t_m_tgt
             else:
                 t_e_tgt = f * t_e_tgt
@@ -278,20 +305,36 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
                 S[S_N_SHIFTS] += 1.0
                 S[S_SHIFT_TIME_SUM] += t - shift_t_start
                 after_shift = 5.0  # catch-up after the shift: excluded until the error is back under 1 km/h
+        if shift_phase == 1 or shift_phase == 3:
+            # inside phases A and C no set point moves faster than the ramps, whatever the driver does
+            rate_m = max(t_m_hi, -t_m_lo) * dt / min(P[P_RAMP_DOWN], P[P_RAMP_UP])
+            rate_e = t_e_max * dt / min(P[P_RAMP_DOWN], P[P_RAMP_UP])
+            t_m_tgt = min(max(t_m_tgt, tm_tgt_prev - rate_m), tm_tgt_prev + rate_m)
+            t_e_tgt = min(max(t_e_tgt, te_tgt_prev - rate_e), te_tgt_prev + rate_e)
         if shift_phase != 0:
             shift_tau += dt
 
         # ---------------- HCU: clutch intention (28) and engagement phases (3.3) -----------
-        want_closed = mode == HEV
+        # (28): closed in HEV; an engagement starts only where the engine can run at the
+        # clutch speed, or from the launch gear (slip launch); otherwise the shift map downshifts first
+        want_closed = mode == HEV and (cl_state == LOCK or cl_phase != 0 or gear == 1 or w_in >= w_idle)
         cl_pos_cmd = 0.0
         if shift_phase != 0:
-            # a shift keeps the clutch where it is
-            cl_pos_cmd = P[P_X_MAX] if cl_state == LOCK else 0.0
+            # a shift keeps a locked clutch locked while the engine can run at the new gear's
+            # speed; otherwise it opens (the engine goes to idle control)
+            keep = (cl_state == LOCK and ratios[gear_cmd - 1] * w_out >= 1.02 * w_idle
+                    and w_e >= 0.95 * w_idle)
+            if shift_open and shift_phase >= 2:
+                keep = False
+            cl_pos_cmd = P[P_X_MAX] if keep else 0.0
             if cl_phase != 0:
                 cl_phase = 0
         elif not want_closed:
             cl_phase = 0
             cl_pos_cmd = 0.0
+            if mode == HEV:  # HEV asked for but the clutch cannot close yet: the motor does what it can
+                t_m_tgt = min(max(t_dem, t_m_lo_b), t_m_hi_b)
+                t_e_tgt = 0.0
         elif cl_state == LOCK and cl_phase == 0:
             cl_pos_cmd = P[P_X_MAX]
             if w_in < 0.95 * w_idle:  # the engine would stall: open and drive electrically
@@ -315,11 +358,32 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
                 if w_e > w_e_ref - P[P_CL_WINDOW] and cl_tau > 0.05:
                     cl_phase = 2
                     cl_tau = 0.0
+                    cl_s0 = max(w_e - w_in, 0.0)
+                    cl_ramp_tc = 0.0
             if cl_phase == 2:
                 eng_speed_mode = True
-                # (36)-(37): clutch torque ramps at a fixed rate towards the engine's share
-                tc_goal = min(max(t_e_tgt, 30.0), 0.9 * interp1(fl_x, fl_max, w_e))
-                cl_tc = min(cl_tc + P[P_CL_RATE] * dt, tc_goal)
+                # the slip is steered to zero along s' = -s / tau_s: the engine speed reference
+                # is the clutch speed plus s (never below idle), so at locking the
+                # engine already accelerates with the driveline and the lock adds no torque step
+                # (held at w_idle - w_c while the idle speed limits the reference, and at least
+                # slip_min there, so a launch also ends with the engine accelerating)
+                s_next = cl_s0 * math.exp(-dt / P[P_SLIP_TAU])
+                if w_in + s_next <= w_idle:
+                    cl_s0 = max(w_idle - w_in, SLIP_MIN)
+                    dw_ref = 0.0
+                else:
+                    cl_s0 = s_next
+                    dw_ref = a_in_prev - cl_s0 / P[P_SLIP_TAU]
+                w_e_ref = max(w_idle, w_in + cl_s0)
+                # (36)-(37): clutch torque ramps at a fixed rate towards the engine's share, and is
+                # at least what slows an engine above the reference along it (an engine can only
+                # brake with its motoring torque)
+                t_emax_now = interp1(fl_x, fl_max, w_e)
+                tc_goal = min(max(t_e_tgt, 30.0), 0.9 * t_emax_now)
+                cl_ramp_tc = min(cl_ramp_tc + P[P_CL_RATE] * dt, tc_goal)
+                t_brake_e = interp1(fl_x, fl_mot, w_e) - j_e * dw_ref
+                cl_tc = min(max(cl_ramp_tc, t_brake_e, 0.0), 0.9 * t_emax_now)
+                spd_ff = cl_tc + j_e * dw_ref
                 cl_pos_cmd = clutch_position_for_torque(cl_tc, c_x, c_t)
                 # (38): the motor makes up the difference to the demand
                 t_m_tgt = min(max(t_dem - cl_tc, t_m_lo_b), t_m_hi_b)
@@ -346,7 +410,7 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         # ---------------- plant: engine ECU (1), engine (2)-(3) ------------------------------
         if eng_speed_mode:
             ew_err = w_e_ref - w_e
-            t_cmd = P[P_SPD_KP] * ew_err + i_spd
+            t_cmd = spd_ff + P[P_SPD_KP] * ew_err + i_spd
             i_spd = min(max(i_spd + P[P_SPD_KI] * ew_err * dt, -100.0), t_e_max)
             thr_cmd = throttle_for_torque(t_cmd, w_e, fl_x, fl_max, fl_mot)
             eng_mode = ENG_SPEED
@@ -367,10 +431,14 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
             i_idle = 0.0
         thr = lag(thr, thr_cmd, a_thr)
         t_e = engine_torque(thr, w_e, fl_x, fl_max, fl_mot)
+        t_e_prev = t_e
+        tm_tgt_prev = t_m_tgt
+        te_tgt_prev = t_e_tgt
         mf = fuel_rate(t_e, w_e, fm_x, fm_y, fm_z)
 
         # ---------------- plant: motor (4)-(5), clutch actuator (12)-(13), brake ----------
-        t_m_cmd = min(max(t_m_tgt, t_m_lo), t_m_hi)
+        # the HCU never commands beyond the envelope (4) or the battery's SOC/voltage limits
+        t_m_cmd = min(max(t_m_tgt, t_m_lo_b), t_m_hi_b)
         t_m = lag(t_m, t_m_cmd, a_m)
         t_m = min(max(t_m, t_m_lo), t_m_hi)
         cl_pos = lag(cl_pos, cl_pos_cmd, a_c)
@@ -396,12 +464,19 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
                     if speedtest_t >= P[P_T_SPEEDTEST]:
                         amt_state = ENGAGED
                         gear = gear_cmd
-                        # the synchroniser absorbs the remaining speed difference
+                        # the synchroniser absorbs the remaining speed difference: a plastic
+                        # impact of the input shaft with the vehicle (reflected through the new
+                        # gear), momentum kept, the kinetic energy lost booked as synchroniser loss
                         j_up = j_in + j_m + (j_e if cl_state == LOCK else 0.0)
-                        S[S_E_SYNC_LOSS] += 0.5 * j_up * (w_in * w_in - w_tgt * w_tgt)
-                        w_in = w_tgt
+                        kk_new = ratios[gear_cmd - 1] * i0 / r
+                        j_v = m_eff / (kk_new * kk_new)
+                        w_c = (j_up * w_in + j_v * w_tgt) / (j_up + j_v)
+                        S[S_E_SYNC_LOSS] += 0.5 * j_up * j_v / (j_up + j_v) * (w_in - w_tgt) ** 2
+                        w_in = w_c
+                        v = w_c / kk_new
+                        w_out = v * i0 / r
                         if cl_state == LOCK:
-                            w_e = w_tgt
+                            w_e = w_c
 
         # ---------------- plant: dynamics (14)-(27) -----------------------------------------
         f_rl = road_load(v, P[P_RL_A], P[P_RL_B], P[P_RL_C])
@@ -455,8 +530,15 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
                 dw_in = (tc_try + t_m) / (j_in + j_m)
             slip_next = slip + dt * ((t_e - tc_try) / j_e - dw_in)
             if (abs(slip) < P[P_W_LOCK] or slip * slip_next < 0.0) and abs(t_c_req) <= gamma * cap:
-                S[S_E_CLUTCH_LOSS] += 0.5 * j_e * (w_e * w_e - w_in * w_in)
-                w_e = w_in
+                # locking is a plastic impact of the engine with the rest of the driveline
+                # (momentum kept; the kinetic energy lost is clutch loss)
+                j_rest = j_in + j_m + (m_eff / (kk * kk) if engaged else 0.0)
+                w_c = (j_e * w_e + j_rest * w_in) / (j_e + j_rest)
+                S[S_E_CLUTCH_LOSS] += 0.5 * j_e * j_rest / (j_e + j_rest) * slip * slip
+                w_e = w_c
+                w_in = w_c
+                if engaged:
+                    v = w_c / kk
                 cl_state = LOCK
             else:
                 t_c = tc_try
@@ -507,17 +589,18 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         if cl_state == LOCK and engaged:
             t_c = t_e - j_e * kk * a_v
         t_gi_prev = t_gi
+        a_in_prev = (w_in - w_in0) / dt
         x += 0.5 * (v0 + v) * dt
 
         # ---------------- plant: battery (8)-(11) -------------------------------------------
         p_el = motor_power(t_m, w_in0, mp_x, mp_y, mp_z)
         p_term = -(p_el + P[P_P_AUX])
-        voc = battery_ocv(soc, b_soc, b_ocv)
-        i_b = battery_current(p_term, soc, b_soc, b_ocv, b_rd, b_rc)
-        r_b = battery_resistance(soc, i_b, b_soc, b_rd, b_rc)
+        # (10) with the V_oc and R of this step's SOC, already looked up by the HCU (the same
+        # arithmetic as plant.battery_current, which the twin test checks against the model)
+        r_b = r_c if p_term > 0.0 else r_d
+        i_b = (-voc + math.sqrt(max(voc * voc + 4.0 * r_b * p_term, 0.0))) / (2.0 * r_b)
         u_b = voc + r_b * i_b
         i_eff = P[P_ETA_C] * i_b if i_b > 0.0 else i_b
-        soc_prev = soc
         soc += i_eff * dt / P[P_CAPACITY]
 
         # ---------------- energy book-keeping (mid-step speeds) ---------------------------
@@ -535,7 +618,7 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         S[S_E_BATT_TERMINAL] += u_b * i_b * dt
         S[S_E_BATT_OHMIC] += r_b * i_b * i_b * dt
         S[S_E_BATT_COULOMBIC] += voc * (i_b - i_eff) * dt
-        S[S_E_BATT_CHEM] += battery_ocv(soc_prev, b_soc, b_ocv) * i_eff * dt
+        S[S_E_BATT_CHEM] += voc * i_eff * dt
         if engaged:
             wo_mid = wi_mid / i_g
             S[S_E_GEAR_LOSS] += (t_gi * wi_mid - t_go * wo_mid) * dt

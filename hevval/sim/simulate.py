@@ -13,7 +13,9 @@ adaptation (31) active, so that the run ends charge-sustaining.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+import os
+from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
 
@@ -43,11 +45,20 @@ def _num(veh: Vehicle, sec: str, key: str, default: float, lo: float | None = No
     return float(v)
 
 
+def _flag(veh: Vehicle, sec: str, key: str, default: bool) -> float:
+    v = _sec(veh, sec).get(key, default)
+    if not isinstance(v, bool):
+        raise HevvalInputError(veh.path, f"[{sec}] '{key}' must be true or false, got {v!r}")
+    return 1.0 if v else 0.0
+
+
 @dataclass
 class SimSetup:
     """Everything the compiled loop needs: the parameter vector and the tables."""
 
-    vehicle: Vehicle
+    name: str
+    fuel_density: float  # [kg/m^3]
+    fuel_lhv: float  # [J/kg]
     P: np.ndarray
     arrays: tuple
     stable_dt: float
@@ -56,25 +67,94 @@ class SimSetup:
         P = self.P.copy()
         for k, v in kw.items():
             P[L.PARAMS.index(k)] = v
-        return SimSetup(self.vehicle, P, self.arrays, self.stable_dt)
+        return replace(self, P=P)
+
+
+_CACHE_VERSION = "1"
+
+
+def _cache_key(directory: Path) -> str | None:
+    """A digest of everything a setup depends on: the vehicle directory's files and this code."""
+    import hashlib
+
+    h = hashlib.sha256(_CACHE_VERSION.encode())
+    here = Path(__file__).resolve().parent
+    for f in (here / "simulate.py", here / "layout.py", here / "hcu" / "ecms.py",
+              here.parent / "models" / "params.py", here.parent / "models" / "maps.py"):
+        h.update(f.read_bytes())
+    files = sorted(p for p in directory.iterdir() if p.is_file() and p.suffix in (".toml", ".csv"))
+    if not any(p.name == "vehicle.toml" for p in files):
+        return None
+    for p in files:
+        h.update(p.name.encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()[:32]
+
+
+def _cache_dir() -> Path:
+    return Path(os.environ.get("HEVVAL_CACHE_DIR") or Path.home() / ".cache" / "hevval")
 
 
 def setup(vehicle: Vehicle | str | None = None, soc0: float = 0.6, dt: float = 0.01) -> SimSetup:
-    """Parameter vector and tables of ``vehicle`` (a :class:`Vehicle`, a directory, or the reference bus)."""
-    from hevval.sim.hcu.ecms import load_tables
+    """Parameter vector and tables of ``vehicle`` (a :class:`Vehicle`, a directory, or the reference bus).
 
-    veh = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle or default_vehicle_dir())
-    e, m, b, c, a, body = veh.engine, veh.motor, veh.battery, veh.clutch, veh.amt, veh.body
-    if not (b.soc_min <= soc0 <= b.soc_max):
-        raise HevvalInputError(None, f"--soc0 {soc0} outside the battery's window [{b.soc_min}, {b.soc_max}]")
-    thr_tau = _num(veh, "plant", "throttle_time_constant_s", 0.05, 1e-4)
+    A directory's setup is cached (``$HEVVAL_CACHE_DIR`` or ``~/.cache/hevval``) under a digest of
+    its files and of this code, so a repeated simulation skips parsing the maps; any change of a
+    file makes a new digest.  Only a vehicle that loaded without error is ever cached.
+    """
+    if isinstance(vehicle, Vehicle):
+        return _finish(_build(vehicle), soc0, dt)
+    d = Path(vehicle or default_vehicle_dir())
+    key = _cache_key(d) if d.is_dir() else None
+    cached = _cache_dir() / f"sim-setup-{key}.npz" if key else None
+    if cached is not None and cached.exists():
+        try:
+            z = np.load(cached, allow_pickle=False)
+            base = SimSetup(str(z["name"]), float(z["fuel_density"]), float(z["fuel_lhv"]), z["P"],
+                            tuple(np.ascontiguousarray(z[f"a{i}"]) for i in range(int(z["n_arrays"]))), 0.0)
+            return _finish(base, soc0, dt)
+        except (OSError, KeyError, ValueError):
+            pass  # a damaged cache entry is rebuilt below
+    base = _build(load_vehicle(d))
+    if cached is not None:
+        try:
+            from hevval.atomic import atomic_path
+
+            cached.parent.mkdir(parents=True, exist_ok=True)
+            with atomic_path(cached) as tmp:
+                with open(tmp, "wb") as f:
+                    np.savez(f, name=base.name, fuel_density=base.fuel_density, fuel_lhv=base.fuel_lhv, P=base.P,
+                             n_arrays=len(base.arrays), **{f"a{i}": a for i, a in enumerate(base.arrays)})
+        except OSError:
+            pass  # a read-only home: simply no cache
+    return _finish(base, soc0, dt)
+
+
+def _finish(base: SimSetup, soc0: float, dt: float) -> SimSetup:
+    """Apply and check the run options (initial SOC, step) on a vehicle's setup."""
+    P = base.P
+    if not (P[L.P_SOC_MIN] <= soc0 <= P[L.P_SOC_MAX]):
+        raise HevvalInputError(None, f"--soc0 {soc0} outside the battery's window [{P[L.P_SOC_MIN]}, {P[L.P_SOC_MAX]}]")
     # The lags (5), (12) are discretised exactly, but the clutch lock test and the PI loops
     # around them assume they are resolved: a step above half the fastest time constant is refused.
-    stable = 0.5 * min(c.actuator_time_constant, m.time_constant, thr_tau)
+    stable = 0.5 * min(P[L.P_TAU_C], P[L.P_TAU_M], P[L.P_THR_TAU])
     if not (dt > 0) or dt > stable + 1e-12:
-        raise HevvalInputError(veh.path, f"step dt = {dt} s is unstable for the clutch/motor/throttle time constants "
-                                         f"(actuator {c.actuator_time_constant} s, motor {m.time_constant} s, "
-                                         f"throttle {thr_tau} s): use dt <= {stable:g} s")
+        raise HevvalInputError(None, f"step dt = {dt} s is unstable for the clutch/motor/throttle time constants "
+                                     f"(actuator {P[L.P_TAU_C]:g} s, motor {P[L.P_TAU_M]:g} s, "
+                                     f"throttle {P[L.P_THR_TAU]:g} s): use dt <= {stable:g} s")
+    st = base.with_params(dt=dt, soc0=soc0)
+    if P[L.P_SOC_REF_GIVEN] == 0.0:
+        st = st.with_params(soc_ref=soc0)
+    return replace(st, stable_dt=stable)
+
+
+def _build(veh: Vehicle) -> SimSetup:
+    """Read the simulator's parameters of ``veh`` (its [plant], [driver], [hcu], [shift], [ecms] sections)."""
+    from hevval.sim.hcu.ecms import build_tables, load_tables
+
+    soc0, dt = 0.6, 0.01  # placeholders, set by _finish
+    e, m, b, c, a, body = veh.engine, veh.motor, veh.battery, veh.clutch, veh.amt, veh.body
+    thr_tau = _num(veh, "plant", "throttle_time_constant_s", 0.05, 1e-4)
     kiss = float(c.torque_curve.x[np.argmax(c.torque_curve.y > 0)] - 1e-9) if np.any(c.torque_curve.y > 0) else 0.0
     kiss = max(kiss - 0.03, 0.0)  # a little short of touching: no torque before phase B
     vals = dict(
@@ -108,16 +188,17 @@ def setup(vehicle: Vehicle | str | None = None, soc0: float = 0.6, dt: float = 0
         dem_hyst=_num(veh, "hcu", "demand_hysteresis", 0.1, 0.0, 0.9),
         ramp_down=_num(veh, "hcu", "ramp_down_time_s", 0.6, 0.01), sync_time=_num(veh, "hcu", "sync_time_s", 0.45, 0.01),
         ramp_up=_num(veh, "hcu", "ramp_up_time_s", 0.6, 0.01),
+        upshift_clutch_open=_flag(veh, "hcu", "upshift_clutch_open", False),
         sync_kp=_num(veh, "hcu", "sync_kp_Nm_per_radps", 8.0, 0.0),
         cl_rate=_num(veh, "hcu", "clutch_torque_rate_Nm_per_s", 600.0, 1.0),
         cl_window=_num(veh, "hcu", "clutch_phase_a_window_rpm", 50.0, 1.0) * RPM,
         cl_ramp=_num(veh, "hcu", "clutch_ramp_time_s", 0.5, 0.01),
+        slip_tau=_num(veh, "hcu", "slip_time_constant_s", 0.3, 0.01),
         shift_interval=_num(veh, "shift", "min_interval_s", 3.0, 0.0),
         v_standstill=_num(veh, "shift", "standstill_kmh", 1.0, 0.0) / 3.6,
     )
     # the soc reference of the mu PI follows the initial SOC (charge sustaining) unless set
-    if "soc_ref" not in _sec(veh, "hcu"):
-        vals["soc_ref"] = soc0
+    vals["soc_ref_given"] = 1.0 if "soc_ref" in _sec(veh, "hcu") else 0.0
     P = np.array([float(vals[n]) for n in L.PARAMS])
     sh = _sec(veh, "shift")
     try:
@@ -129,15 +210,25 @@ def setup(vehicle: Vehicle | str | None = None, soc0: float = 0.6, dt: float = 0
     if not (sh_p.size == sh_up.size == sh_dn.size >= 2) or np.any(np.diff(sh_p) <= 0) or np.any(sh_dn >= sh_up):
         raise HevvalInputError(veh.path, "[shift] lines need equal lengths >= 2, increasing pedal, downshift below upshift")
     tab = load_tables(veh)
+    # tables made from other maps would split the torque for another powertrain: refuse them
+    fresh = build_tables(veh, tab.mu[0], tab.mu[-1], float(np.round(tab.mu[1] - tab.mu[0], 10)))
+    if (fresh.w.shape != tab.w.shape or fresh.mu.shape != tab.mu.shape
+            or not np.allclose(fresh.t_dem_ev, tab.t_dem_ev, rtol=1e-4, atol=1e-2)
+            or not np.allclose(fresh.t_m_hev, tab.t_m_hev, rtol=1e-4, atol=1e-2)):
+        from hevval.sim.hcu.ecms import tables_path
+
+        raise HevvalInputError(tables_path(veh), "the ECMS tables do not match the engine and motor maps "
+                                                 "(run `hevval ecms-tables --vehicle DIR` after changing a map)")
     fl = e.full_load
     arrays = (fl.x, fl.y, e.motoring.y, e.fuel_map.x, e.fuel_map.y, e.fuel_map.z,
               m.max_torque.x, m.max_torque.y, m.min_torque.y, m.power_map.x, m.power_map.y, m.power_map.z,
               b.soc, b.ocv, b.r_discharge, b.r_charge, c.torque_curve.x, c.torque_curve.y,
               a.ratios, a.efficiencies, tab.mu, tab.w, tab.t_dem_ev, tab.t_m_hev, sh_p, sh_up, sh_dn)
-    arrays = tuple(np.ascontiguousarray(x, dtype=np.float64) for x in arrays)
+    # writeable contiguous copies: one compiled signature whatever the loader returned
+    arrays = tuple(np.array(x, dtype=np.float64, order="C", copy=True) for x in arrays)
     if not np.array_equal(e.motoring.x, fl.x):
         raise HevvalInputError(veh.path, "engine motoring and full-load curves must share their speed axis")
-    return SimSetup(veh, P, arrays, stable)
+    return SimSetup(veh.name, veh.engine.fuel_density, veh.engine.fuel_lhv, P, arrays, 0.0)
 
 
 # -- results -----------------------------------------------------------------------------
@@ -230,29 +321,29 @@ def energy_balance(S: np.ndarray) -> tuple[dict, float, float]:
 
 
 def _run_compiled(st: SimSetup, cyc: Cycle, decim: int, record: bool = True):
+    from hevval.sim.driver import reference
     from hevval.sim.loop import run_loop
 
     dt = st.P[L.P_DT]
     n = int(round(cyc.duration / dt)) + 1
     rows = (n - 1) // decim + 1 if record else 1
-    rec = np.zeros((rows, L.N_RECORD))
+    rec = np.empty((rows, L.N_RECORD))
     S = np.zeros(L.N_STATS)
-    got = run_loop(st.P, *st.arrays, np.ascontiguousarray(cyc.t), np.ascontiguousarray(cyc.v), n,
-                   decim if record else n + 1, rec, S)
+    ref_v, ref_a = reference(cyc.t, cyc.v, dt, n, float(st.P[L.P_PREVIEW]))
+    got = run_loop(st.P, *st.arrays, ref_v, ref_a, n, decim if record else n + 1, rec, S)
     return rec[:got], S
 
 
 def _summary(cyc: Cycle, st: SimSetup, S: np.ndarray, mu_star: float) -> Summary:
     P = st.P
-    veh = st.vehicle
     dist_km = S[L.S_DISTANCE_M] / 1000.0
-    litres = S[L.S_FUEL_KG] / veh.engine.fuel_density * 1000.0
-    # SOC correction: the stored electric energy change valued at a mean engine-and-charging efficiency
-    d_chem = S[L.S_E_BATT_CHEM]  # + stored
-    e_fuel = S[L.S_E_FUEL]
-    eta_path = 0.35  # engine (Willans) x motor/generator x battery round trip, typical of this drivetrain
-    corr_kg = d_chem / (eta_path * veh.engine.fuel_lhv)
-    litres_c = (S[L.S_FUEL_KG] + corr_kg) / veh.engine.fuel_density * 1000.0
+    litres = S[L.S_FUEL_KG] / st.fuel_density * 1000.0
+    # SOC correction: the change of stored electric energy valued with the run's own
+    # equivalence factor (the ECMS price of electric energy in fuel power): energy left in the
+    # pack was paid for with fuel, energy taken from it would have to be
+    d_chem = S[L.S_E_BATT_CHEM]  # [J], + stored
+    corr_kg = -mu_star * d_chem / st.fuel_lhv
+    litres_c = (S[L.S_FUEL_KG] + corr_kg) / st.fuel_density * 1000.0
     flows, res, rel = energy_balance(S)
     n_err = max(S[L.S_ERR_N], 1.0)
     n_all = max(S[L.S_STEPS_DONE], 1.0)
@@ -269,7 +360,7 @@ def _summary(cyc: Cycle, st: SimSetup, S: np.ndarray, mu_star: float) -> Summary
         rms_error_kmh=math.sqrt(S[L.S_ERR_SQ_SUM] / n_err), max_error_kmh=float(S[L.S_ERR_MAX]),
         rms_error_all_kmh=math.sqrt(S[L.S_ERR_SQ_SUM_ALL] / n_all), max_error_all_kmh=float(S[L.S_ERR_MAX_ALL]),
         energy=flows, balance_residual_J=res, balance_relative=rel,
-    ) if e_fuel >= 0 else None
+    )
 
 
 def _check_follow(cyc: Cycle, S: np.ndarray) -> None:
@@ -303,7 +394,9 @@ def find_mu(cyc: Cycle, st: SimSetup, tol: float = SOC_TOLERANCE, lo: float | No
     if d_lo > 0 or d_hi < 0:
         return best[0], best[2]
     for _ in range(max_iter):
-        if abs(best[1]) <= tol:
+        # aim at half the tolerance: the final SOC is only piecewise continuous in mu* (the
+        # split is bang-bang), so the margin keeps a neighbouring jump from mattering
+        if abs(best[1]) <= 0.5 * tol:
             break
         mid = 0.5 * (lo + hi)
         d = final(mid)
@@ -319,7 +412,8 @@ def find_mu(cyc: Cycle, st: SimSetup, tol: float = SOC_TOLERANCE, lo: float | No
 def simulate(cycle: Cycle | str, vehicle: Vehicle | str | None = None, soc0: float = 0.6,
              mu: float | str | None = None, dt: float = 0.01, rate: float | None = None,
              adapt: bool = True, record: bool = True) -> SimResult:
-    """Simulate ``cycle`` (a :class:`Cycle` or a name/path) with ``vehicle``.
+    """Simulate ``cycle`` (a :class:`Cycle` or a name/path) with ``vehicle`` (a :class:`Vehicle`,
+    a directory, a :class:`SimSetup` already made by :func:`setup`, or None for the reference bus).
 
     ``mu``: a float mu*, ``"auto"`` (bisection for charge sustaining) or None (``[ecms] mu0``).
     ``rate``: output rate [Hz], default 1/dt (every step); must divide the step rate.
@@ -328,7 +422,7 @@ def simulate(cycle: Cycle | str, vehicle: Vehicle | str | None = None, soc0: flo
     from hevval.run import Run, RunMeta
 
     cyc = cycle if isinstance(cycle, Cycle) else load_cycle(cycle)
-    st = setup(vehicle, soc0=soc0, dt=dt)
+    st = _finish(vehicle, soc0, dt) if isinstance(vehicle, SimSetup) else setup(vehicle, soc0=soc0, dt=dt)
     if not adapt:
         st = st.with_params(mu_adapt=0.0)
     rate = 1.0 / dt if rate is None else float(rate)
@@ -359,7 +453,7 @@ def simulate(cycle: Cycle | str, vehicle: Vehicle | str | None = None, soc0: flo
     if record:
         t = np.arange(rec.shape[0]) * dt * decim
         data = {name: rec[:, i] for i, name in enumerate(L.RECORD)}
-        meta = RunMeta(source=None, extra={"format": "simulation", "cycle": cyc.name, "vehicle": st.vehicle.name,
+        meta = RunMeta(source=None, extra={"format": "simulation", "cycle": cyc.name, "vehicle": st.name,
                                            "dt": dt, "mu_star": mu_star, "soc0": soc0})
         run = Run.from_arrays(t, data, meta=meta)
     return SimResult(run=run, summary=summary, stats=S)
