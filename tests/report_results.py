@@ -20,7 +20,7 @@ on_skipped = "fail"
 [default]
 r2 = { min = 0.6 }
 [amt_torque]
-r2 = { min = 0.95 }
+r2 = { min = 0.99 }
 sdfe = { max = 100.0 }
 [vehicle_speed]
 slope = [0.99, 1.01]

@@ -70,7 +70,7 @@ def test_one_case_per_check_and_gate_with_metric_bound_and_value(tmp_path):
         assert res[0].message == g.message
     amt = cases["amt_torque.r2"].result[0].message
     r2 = result.check("amt_torque").metrics.r2
-    assert r2 < 0.95 and amt == f"r2 = {r2:.6g}, gate r2 >= 0.95"  # metric, value and bound
+    assert r2 < 0.99 and amt == f"r2 = {r2:.6g}, gate r2 >= 0.99"  # metric, value and bound
     for g in result.gates:
         if g.status == PASS:
             assert cases[f"{g.check}.{g.metric}"].is_passed

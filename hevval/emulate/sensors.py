@@ -95,7 +95,7 @@ STREAMS: tuple[Stream, ...] = (
         Sensor("amt.output_torque", noise=6.0, resolution=0.5, offset=5.0, gain=0.005),
     )),
     Stream("DYNO", "/vehicle", 20.0, "daq", (
-        Sensor("vehicle.speed", noise=0.005, resolution=0.001),
+        Sensor("vehicle.speed", noise=0.001, resolution=0.0005),
         Sensor("vehicle.brake_torque", noise=10.0, resolution=1.0),
     )),
     Stream("DRIVER", "/driver", 10.0, "can", (

@@ -122,7 +122,7 @@ def true_plant(cycle, seed: int, imperfections: Imperfections = Imperfections(),
     cyc = cycle if isinstance(cycle, Cycle) else load_cycle(cycle)
     truth, factors = perturb_vehicle(nominal, rng, imperfections.tolerances) if imperfections.perturb else (nominal, {})
     mu_star, _ = find_mu(cyc, setup(nominal, soc0=soc0, dt=dt))
-    sim = simulate(cyc, truth, soc0=soc0, mu=mu_star, dt=dt)
+    sim = simulate(cyc, setup(truth, soc0=soc0, dt=dt, calibration=nominal), soc0=soc0, mu=mu_star, dt=dt)
     run = sim.run
     t = run.t
     new = {}

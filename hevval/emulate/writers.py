@@ -49,7 +49,7 @@ CAN_SIGNALS = {
     "amt.input_speed": ("InputSpeed", "rpm", "rpm", 60 / (2 * math.pi), 0.5, True),
     "amt.output_speed": ("OutputSpeed", "rpm", "rpm", 60 / (2 * math.pi), 0.25, True),
     "amt.output_torque": ("OutputTorque", "Nm", "N m", 1.0, 0.5, True),
-    "vehicle.speed": ("RollerSpeed", "km/h", "km/h", 3.6, 0.01, False),
+    "vehicle.speed": ("RollerSpeed", "km/h", "km/h", 3.6, 0.002, False),
     "vehicle.brake_torque": ("BrakeTorque", "Nm", "N m", 1.0, 1.0, False),
     "driver.accel_pedal": ("AccelPedal", "%", "%", 100.0, 0.4, False),
     "driver.brake_pedal": ("BrakePedal", "%", "%", 100.0, 0.4, False),

@@ -26,6 +26,19 @@ def driver_force(err, integ, a_ff, f_road_ref, m_eff, kp, ki):
 
 
 @njit(cache=True, error_model="numpy", fastmath=True)
+def soft_stop_brake(v, m_eff, f_road, v_soft, a_soft):
+    """Largest brake force [N] a driver uses just before standstill.
+
+    A bus driver eases off the brake as the bus comes to rest, so that it
+    does not lurch when the wheels stop: the deceleration allowed falls
+    linearly from ``a_soft`` [m/s^2] at ``v_soft`` [m/s] to zero at rest (the
+    road load alone then stops it).  Returns the brake force on top of the
+    road load, >= 0.
+    """
+    return max(m_eff * a_soft * v / v_soft - f_road, 0.0)
+
+
+@njit(cache=True, error_model="numpy", fastmath=True)
 def pedals(force, wheel_radius, i_total, eta_total, t_max_input, brake_max):
     """(accelerator 0..1, brake 0..1, saturated) for a requested force [N].
 
@@ -45,17 +58,27 @@ def pedals(force, wheel_radius, i_total, eta_total, t_max_input, brake_max):
     return 0.0, brk, False
 
 
-def reference(t_cycle, v_cycle, dt: float, n_steps: int, preview: float):
-    """The cycle at every step: (V_ref [m/s], a_ff [m/s^2]).
+def reference(t_cycle, v_cycle, dt: float, n_steps: int, preview: float, smoothing: float = 1.0):
+    """The cycle at every step: (V_cycle, V_ref, a_ff), speeds [m/s], acceleration [m/s^2].
 
-    V_ref is the cycle linearly interpolated; a_ff is the cycle's acceleration at
-    ``preview`` seconds ahead, as a centred 1 s difference (a 1 Hz trace has a
-    piecewise-constant slope; the centred difference smooths its corners).
+    V_cycle is the cycle linearly interpolated (what tracking is judged
+    against).  A driver reads the trace ahead and does not jerk at its 1 Hz
+    corners, so the speed it aims at, V_ref, is the cycle smoothed by two
+    passes of a centred moving average of ``smoothing`` seconds (a triangular
+    kernel): a corner of the trace, an acceleration step Δa, becomes a ramp
+    of the acceleration with jerk at most Δa/``smoothing``, and V_ref never
+    goes below zero.  a_ff is dV_ref/dt read ``preview`` seconds ahead.
     """
     t = np.arange(n_steps) * dt
-    v_ref = np.interp(t, t_cycle, v_cycle)
-    t_end = float(t_cycle[-1])
-    hi = np.minimum(t + preview + 0.5, t_end)
-    lo = np.clip(t + preview - 0.5, 0.0, t_end)
-    a_ff = (np.interp(hi, t_cycle, v_cycle) - np.interp(lo, t_cycle, v_cycle)) / np.maximum(hi - lo, dt)
-    return np.ascontiguousarray(v_ref), np.ascontiguousarray(a_ff)
+    v_cyc = np.interp(t, t_cycle, v_cycle)
+    width = max(int(round(smoothing / dt)), 1)
+    v_ref = v_cyc
+    if width > 1:
+        kernel = np.ones(width) / width
+        for _ in range(2):  # edge-padded so the trace keeps its start and end values
+            padded = np.concatenate([np.full(width, v_ref[0]), v_ref, np.full(width, v_ref[-1])])
+            v_ref = np.convolve(padded, kernel, mode="same")[width:width + n_steps]
+    v_ref = np.maximum(v_ref, 0.0)
+    a_ref = np.gradient(v_ref, dt) if n_steps > 1 else np.zeros(n_steps)
+    a_ff = np.interp(np.minimum(t + preview, t[-1]), t, a_ref)
+    return np.ascontiguousarray(v_cyc), np.ascontiguousarray(v_ref), np.ascontiguousarray(a_ff)

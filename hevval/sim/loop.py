@@ -28,7 +28,7 @@ import math
 
 from numba import njit
 
-from hevval.sim.driver import driver_force, pedals
+from hevval.sim.driver import driver_force, pedals, soft_stop_brake
 from hevval.sim.hcu.coordination import (motor_torque_within_power, ramp_down, ramp_up,
                                          sync_reference)
 from hevval.sim.hcu.shift import shift_decision
@@ -65,10 +65,11 @@ def solve_engaged(t_src, j_up, k, eta_g, eta0, f_b, f_rl, m_eff):
 @njit(cache=True, nogil=True, error_model="numpy", fastmath=True)
 def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp_x, mp_y, mp_z,
              b_soc, b_ocv, b_rd, b_rc, c_x, c_t, ratios, effs, e_mu, e_w, e_tdem, e_tmh,
-             sh_p, sh_up, sh_dn, ref_v, ref_a, n_steps, decim, rec, S):
-    """Simulate ``n_steps`` steps of ``P[P_DT]`` seconds of the cycle given at every step by
-    ``ref_v`` [m/s] and the driver's feed-forward acceleration ``ref_a`` [m/s^2] (see
-    :func:`hevval.sim.driver.reference`); write every ``decim``-th step into
+             sh_p, sh_up, sh_dn, cyc_v, ref_v, ref_a, n_steps, decim, rec, S):
+    """Simulate ``n_steps`` steps of ``P[P_DT]`` seconds of the cycle ``cyc_v`` [m/s] given at
+    every step, with the driver's reference ``ref_v`` [m/s] and feed-forward acceleration
+    ``ref_a`` [m/s^2] (see :func:`hevval.sim.driver.reference`); tracking is judged against
+    ``cyc_v``; write every ``decim``-th step into
     ``rec`` (rows x :data:`RECORD`) and the accumulators into ``S`` (:data:`STATS`).
     ``S[S_STATUS]`` is 0 when the cycle was completed, 1 when the vehicle could not follow it."""
     dt = P[P_DT]
@@ -149,8 +150,11 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         t_max_in = t_e_max + t_m_hi
         f_req = driver_force(err, i_drv, a_ff, road_load(v_ref, P[P_RL_A], P[P_RL_B], P[P_RL_C]),
                              m_eff * 1.05, P[P_DRV_KP], P[P_DRV_KI])
+        if f_req < 0.0 and v < P[P_SOFT_STOP_V]:
+            f_req = max(f_req, -soft_stop_brake(v, m_eff, road_load(v, P[P_RL_A], P[P_RL_B], P[P_RL_C]),
+                                                P[P_SOFT_STOP_V], P[P_SOFT_STOP_A]))
         accel, brake, sat = pedals(f_req, r, i_g_drv * i0, effs[g_drv - 1] * eta0, t_max_in, P[P_BRAKE_MAX])
-        if v_ref <= 0.0 and v < 0.3:
+        if v_ref <= 0.0 and v < 0.02:  # stopped: hold the bus on the brake
             accel, brake, sat = 0.0, max(brake, 0.3), False
             i_drv = 0.0
         elif not sat:
@@ -628,7 +632,7 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         S[S_E_ROAD] += f_rl * v_mid * dt
 
         # ---------------- tracking statistics and the can-not-follow check ---------------
-        e_kmh = abs(v_ref - v) * 3.6
+        e_kmh = abs(cyc_v[k] - v) * 3.6
         S[S_ERR_SQ_SUM_ALL] += e_kmh * e_kmh
         S[S_ERR_MAX_ALL] = max(S[S_ERR_MAX_ALL], e_kmh)
         # tracking is judged outside gear shifts (and their catch-up) and outside full-accelerator
@@ -640,13 +644,13 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         after_shift -= dt
         if e_kmh < 1.0:
             after_shift = 0.0
-        if (v_ref - v) * 3.6 > P[P_FOLLOW_ERR]:
+        if (cyc_v[k] - v) * 3.6 > P[P_FOLLOW_ERR]:
             follow_t += dt
             if follow_t > P[P_FOLLOW_TIME]:
                 S[S_STATUS] = 1.0
                 S[S_FAIL_T] = t
                 S[S_FAIL_V] = v
-                S[S_FAIL_VREF] = v_ref
+                S[S_FAIL_VREF] = cyc_v[k]
                 S[S_STEPS_DONE] = k + 1
                 return row
         else:
@@ -687,7 +691,7 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
             o[R_VEHICLE_ACCELERATION] = a_v
             o[R_DRIVER_ACCEL_PEDAL] = accel
             o[R_DRIVER_BRAKE_PEDAL] = brake
-            o[R_CYCLE_SPEED_REF] = v_ref
+            o[R_CYCLE_SPEED_REF] = cyc_v[k]
             o[R_HCU_DEMAND_TORQUE] = t_dem
             o[R_HCU_ENGINE_TORQUE_TARGET] = t_e_tgt
             o[R_HCU_MOTOR_TORQUE_TARGET] = t_m_tgt

@@ -95,15 +95,21 @@ def _cache_dir() -> Path:
     return Path(os.environ.get("HEVVAL_CACHE_DIR") or Path.home() / ".cache" / "hevval")
 
 
-def setup(vehicle: Vehicle | str | None = None, soc0: float = 0.6, dt: float = 0.01) -> SimSetup:
+def setup(vehicle: Vehicle | str | None = None, soc0: float = 0.6, dt: float = 0.01,
+          calibration: Vehicle | None = None) -> SimSetup:
     """Parameter vector and tables of ``vehicle`` (a :class:`Vehicle`, a directory, or the reference bus).
+
+    ``calibration``: the vehicle the HCU was calibrated on, when it is not the
+    plant itself (the emulated bench runs a perturbed plant under the nominal
+    HCU): the ECMS tables are then that vehicle's, checked against its maps.
 
     A directory's setup is cached (``$HEVVAL_CACHE_DIR`` or ``~/.cache/hevval``) under a digest of
     its files and of this code, so a repeated simulation skips parsing the maps; any change of a
     file makes a new digest.  Only a vehicle that loaded without error is ever cached.
     """
-    if isinstance(vehicle, Vehicle):
-        return _finish(_build(vehicle), soc0, dt)
+    if isinstance(vehicle, Vehicle) or calibration is not None:
+        veh = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle or default_vehicle_dir())
+        return _finish(_build(veh, calibration), soc0, dt)
     d = Path(vehicle or default_vehicle_dir())
     key = _cache_key(d) if d.is_dir() else None
     cached = _cache_dir() / f"sim-setup-{key}.npz" if key else None
@@ -148,7 +154,7 @@ def _finish(base: SimSetup, soc0: float, dt: float) -> SimSetup:
     return replace(st, stable_dt=stable)
 
 
-def _build(veh: Vehicle) -> SimSetup:
+def _build(veh: Vehicle, calibration: Vehicle | None = None) -> SimSetup:
     """Read the simulator's parameters of ``veh`` (its [plant], [driver], [hcu], [shift], [ecms] sections)."""
     from hevval.sim.hcu.ecms import build_tables, load_tables
 
@@ -177,6 +183,9 @@ def _build(veh: Vehicle) -> SimSetup:
         brake_max=_num(veh, "plant", "brake_max_torque_Nm", 60000.0, 1.0),
         drv_kp=_num(veh, "driver", "kp_per_s", 1.5, 0.0), drv_ki=_num(veh, "driver", "ki_per_s2", 0.3, 0.0),
         preview=_num(veh, "driver", "preview_s", 0.3, 0.0, 5.0),
+        smoothing=_num(veh, "driver", "smoothing_s", 1.0, 0.0, 10.0),
+        soft_stop_v=_num(veh, "driver", "soft_stop_kmh", 4.0, 0.1, 30.0) / 3.6,
+        soft_stop_a=_num(veh, "driver", "soft_stop_decel_mps2", 1.0, 0.05, 5.0),
         regen_pedal=_num(veh, "driver", "regen_pedal_threshold", 0.01, 0.0, 0.5),
         follow_err=_num(veh, "driver", "follow_error_kmh", 10.0, 0.5),
         follow_time=_num(veh, "driver", "follow_time_s", 10.0, 0.1),
@@ -209,15 +218,16 @@ def _build(veh: Vehicle) -> SimSetup:
         raise HevvalInputError(veh.path, "[shift] pedal/upshift_rpm/downshift_rpm must be lists of numbers") from None
     if not (sh_p.size == sh_up.size == sh_dn.size >= 2) or np.any(np.diff(sh_p) <= 0) or np.any(sh_dn >= sh_up):
         raise HevvalInputError(veh.path, "[shift] lines need equal lengths >= 2, increasing pedal, downshift below upshift")
-    tab = load_tables(veh)
+    cal = calibration or veh
+    tab = load_tables(cal)
     # tables made from other maps would split the torque for another powertrain: refuse them
-    fresh = build_tables(veh, tab.mu[0], tab.mu[-1], float(np.round(tab.mu[1] - tab.mu[0], 10)))
+    fresh = build_tables(cal, tab.mu[0], tab.mu[-1], float(np.round(tab.mu[1] - tab.mu[0], 10)))
     if (fresh.w.shape != tab.w.shape or fresh.mu.shape != tab.mu.shape
             or not np.allclose(fresh.t_dem_ev, tab.t_dem_ev, rtol=1e-4, atol=1e-2)
             or not np.allclose(fresh.t_m_hev, tab.t_m_hev, rtol=1e-4, atol=1e-2)):
         from hevval.sim.hcu.ecms import tables_path
 
-        raise HevvalInputError(tables_path(veh), "the ECMS tables do not match the engine and motor maps "
+        raise HevvalInputError(tables_path(cal), "the ECMS tables do not match the engine and motor maps "
                                                  "(run `hevval ecms-tables --vehicle DIR` after changing a map)")
     fl = e.full_load
     arrays = (fl.x, fl.y, e.motoring.y, e.fuel_map.x, e.fuel_map.y, e.fuel_map.z,
@@ -329,8 +339,8 @@ def _run_compiled(st: SimSetup, cyc: Cycle, decim: int, record: bool = True):
     rows = (n - 1) // decim + 1 if record else 1
     rec = np.empty((rows, L.N_RECORD))
     S = np.zeros(L.N_STATS)
-    ref_v, ref_a = reference(cyc.t, cyc.v, dt, n, float(st.P[L.P_PREVIEW]))
-    got = run_loop(st.P, *st.arrays, ref_v, ref_a, n, decim if record else n + 1, rec, S)
+    cyc_v, ref_v, ref_a = reference(cyc.t, cyc.v, dt, n, float(st.P[L.P_PREVIEW]), float(st.P[L.P_SMOOTHING]))
+    got = run_loop(st.P, *st.arrays, cyc_v, ref_v, ref_a, n, decim if record else n + 1, rec, S)
     return rec[:got], S
 
 
