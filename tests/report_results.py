@@ -21,7 +21,7 @@ on_skipped = "fail"
 r2 = { min = 0.6 }
 [amt_torque]
 r2 = { min = 0.99 }
-sdfe = { max = 100.0 }
+sdfe = { max = 50.0 }
 [vehicle_speed]
 slope = [0.99, 1.01]
 """

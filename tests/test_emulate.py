@@ -179,15 +179,13 @@ def test_emulate_cli_bad_input(cli, tmp_path):
 
 
 def test_drivability_of_the_shipped_ctcbc_bench_run(sample_run):
-    """Issue 4 asks for acceleration within [-2, 1.5] m/s^2 and jerk within [-1.5, 1.5] m/s^3.
-    What holds today (see the closing note): braking within -2, more than 99 % of the samples
-    within both comfort limits; the peaks come from clutch re-engagement after clutch-open
-    upshifts and are reported as events."""
+    """Issue 4: on the CTCBC bench run, after the default filter, acceleration within
+    [-2, 1.5] m/s^2 and jerk within [-1.5, 1.5] m/s^3 at every sample (the HCU's anti-jerk
+    limit and acceleration cap, docs/simulate.md), so no comfort event is reported."""
     from hevval.drivability import drivability_of_run
 
     d = drivability_of_run(sample_run)
     assert d.cutoff == 4.0 and d.rate == 20.0 and d.order == 4
-    assert d.acceleration_stats.min > -2.0
-    assert d.acceleration_stats.share_beyond < 0.002
-    assert d.jerk_stats.share_beyond < 0.015
-    assert abs(d.jerk_stats.percentiles[1]) < 1.5 and abs(d.jerk_stats.percentiles[99]) < 1.5
+    assert -2.0 < d.acceleration_stats.min and d.acceleration_stats.max < 1.5
+    assert -1.5 < d.jerk_stats.min and d.jerk_stats.max < 1.5
+    assert d.events == ()

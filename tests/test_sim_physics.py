@@ -232,3 +232,20 @@ def test_state_machines_follow_fig4_and_fig5(ctcbc):
     pairs = {(cs[k], cs[k + 1]) for k in np.flatnonzero(np.diff(cs) != 0)}
     assert pairs <= {(0, 1), (1, 0), (1, 2), (2, 1)}
     assert {(0, 1), (1, 2), (2, 1)} <= pairs
+
+
+def test_anti_jerk_limit_keeps_the_ride_within_comfort(ctcbc):
+    """The HCU's anti-jerk limit and acceleration cap (docs/simulate.md) are what keep the
+    filtered jerk of CTCBC within +-1.5 m/s^3 and the acceleration under 1.5 m/s^2: with
+    them switched off the same run leaves both limits."""
+    from hevval.drivability import drivability_of_run
+    from hevval.sim.simulate import setup
+
+    on = drivability_of_run(ctcbc.run)
+    assert on.events == ()
+    assert on.jerk_stats.max < 1.5 and on.jerk_stats.min > -1.5 and on.acceleration_stats.max < 1.5
+    off_setup = setup().with_params(jerk_max=0.0, accel_max=0.0)
+    off = drivability_of_run(simulate("ctcbc", off_setup, mu=ctcbc.summary.mu_star).run)
+    assert max(off.jerk_stats.max, -off.jerk_stats.min) > 2.0
+    assert off.acceleration_stats.max > 1.5
+    assert any(e.clutch for e in off.events)  # the re-engagements are where it jerks

@@ -29,9 +29,11 @@ PARAMS = (
     # hcu
     "soc_ref", "mu_kp", "mu_ki", "mu_min", "mu_max", "coast_regen", "mode_dwell", "dem_hyst",
     "ramp_down", "sync_time", "ramp_up", "upshift_clutch_open", "sync_kp", "cl_rate", "cl_window", "cl_ramp", "slip_tau",
-    "shift_interval", "v_standstill",
+    "shift_interval", "v_standstill", "jerk_max", "accel_max",
     # driver: reference smoothing [s], soft stop below a speed [m/s] with a deceleration [m/s^2]
     "smoothing", "soft_stop_v", "soft_stop_a",
+    # driver: largest rate of the requested force, as a jerk [m/s^3] (0: unlimited)
+    "drv_jerk",
 )
 
 STATS = (

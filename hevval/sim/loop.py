@@ -101,6 +101,7 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
     i_idle = 0.0
     i_spd = 0.0
     i_drv = 0.0
+    f_drv_prev = 0.0
     i_mu = 0.0
     # HCU: energy-management mode, gearshift phases (3.2), clutch engagement phases (3.3)
     mode = EV
@@ -130,6 +131,8 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
     t_e_prev = 0.0
     tm_tgt_prev = 0.0
     te_tgt_prev = 0.0
+    t_sum_prev = 0.0
+    brake_prev = 0.0
     follow_t = 0.0
     after_shift = 0.0
 
@@ -153,11 +156,21 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         if f_req < 0.0 and v < P[P_SOFT_STOP_V]:
             f_req = max(f_req, -soft_stop_brake(v, m_eff, road_load(v, P[P_RL_A], P[P_RL_B], P[P_RL_C]),
                                                 P[P_SOFT_STOP_V], P[P_SOFT_STOP_A]))
+        # a bus driver moves the pedals smoothly: the requested force changes at most at the
+        # rate of the comfort jerk (the integrator holds while the rate limit is active)
+        limited = False
+        if P[P_DRV_JERK] > 0.0:
+            df = P[P_DRV_JERK] * m_eff * dt
+            f_lim = min(max(f_req, f_drv_prev - df), f_drv_prev + df)
+            limited = f_lim != f_req
+            f_req = f_lim
         accel, brake, sat = pedals(f_req, r, i_g_drv * i0, effs[g_drv - 1] * eta0, t_max_in, P[P_BRAKE_MAX])
-        if v_ref <= 0.0 and v < 0.02:  # stopped: hold the bus on the brake
+        f_drv_prev = f_req
+        if v_ref <= 0.0 and v < 1e-3:  # stopped: hold the bus on the brake
             accel, brake, sat = 0.0, max(brake, 0.3), False
             i_drv = 0.0
-        elif not sat:
+            f_drv_prev = 0.0  # the hold is not a force the driver has to take back at the launch
+        elif not (sat or limited):
             i_drv += err * dt
 
         # ---------------- HCU: demand, mu (31), battery limits ------------------------
@@ -301,6 +314,11 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
                 brake_wheel += (1.0 - f) * (-t_m_tgt) * ratios[g_drv - 1] * i0 / (effs[g_drv - 1] * eta0)
                 t_m_tgt = f * t_m_tgt
             else:
+                if cl_state != LOCK and mode == HEV:
+                    # the engine is not connected yet (a clutch-open upshift): the motor ramps to
+                    # what it can deliver of the demand, which the clutch engagement then takes over
+                    t_m_tgt = min(max(t_dem, t_m_lo_b), t_m_hi_b)
+                    t_e_tgt = 0.0
                 t_e_tgt = f * t_e_tgt
                 t_m_tgt = f * t_m_tgt
             if f >= 1.0:
@@ -333,6 +351,12 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
             cl_pos_cmd = P[P_X_MAX] if keep else 0.0
             if cl_phase != 0:
                 cl_phase = 0
+        elif not want_closed and cl_state == LOCK and te_tgt_prev > P[P_T_DIS] and w_in >= 0.95 * w_idle:
+            # a locked clutch opens only once the engine's torque is ramped out (anti-jerk below):
+            # opening under load would drop the engine's share at the wheels in one step
+            cl_phase = 0
+            cl_pos_cmd = P[P_X_MAX]
+            t_e_tgt = 0.0
         elif not want_closed:
             cl_phase = 0
             cl_pos_cmd = 0.0
@@ -386,16 +410,22 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
                 tc_goal = min(max(t_e_tgt, 30.0), 0.9 * t_emax_now)
                 cl_ramp_tc = min(cl_ramp_tc + P[P_CL_RATE] * dt, tc_goal)
                 t_brake_e = interp1(fl_x, fl_mot, w_e) - j_e * dw_ref
-                cl_tc = min(max(cl_ramp_tc, t_brake_e, 0.0), 0.9 * t_emax_now)
+                # the clutch torque never rises faster than the ramp rate, also when it brakes the
+                # engine: a step would reach the wheels as a jerk
+                cl_tc = min(max(cl_ramp_tc, t_brake_e, 0.0), 0.9 * t_emax_now, cl_tc + P[P_CL_RATE] * dt)
                 spd_ff = cl_tc + j_e * dw_ref
                 cl_pos_cmd = clutch_position_for_torque(cl_tc, c_x, c_t)
                 # (38): the motor makes up the difference to the demand
                 t_m_tgt = min(max(t_dem - cl_tc, t_m_lo_b), t_m_hi_b)
                 t_e_tgt = cl_tc
                 if cl_state == LOCK:
+                    # phase C starts from the torque the engine gives now (the clutch torque plus
+                    # what accelerated its own inertia), and the anti-jerk limit from the torque
+                    # the driveline received, now that the engine's inertia rides with it
                     cl_phase = 3
                     cl_tau = 0.0
-                    cl_te0 = cl_tc
+                    cl_te0 = max(t_e_prev, 0.0)
+                    t_sum_prev += j_e * a_in_prev
             if cl_phase == 3:
                 cl_pos_cmd = P[P_X_MAX]
                 f = ramp_up(cl_tau, P[P_CL_RAMP])
@@ -410,6 +440,54 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
                         S[S_N_LAUNCHES] += 1.0
                         S[S_LAUNCH_TIME_SUM] += t - cl_t_start
             cl_tau += dt
+
+        # ---------------- HCU: anti-jerk and acceleration limits ---------------------------
+        # With a gear engaged the set points' sum moves no faster than the rate that gives the
+        # comfort jerk at the wheels, from the engaged solve da/dT = K E / (M + K^2 E J_up), and
+        # (optionally) stays below what gives the largest acceleration a passenger-carrying bus
+        # should make (the engine's share is the clutch torque while it slips, so there the
+        # motor takes all of the correction).  Off in shift phase B (the synchronisation owns
+        # the torque).
+        # The mechanical brake is applied no faster than the same jerk less what the
+        # powertrain's own fall used this step (released freely; at standstill unlimited).
+        t_sum = t_e_tgt + t_m_tgt
+        f_pt_drop = 0.0  # fall of the powertrain's force at the wheels this step [N]
+        m_tot = m_eff
+        if amt_state == ENGAGED and shift_phase != 2:
+            kk_j = ratios[gear - 1] * i0 / r
+            e_j = effs[gear - 1] * eta0
+            j_up_j = j_in + j_m + (j_e if cl_state == LOCK else 0.0)
+            m_tot = m_eff + kk_j * kk_j * e_j * j_up_j
+            t_hi = 1e12
+            if P[P_ACCEL_MAX] > 0.0:
+                f_rl_now = road_load(v, P[P_RL_A], P[P_RL_B], P[P_RL_C])
+                t_hi = (P[P_ACCEL_MAX] * m_tot + f_rl_now) / (kk_j * e_j)
+            rate = P[P_JERK_MAX] * m_tot / (kk_j * e_j) * dt if P[P_JERK_MAX] > 0.0 else 1e12
+            t_lim = min(max(t_sum, t_sum_prev - rate), t_sum_prev + rate, max(t_hi, t_sum_prev - rate))
+            if t_lim != t_sum:
+                # the correction is shared by how far each source's set point moved this step,
+                # so a tip-out ramps the engine down instead of the battery standing in for it
+                d = t_lim - t_sum
+                engine_free = cl_state == LOCK and cl_phase != 2
+                w_e_j = abs(t_e_tgt - te_tgt_prev) if engine_free else 0.0
+                w_m_j = abs(t_m_tgt - tm_tgt_prev)
+                share_e = w_e_j / (w_e_j + w_m_j) if w_e_j + w_m_j > 0.0 else 0.0
+                if engine_free:
+                    t_e_new = min(max(t_e_tgt + share_e * d, 0.0), t_e_max)
+                    d -= t_e_new - t_e_tgt
+                    t_e_tgt = t_e_new
+                t_m_new = min(max(t_m_tgt + d, t_m_lo_b), t_m_hi_b)
+                d -= t_m_new - t_m_tgt
+                t_m_tgt = t_m_new
+                if engine_free:  # what the motor could not take
+                    t_e_tgt = min(max(t_e_tgt + d, 0.0), t_e_max)
+                t_sum = t_e_tgt + t_m_tgt
+            f_pt_drop = max(t_sum_prev - t_sum, 0.0) * kk_j * e_j
+        t_sum_prev = t_sum
+        if P[P_JERK_MAX] > 0.0 and v > 0.05:
+            room = max(P[P_JERK_MAX] * m_tot * dt - f_pt_drop, 0.0) * r
+            brake_wheel = min(brake_wheel, brake_prev + room)
+        brake_prev = brake_wheel
 
         # ---------------- plant: engine ECU (1), engine (2)-(3) ------------------------------
         if eng_speed_mode:

@@ -187,6 +187,7 @@ def _build(veh: Vehicle, calibration: Vehicle | None = None) -> SimSetup:
         soft_stop_v=_num(veh, "driver", "soft_stop_kmh", 4.0, 0.1, 30.0) / 3.6,
         soft_stop_a=_num(veh, "driver", "soft_stop_decel_mps2", 1.0, 0.05, 5.0),
         regen_pedal=_num(veh, "driver", "regen_pedal_threshold", 0.01, 0.0, 0.5),
+        drv_jerk=_num(veh, "driver", "max_jerk_mps3", 0.0, 0.0),
         follow_err=_num(veh, "driver", "follow_error_kmh", 10.0, 0.5),
         follow_time=_num(veh, "driver", "follow_time_s", 10.0, 0.1),
         soc_ref=_num(veh, "hcu", "soc_ref", soc0, 0.0, 1.0),
@@ -203,6 +204,8 @@ def _build(veh: Vehicle, calibration: Vehicle | None = None) -> SimSetup:
         cl_window=_num(veh, "hcu", "clutch_phase_a_window_rpm", 50.0, 1.0) * RPM,
         cl_ramp=_num(veh, "hcu", "clutch_ramp_time_s", 0.5, 0.01),
         slip_tau=_num(veh, "hcu", "slip_time_constant_s", 0.3, 0.01),
+        jerk_max=_num(veh, "hcu", "comfort_jerk_mps3", 1.0, 0.0),
+        accel_max=_num(veh, "hcu", "max_acceleration_mps2", 0.0, 0.0),
         shift_interval=_num(veh, "shift", "min_interval_s", 3.0, 0.0),
         v_standstill=_num(veh, "shift", "standstill_kmh", 1.0, 0.0) / 3.6,
     )
