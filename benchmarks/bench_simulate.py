@@ -7,10 +7,14 @@ Side by side, in one run:
 * in-process, per cycle: the median of ``--repeat`` simulations after the first
   (FASTSim: ``SimDrive(veh, cyc)`` + ``walk()``; hevval: ``simulate(cycle,
   setup, mu=2.6)`` with all channels recorded, and the bare loop); the first
-  hevval call (numba compile or cache load) is reported separately;
+  hevval call (module build or load) is reported separately.  The two tools'
+  runs alternate, so a change of the machine's load hits both alike;
 * whole process: the median wall time of ``--processes`` fresh interpreters that
   import the package, load the vehicle and cycle and simulate once (no output
-  written by either); hevval's includes numba's cache load.
+  written by either).  hevval's runs the ahead-of-time compiled loop
+  (:mod:`hevval.sim.aot`, built by the first in-process call if it is not in
+  the cache yet); the same with ``HEVVAL_AOT=0`` (numba's JIT and its
+  start-up: import, CPU-target initialisation, cache load) is printed too.
 
 FASTSim 3 is installed with ``pip install fastsim``; without it only hevval's
 figures are printed.
@@ -42,23 +46,21 @@ simulate("hwfet", mu=2.6)
 """
 
 
-def _median_process(code: str, n: int, env=None) -> tuple[float, float]:
-    """Median wall time and median CPU time (user + system) of ``n`` fresh interpreters."""
+def _process(code: str, env=None) -> tuple[float, float]:
+    """Wall time and CPU time (user + system) of one fresh interpreter running ``code``."""
     import resource
 
-    ts, cpu = [], []
-    for _ in range(n):
-        r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-        t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT, env=env,
-                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        ts.append(time.perf_counter() - t0)
-        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-        cpu.append(r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime)
-    return statistics.median(ts), statistics.median(cpu)
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT, env=env,
+                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime
 
 
-def fastsim_figures(repeat: int, processes: int):
+def fastsim_runner():
+    """(facts, one) where ``one()`` times one in-process cycle: (total, run only) [s]; None without FASTSim."""
     try:
         t0 = time.perf_counter()
         import fastsim as fsim
@@ -72,22 +74,20 @@ def fastsim_figures(repeat: int, processes: int):
     sd = fsim.SimDrive(veh, cyc)
     go = "run" if hasattr(sd, "run") else "walk"
     getattr(sd, go)()  # warm-up
-    ts, walk_only = [], []
-    for _ in range(repeat):
+
+    def one():
         t0 = time.perf_counter()
         sd = fsim.SimDrive(veh, cyc)
         t1 = time.perf_counter()
         getattr(sd, go)()
         t2 = time.perf_counter()
-        ts.append(t2 - t0)
-        walk_only.append(t2 - t1)
-    proc, cpu = _median_process(FASTSIM_CHILD, processes)
-    return {"version": getattr(fsim, "__version__", "?"), "import_s": t_import, "steps": n_steps,
-            "in_process_s": statistics.median(ts), "in_process_min_s": min(ts), "walk_s": statistics.median(walk_only),
-            "process_s": proc, "process_cpu_s": cpu}
+        return t2 - t0, t2 - t1
+
+    return {"version": getattr(fsim, "__version__", "?"), "import_s": t_import, "steps": n_steps}, one
 
 
-def hevval_figures(repeat: int, processes: int):
+def hevval_runner():
+    """(facts, one) where ``one()`` times one in-process cycle: (simulate, bare loop) [s]."""
     sys.path.insert(0, str(ROOT))
     t0 = time.perf_counter()
     from hevval.sim.cycles import load_cycle
@@ -96,21 +96,53 @@ def hevval_figures(repeat: int, processes: int):
     cyc = load_cycle("hwfet")
     st = setup(None, soc0=0.6, dt=0.01)
     t0 = time.perf_counter()
-    simulate(cyc, st, mu=2.6)
+    res = simulate(cyc, st, mu=2.6)
     first = time.perf_counter() - t0
-    ts, loop = [], []
-    for _ in range(repeat):
+    from hevval.sim import aot
+
+    compiled = aot.run_loop() is not None
+
+    def one():
         t0 = time.perf_counter()
-        res = simulate(cyc, st, mu=2.6)
-        ts.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
+        simulate(cyc, st, mu=2.6)
+        t1 = time.perf_counter()
         _run_compiled(st.with_params(mu_star=2.6), cyc, 1, record=True)
-        loop.append(time.perf_counter() - t0)
+        return t1 - t0, time.perf_counter() - t1
+
+    facts = {"import_s": t_import, "first_call_s": first, "steps": int(round(cyc.duration / 0.01)) + 1,
+             "channels": len(res.run.names),
+             "loop": (f"ahead-of-time module {aot.module_path()}" if compiled
+                      else "numba JIT (no ahead-of-time module here)")}
+    return facts, one
+
+
+def measure(repeat: int, processes: int):
+    """Both tools' figures, their runs interleaved (one FASTSim, one hevval, ...) so that a
+    change of the machine's load hits both alike."""
+    fs = fastsim_runner()
+    hv_facts, hv_one = hevval_runner()
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    proc, cpu = _median_process(HEVVAL_CHILD, processes, env=env)
-    return {"import_s": t_import, "first_call_s": first, "steps": int(round(cyc.duration / 0.01)) + 1,
-            "in_process_s": statistics.median(ts), "in_process_min_s": min(ts), "loop_s": statistics.median(loop),
-            "process_s": proc, "process_cpu_s": cpu, "channels": len(res.run.names)}
+    f_runs, h_runs, f_proc, h_proc, j_proc = [], [], [], [], []
+    for _ in range(repeat):
+        if fs:
+            f_runs.append(fs[1]())
+        h_runs.append(hv_one())
+    for _ in range(processes):
+        if fs:
+            f_proc.append(_process(FASTSIM_CHILD))
+        h_proc.append(_process(HEVVAL_CHILD, env))
+        j_proc.append(_process(HEVVAL_CHILD, dict(env, HEVVAL_AOT="0")))
+    med = statistics.median
+    hv = dict(hv_facts, in_process_s=med(r[0] for r in h_runs), in_process_min_s=min(r[0] for r in h_runs),
+              loop_s=med(r[1] for r in h_runs), process_s=med(p[0] for p in h_proc),
+              process_cpu_s=med(p[1] for p in h_proc), process_jit_s=med(p[0] for p in j_proc),
+              process_jit_cpu_s=med(p[1] for p in j_proc))
+    if not fs:
+        return None, hv
+    f = dict(fs[0], in_process_s=med(r[0] for r in f_runs), in_process_min_s=min(r[0] for r in f_runs),
+             walk_s=med(r[1] for r in f_runs), process_s=med(p[0] for p in f_proc),
+             process_cpu_s=med(p[1] for p in f_proc))
+    return f, hv
 
 
 def main(argv=None) -> int:
@@ -118,8 +150,7 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=15)
     ap.add_argument("--processes", type=int, default=5)
     args = ap.parse_args(argv)
-    fs = fastsim_figures(args.repeat, args.processes)
-    hv = hevval_figures(args.repeat, args.processes)
+    fs, hv = measure(args.repeat, args.processes)
     print(f"\nHWFET (765 s): hevval bus at 10 ms ({hv['steps']} steps, {hv['channels']} channels recorded)"
           + (f" vs FASTSim {fs['version']} Prius hybrid at 1 s ({fs['steps'] or 766} steps)" if fs else ""))
     print(f"{'':34s}{'hevval':>12s}{'FASTSim':>12s}{'hevval/FASTSim':>16s}")
@@ -134,8 +165,11 @@ def main(argv=None) -> int:
     row("  bare loop / run() only (median)", hv["loop_s"], fs["walk_s"] if fs else None)
     row("whole process, wall (median)", hv["process_s"], fs["process_s"] if fs else None)
     row("whole process, CPU (median)", hv["process_cpu_s"], fs["process_cpu_s"] if fs else None)
+    row("  the same with HEVVAL_AOT=0 (JIT), wall", hv["process_jit_s"], fs["process_s"] if fs else None)
+    row("  the same with HEVVAL_AOT=0 (JIT), CPU", hv["process_jit_cpu_s"], fs["process_cpu_s"] if fs else None)
     row("package import", hv["import_s"], fs["import_s"] if fs else None)
-    print(f"hevval first call (numba compile or cache load, excluded above): {hv['first_call_s'] * 1e3:.0f} ms")
+    print(f"hevval loop: {hv['loop']}")
+    print(f"hevval first call (module build or load, excluded above): {hv['first_call_s'] * 1e3:.0f} ms")
     print(f"machine load average: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores (timings are noisy above 1 per core)")
     if fs:
         ok = hv["in_process_s"] <= fs["in_process_s"] and hv["process_s"] <= fs["process_s"]

@@ -12,7 +12,9 @@ def test_batch_matches_single_runs():
     out = run_batch("ece15", variants, workers=2)
     assert len(out) == 3
     single = simulate("ece15", mu=2.6, record=False).summary
-    assert out[0].fuel_kg == pytest.approx(single.fuel_kg, rel=1e-12)
+    # the batch runs numba's JIT on its threads, a single run the ahead-of-time loop
+    # (hevval.sim.aot): the two compilations agree to about 1e-9
+    assert out[0].fuel_kg == pytest.approx(single.fuel_kg, rel=1e-8)
     assert out[1].fuel_kg > out[0].fuel_kg  # a heavier bus burns more
     assert out[2].soc_final > out[0].soc_final  # dearer electricity charges more
 

@@ -31,7 +31,7 @@ def run_batch(cycle: Cycle | str, variants: list[dict], vehicle=None, soc0: floa
     setups = [base.with_params(**var) for var in variants]
 
     def one(st: SimSetup):
-        _, S = _run_compiled(st, cyc, 1, record=False)
+        _, S = _run_compiled(st, cyc, 1, record=False, threads=True)
         if S[L.S_STATUS] != 0:
             return None
         return _summary(cyc, st, S, float(st.P[L.P_MU_STAR]))

@@ -11,11 +11,11 @@ negative one into the brake pedal (the fraction of the maximum wheel brake
 torque).  The accelerator released while moving is the request for
 regenerative braking (paper 3.1.2); what the brake pedal asks beyond the
 motor's regeneration goes to the mechanical brake (:mod:`hevval.sim.hcu`).
+The speed the driver aims at comes from :func:`hevval.sim.reference.reference`.
 """
 
 from __future__ import annotations
 
-import numpy as np
 from numba import njit
 
 
@@ -56,29 +56,3 @@ def pedals(force, wheel_radius, i_total, eta_total, t_max_input, brake_max):
     if brk > 1.0:
         return 0.0, 1.0, True
     return 0.0, brk, False
-
-
-def reference(t_cycle, v_cycle, dt: float, n_steps: int, preview: float, smoothing: float = 1.0):
-    """The cycle at every step: (V_cycle, V_ref, a_ff), speeds [m/s], acceleration [m/s^2].
-
-    V_cycle is the cycle linearly interpolated (what tracking is judged
-    against).  A driver reads the trace ahead and does not jerk at its 1 Hz
-    corners, so the speed it aims at, V_ref, is the cycle smoothed by two
-    passes of a centred moving average of ``smoothing`` seconds (a triangular
-    kernel): a corner of the trace, an acceleration step Δa, becomes a ramp
-    of the acceleration with jerk at most Δa/``smoothing``, and V_ref never
-    goes below zero.  a_ff is dV_ref/dt read ``preview`` seconds ahead.
-    """
-    t = np.arange(n_steps) * dt
-    v_cyc = np.interp(t, t_cycle, v_cycle)
-    width = max(int(round(smoothing / dt)), 1)
-    v_ref = v_cyc
-    if width > 1:
-        kernel = np.ones(width) / width
-        for _ in range(2):  # edge-padded so the trace keeps its start and end values
-            padded = np.concatenate([np.full(width, v_ref[0]), v_ref, np.full(width, v_ref[-1])])
-            v_ref = np.convolve(padded, kernel, mode="same")[width:width + n_steps]
-    v_ref = np.maximum(v_ref, 0.0)
-    a_ref = np.gradient(v_ref, dt) if n_steps > 1 else np.zeros(n_steps)
-    a_ff = np.interp(np.minimum(t + preview, t[-1]), t, a_ref)
-    return np.ascontiguousarray(v_cyc), np.ascontiguousarray(v_ref), np.ascontiguousarray(a_ff)

@@ -68,7 +68,7 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
              sh_p, sh_up, sh_dn, cyc_v, ref_v, ref_a, n_steps, decim, rec, S):
     """Simulate ``n_steps`` steps of ``P[P_DT]`` seconds of the cycle ``cyc_v`` [m/s] given at
     every step, with the driver's reference ``ref_v`` [m/s] and feed-forward acceleration
-    ``ref_a`` [m/s^2] (see :func:`hevval.sim.driver.reference`); tracking is judged against
+    ``ref_a`` [m/s^2] (see :func:`hevval.sim.reference.reference`); tracking is judged against
     ``cyc_v``; write every ``decim``-th step into
     ``rec`` (rows x :data:`RECORD`) and the accumulators into ``S`` (:data:`STATS`).
     ``S[S_STATUS]`` is 0 when the cycle was completed, 1 when the vehicle could not follow it."""

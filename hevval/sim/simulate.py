@@ -333,9 +333,25 @@ def energy_balance(S: np.ndarray) -> tuple[dict, float, float]:
     return flows, res, res / max(flows["fuel_chemical"] + abs(flows["battery_chemical_out"]), 1.0)
 
 
-def _run_compiled(st: SimSetup, cyc: Cycle, decim: int, record: bool = True):
-    from hevval.sim.driver import reference
+def loop_function(threads: bool = False):
+    """The compiled step loop: the ahead-of-time module (:mod:`hevval.sim.aot`) where it
+    can be had, which spares a fresh process numba's start-up, else numba's JIT; the JIT
+    always for ``threads`` (it releases the GIL, the ahead-of-time module does not)."""
+    if not threads:
+        from hevval.sim import aot
+
+        fn = aot.run_loop()
+        if fn is not None:
+            return fn
     from hevval.sim.loop import run_loop
+
+    return run_loop
+
+
+def _run_compiled(st: SimSetup, cyc: Cycle, decim: int, record: bool = True, threads: bool = False):
+    from hevval.sim.reference import reference
+
+    run_loop = loop_function(threads)
 
     dt = st.P[L.P_DT]
     n = int(round(cyc.duration / dt)) + 1
