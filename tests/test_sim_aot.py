@@ -81,3 +81,28 @@ def test_a_failed_build_is_remembered_and_the_jit_runs(tmp_path, monkeypatch):
     assert (aot.build_dir() / "build-failed.txt").read_text().strip() == "cc: not found"
     monkeypatch.setattr(aot, "_loaded", {})
     assert aot.run_loop() is None and len(calls) == 1  # not tried again for these sources
+
+
+def test_pending_says_when_a_build_is_due(tmp_path, monkeypatch):
+    monkeypatch.setenv("HEVVAL_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(aot, "_loaded", {})
+    monkeypatch.setattr(aot, "_compiler", lambda: sys.executable)  # a compiler "exists"
+    assert aot.pending()
+    monkeypatch.setenv("HEVVAL_AOT", "0")
+    assert not aot.pending()
+    monkeypatch.delenv("HEVVAL_AOT")
+    aot.build_dir().mkdir(parents=True)
+    (aot.build_dir() / "build-failed.txt").write_text("no compiler\n")
+    assert not aot.pending()
+
+
+def test_simulate_announces_the_one_time_build(tmp_path, monkeypatch):
+    """The first simulation on a machine takes about 15 s: the command says why, on stderr."""
+    from typer.testing import CliRunner
+
+    from hevval.cli import app
+
+    monkeypatch.setattr(aot, "pending", lambda: True)
+    res = CliRunner().invoke(app, ["simulate", "--cycle", "ece15", "--mu", "2.6", "-o", str(tmp_path / "s.csv")])
+    assert res.exit_code == 0, res.output
+    assert "compiling the simulator for this machine once" in res.output

@@ -25,3 +25,12 @@ def guarded(fn):
             raise typer.Exit(EXIT_BAD_INPUT) from None
 
     return wrapper
+
+
+def announce_simulator_build() -> None:
+    """One line on stderr when this run will first compile the simulator for the machine."""
+    from hevval.sim import aot
+
+    if aot.pending():
+        print(f"compiling the simulator for this machine once (about 15 s; kept in {aot.build_dir().parent})",
+              file=sys.stderr)

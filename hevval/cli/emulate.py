@@ -7,7 +7,7 @@ from typing import Optional
 
 import typer
 
-from hevval.cli._common import guarded
+from hevval.cli._common import announce_simulator_build, guarded
 
 EFFECTS = ("perturb", "rc_battery", "hysteresis", "compliance", "ripple", "noise", "quantisation", "offsets",
            "fuel_meter_lag", "jitter", "drops", "clock_offset")
@@ -41,6 +41,7 @@ def emulate(
     for p in output:
         check_path(p)
     imp = Imperfections.none() if perfect else Imperfections().without(*(without or []))
+    announce_simulator_build()
     log = run_emulation(cycle, seed=seed, imperfections=imp, vehicle=vehicle, soc0=soc0)
     for p in output:
         for written in write(log, p):

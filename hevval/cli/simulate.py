@@ -6,7 +6,7 @@ from typing import Optional
 
 import typer
 
-from hevval.cli._common import guarded
+from hevval.cli._common import announce_simulator_build, guarded
 
 
 def register(app: typer.Typer) -> None:
@@ -37,6 +37,7 @@ def register(app: typer.Typer) -> None:
 
         if importlib.util.find_spec(WRITERS[out.suffix.lower()]) is None:
             raise HevvalInputError(out, f"no writer for '{out.suffix}' in this installation")
+        announce_simulator_build()
         res = simulate(cycle, vehicle=vehicle, soc0=soc0, mu=mu, dt=dt, rate=rate)
         write(res.run, out)
         if summary:

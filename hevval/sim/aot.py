@@ -112,6 +112,22 @@ def _import(path: Path):
     return mod
 
 
+def pending() -> bool:
+    """True when the next :func:`run_loop` will build the module (a front end may say so:
+    it takes about as long as a cold JIT compile)."""
+    if not enabled():
+        return False
+    try:
+        path = module_path()
+    except OSError:
+        return False
+    return str(path) not in _loaded and _should_build(path)
+
+
+def _should_build(path: Path) -> bool:
+    return not path.exists() and not (path.parent / _FAILED).exists() and bool(shutil.which(_compiler()))
+
+
 def run_loop():
     """The compiled loop with :func:`hevval.sim.loop.run_loop`'s signature, or None
     (disabled, or it cannot be built here).  Builds it on first use."""
@@ -126,7 +142,7 @@ def run_loop():
         return _loaded[key]
     fn = None
     try:
-        if not path.exists() and not (path.parent / _FAILED).exists() and shutil.which(_compiler()):
+        if _should_build(path):
             ok, msg = build(path)
             if not ok:
                 path.parent.mkdir(parents=True, exist_ok=True)
