@@ -105,3 +105,28 @@ def test_interp2_twins_match_the_map():
     refm = model_interp2(m2.x, m2.y, m2.z, xm, ym)
     for k in range(N):
         assert plant.interp2(m2.x, m2.y, m2.z, xm[k], ym[k]) == pytest.approx(refm[k], rel=1e-12, abs=1e-9)
+
+
+def test_motor_torque_within_power_is_the_feasible_torque_nearest_the_limit():
+    """Against a dense search on the map itself (hevval.models.motor.electric_power, numpy):
+    the torque nearest t_lim, between 0 and t_lim, whose electric power respects the battery
+    limit - including speeds where the map is not monotonic in torque (standstill, all losses)
+    and torques beyond the map's axis."""
+    from hevval.sim.hcu.coordination import motor_torque_within_power
+
+    m = VEH.motor
+    mp = m.power_map
+    rng = np.random.default_rng(3)
+    for _ in range(400):
+        w = float(rng.choice([0.0, rng.uniform(0.0, 450.0)]))
+        t_lim = float(rng.choice([-1.0, 1.0]) * rng.uniform(0.0, 1.15 * mp.y.max()))
+        limit = float(rng.uniform(-60e3, 60e3))
+        got = motor_torque_within_power(t_lim, w, limit, mp.x, mp.y, mp.z)
+        t = np.linspace(0.0, t_lim, 20001)
+        p = motor.electric_power(t, np.full_like(t, w), m)
+        ok = p <= limit if t_lim >= 0 else p >= limit
+        want = t[np.flatnonzero(ok).max()] if ok.any() else 0.0
+        assert got == pytest.approx(want, abs=abs(t_lim) / 20000 + 1e-9), (w, t_lim, limit)
+        if ok.any():
+            p_got = motor.electric_power(np.array([got]), np.array([w]), m)[0]
+            assert (p_got <= limit + 1e-6) if t_lim >= 0 else (p_got >= limit - 1e-6)

@@ -32,7 +32,7 @@ def host_cpu() -> str:
 
 def _compile_like_the_jit() -> None:
     """pycc compiles with default flags; give it the loop's own (``fastmath``,
-    ``error_model="numpy"``), so that both compilations make the same arithmetic."""
+    ``error_model="numpy"``, no NRT), so that both compilations make the same code."""
     import numba.pycc.compiler as pycc_compiler
     from numba.core import cpu
     from numba.core.compiler import Flags
@@ -42,6 +42,11 @@ def _compile_like_the_jit() -> None:
             super().__init__(*args, **kwargs)
             self.fastmath = cpu.FastMathOptions(True)
             self.error_model = "numpy"
+
+        def __setattr__(self, name, value):
+            # the loop allocates nothing, so like the JIT (``_nrt=False``) it needs no
+            # reference counting of the arrays it is given (pycc would switch it on)
+            super().__setattr__(name, False if name == "nrt" else value)
 
     pycc_compiler.Flags = LoopFlags
 

@@ -14,7 +14,7 @@ import hashlib
 from pathlib import Path
 
 _HERE = Path(__file__).resolve().parent
-_SOURCES = ("loop.py", "plant.py", "driver.py", "layout.py", "hcu/shift.py", "hcu/coordination.py",
+_SOURCES = ("_jit.py", "loop.py", "plant.py", "driver.py", "layout.py", "hcu/shift.py", "hcu/coordination.py",
             "../models/maps.py")
 
 

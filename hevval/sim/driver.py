@@ -16,16 +16,16 @@ The speed the driver aims at comes from :func:`hevval.sim.reference.reference`.
 
 from __future__ import annotations
 
-from numba import njit
+from hevval.sim._jit import kernel
 
 
-@njit(cache=True, error_model="numpy", fastmath=True)
+@kernel
 def driver_force(err, integ, a_ff, f_road_ref, m_eff, kp, ki):
     """Requested tractive force [N] (positive forward)."""
     return m_eff * (a_ff + kp * err + ki * integ) + f_road_ref
 
 
-@njit(cache=True, error_model="numpy", fastmath=True)
+@kernel
 def soft_stop_brake(v, m_eff, f_road, v_soft, a_soft):
     """Largest brake force [N] a driver uses just before standstill.
 
@@ -38,7 +38,7 @@ def soft_stop_brake(v, m_eff, f_road, v_soft, a_soft):
     return max(m_eff * a_soft * v / v_soft - f_road, 0.0)
 
 
-@njit(cache=True, error_model="numpy", fastmath=True)
+@kernel
 def pedals(force, wheel_radius, i_total, eta_total, t_max_input, brake_max):
     """(accelerator 0..1, brake 0..1, saturated) for a requested force [N].
 

@@ -28,6 +28,7 @@ import math
 
 from numba import njit
 
+from hevval.sim._jit import OPTIONS, kernel
 from hevval.sim.driver import driver_force, pedals, soft_stop_brake
 from hevval.sim.hcu.coordination import (motor_torque_within_power, ramp_down, ramp_up,
                                          sync_reference)
@@ -44,7 +45,7 @@ EV, HEV, REGEN, ENGINE_ONLY = 0, 1, 2, 3
 SLIP_MIN = 25.0 * math.pi / 30.0  # [rad/s] slip from which a launch's slip decays to locking
 
 
-@njit(cache=True, error_model="numpy", fastmath=True)
+@kernel
 def solve_engaged(t_src, j_up, k, eta_g, eta0, f_b, f_rl, m_eff):
     """Vehicle acceleration [m/s^2], gearbox input torque [N m] and efficiency factor E
     with the gear engaged (rigid input shaft)."""
@@ -62,7 +63,7 @@ def solve_engaged(t_src, j_up, k, eta_g, eta0, f_b, f_rl, m_eff):
     return a, t_gi, e
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath=True)
+@njit(nogil=True, **OPTIONS)
 def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp_x, mp_y, mp_z,
              b_soc, b_ocv, b_rd, b_rc, c_x, c_t, ratios, effs, e_mu, e_w, e_tdem, e_tmh,
              sh_p, sh_up, sh_dn, cyc_v, ref_v, ref_a, n_steps, decim, rec, S):

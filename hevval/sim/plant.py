@@ -11,14 +11,13 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
 from hevval.models.maps import interp1_scalar
+from hevval.sim._jit import kernel
 
-interp1 = njit(cache=True, error_model="numpy", fastmath=True)(interp1_scalar)
+interp1 = kernel(interp1_scalar)
 
 
-@njit(cache=True, error_model="numpy", fastmath=True)
+@kernel
 def _cell(xs, x):
     """Index i of the grid cell [xs[i], xs[i+1]] holding ``x`` (already clamped), by bisection."""
     lo, hi = 0, xs.shape[0] - 1
@@ -31,7 +30,7 @@ def _cell(xs, x):
     return lo
 
 
-@njit(cache=True, error_model="numpy", fastmath=True)
+@kernel
 def interp2(xs, ys, z, x, y):
     """Twin of :func:`hevval.models.maps.interp2` (clamped bilinear); the same arithmetic as
     :func:`hevval.models.maps.interp2_scalar` with a bisection instead of a linear cell search."""
@@ -46,7 +45,7 @@ def interp2(xs, ys, z, x, y):
             + (1 - fx) * fy * z[i, j + 1] + fx * fy * z[i + 1, j + 1])
 
 
-@njit(cache=True, error_model="numpy", fastmath=True)
+@kernel
 def interp2_pair(xs, ys, z1, z2, x, y):
     """:func:`interp2` of two maps on the same grid at the same point (one cell search)."""
     nx, ny = xs.shape[0], ys.shape[0]
@@ -62,7 +61,7 @@ def interp2_pair(xs, ys, z1, z2, x, y):
 
 
 # -- engine (2)-(3) ---------------------------------------------------------------------
-@njit(cache=True, error_model="numpy", fastmath=True)
+@kernel
 def engine_torque(throttle, w, fl_x, fl_max, fl_mot):
     """Twin of :func:`hevval.models.engine.torque`, eq. (2): T_mot + a (T_max - T_mot) [N m]."""
     a = min(max(throttle, 0.0), 1.0)
@@ -71,7 +70,7 @@ def engine_torque(throttle, w, fl_x, fl_max, fl_mot):
     return t_mot + a * (t_max - t_mot)
 
 
-@njit(cache=True, error_model="numpy", fastmath=True)
+@kernel
 def throttle_for_torque(t_dem, w, fl_x, fl_max, fl_mot):
     """Twin of :func:`hevval.models.engine.throttle_for_torque`: throttle 0..1 giving ``t_dem`` [N m]."""
     t_max = interp1(fl_x, fl_max, w)
@@ -80,34 +79,34 @@ def throttle_for_torque(t_dem, w, fl_x, fl_max, fl_mot):
     return min(max((t_dem - t_mot) / span, 0.0), 1.0)
 
 
-@njit(cache=True, error_model="numpy", fastmath=True)
+@kernel
 def fuel_rate(t_e, w, fm_x, fm_y, fm_z):
     """Twin of :func:`hevval.models.engine.fuel_rate`, eq. (3): fuel mass flow [kg/s], >= 0."""
     return max(interp2(fm_x, fm_y, fm_z, w, t_e), 0.0)
 
 
 # -- motor (4)-(7) ----------------------------------------------------------------------
-@njit(cache=True, error_model="numpy", fastmath=True)
+@kernel
 def motor_limits(w, ml_x, ml_max, ml_min):
     """Twin of :func:`hevval.models.motor.torque_limits`, eq. (4): (min <= 0, max >= 0) [N m]."""
     aw = abs(w)
     return interp1(ml_x, ml_min, aw), interp1(ml_x, ml_max, aw)
 
 
-@njit(cache=True, error_model="numpy", fastmath=True)
+@kernel
 def motor_power(t_m, w, mp_x, mp_y, mp_z):
     """Twin of :func:`hevval.models.motor.electric_power`, eqs. (6)-(7): P_el [W], + drawn from the bus."""
     return interp2(mp_x, mp_y, mp_z, abs(w), t_m)
 
 
 # -- battery (8)-(11) -------------------------------------------------------------------
-@njit(cache=True, error_model="numpy", fastmath=True)
+@kernel
 def battery_ocv(soc, b_soc, b_ocv):
     """Twin of :func:`hevval.models.battery.open_circuit_voltage` [V]."""
     return interp1(b_soc, b_ocv, soc)
 
 
-@njit(cache=True, error_model="numpy", fastmath=True)
+@kernel
 def battery_resistance(soc, current, b_soc, b_rd, b_rc):
     """Twin of :func:`hevval.models.battery.internal_resistance`, eq. (9) [ohm]; charge R for I > 0."""
     if current > 0:
@@ -115,7 +114,7 @@ def battery_resistance(soc, current, b_soc, b_rd, b_rc):
     return interp1(b_soc, b_rd, soc)
 
 
-@njit(cache=True, error_model="numpy", fastmath=True)
+@kernel
 def battery_current(power, soc, b_soc, b_ocv, b_rd, b_rc):
     """Twin of :func:`hevval.models.battery.current_from_power`, eq. (10): I [A, + charging]
     from terminal power [W, + charging]; a discharge beyond V_oc^2/(4R) is clipped."""
@@ -126,13 +125,13 @@ def battery_current(power, soc, b_soc, b_ocv, b_rd, b_rc):
 
 
 # -- clutch (12)-(13) -------------------------------------------------------------------
-@njit(cache=True, error_model="numpy", fastmath=True)
+@kernel
 def clutch_capacity(x, c_x, c_t):
     """Twin of :func:`hevval.models.clutch.torque_capacity`, eq. (13): kinetic capacity [N m]."""
     return interp1(c_x, c_t, x)
 
 
-@njit(cache=True, error_model="numpy", fastmath=True)
+@kernel
 def clutch_position_for_torque(t_c, c_x, c_t):
     """Inverse of eq. (13): the smallest actuator position [rad] whose capacity reaches ``t_c`` [N m]."""
     n = c_x.shape[0]
@@ -148,7 +147,7 @@ def clutch_position_for_torque(t_c, c_x, c_t):
     return c_x[n - 1]
 
 
-@njit(cache=True, error_model="numpy", fastmath=True)
+@kernel
 def lag(y, u, a):
     """One exact (zero-order-hold) step of tau dy/dt + y = u with a = exp(-dt/tau): eqs. (5), (12),
     the same discretisation as :func:`hevval.models.dynamics.first_order_lag`."""
@@ -156,7 +155,7 @@ def lag(y, u, a):
 
 
 # -- AMT (16) and driveline (23)-(25) ---------------------------------------------------
-@njit(cache=True, error_model="numpy", fastmath=True)
+@kernel
 def through_efficiency(t_in, ratio, eta):
     """Twin of eq. (16)/(23) (:func:`hevval.models.amt.output_torque`, :func:`hevval.models.vehicle.wheel_torque`):
     T_out = i eta T_in when driving, i T_in / eta when dragged (T_in < 0)."""
@@ -165,7 +164,7 @@ def through_efficiency(t_in, ratio, eta):
     return ratio * t_in / eta
 
 
-@njit(cache=True, error_model="numpy", fastmath=True)
+@kernel
 def road_load(v, a, b, c):
     """Twin of :func:`hevval.models.vehicle.road_load`, eq. (25): A + B V + C V^2 [N] for V > 0, else 0."""
     if v > 0.0:

@@ -11,12 +11,11 @@ from the minimum interval between shifts (handled by the caller).
 
 from __future__ import annotations
 
-from numba import njit
-
+from hevval.sim._jit import kernel
 from hevval.sim.plant import interp1
 
 
-@njit(cache=True, error_model="numpy", fastmath=True)
+@kernel
 def shift_decision(gear, w_in, pedal, sh_p, sh_up, sh_dn, ratios, w_emax):
     """Gear [1..N] the map asks for from ``gear`` at input speed ``w_in`` [rad/s] and pedal 0..1."""
     n = ratios.shape[0]

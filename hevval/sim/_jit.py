@@ -1,0 +1,19 @@
+"""The numba options of every function on the compiled path of the step loop.
+
+* ``fastmath``: the loop's arithmetic has no NaN or infinity to preserve;
+* ``error_model="numpy"``: a division by zero gives inf instead of raising, as in numpy;
+* ``_nrt=False``: no numba runtime, hence no reference counting of the arrays the
+  loop is given.  It allocates nothing, so the counting is pure cost: it took 30 %
+  of a cycle's run time, incremented and decremented around every helper call;
+* ``cache=True``: the machine code is kept on disk (validated by ``_jitcache``).
+
+``kernel`` decorates the helpers; :func:`hevval.sim.loop.run_loop` adds ``nogil``.
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+OPTIONS = dict(cache=True, error_model="numpy", fastmath=True, _nrt=False)
+
+kernel = njit(**OPTIONS)
