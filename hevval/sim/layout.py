@@ -32,8 +32,6 @@ PARAMS = (
     "shift_interval", "v_standstill", "jerk_max", "accel_max",
     # driver: reference smoothing [s], soft stop below a speed [m/s] with a deceleration [m/s^2]
     "smoothing", "soft_stop_v", "soft_stop_a",
-    # driver: largest rate of the requested force, as a jerk [m/s^3] (0: unlimited)
-    "drv_jerk",
 )
 
 STATS = (

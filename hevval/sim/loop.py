@@ -102,7 +102,6 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
     i_idle = 0.0
     i_spd = 0.0
     i_drv = 0.0
-    f_drv_prev = 0.0
     i_mu = 0.0
     # HCU: energy-management mode, gearshift phases (3.2), clutch engagement phases (3.3)
     mode = EV
@@ -157,21 +156,11 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         if f_req < 0.0 and v < P[P_SOFT_STOP_V]:
             f_req = max(f_req, -soft_stop_brake(v, m_eff, road_load(v, P[P_RL_A], P[P_RL_B], P[P_RL_C]),
                                                 P[P_SOFT_STOP_V], P[P_SOFT_STOP_A]))
-        # a bus driver moves the pedals smoothly: the requested force changes at most at the
-        # rate of the comfort jerk (the integrator holds while the rate limit is active)
-        limited = False
-        if P[P_DRV_JERK] > 0.0:
-            df = P[P_DRV_JERK] * m_eff * dt
-            f_lim = min(max(f_req, f_drv_prev - df), f_drv_prev + df)
-            limited = f_lim != f_req
-            f_req = f_lim
         accel, brake, sat = pedals(f_req, r, i_g_drv * i0, effs[g_drv - 1] * eta0, t_max_in, P[P_BRAKE_MAX])
-        f_drv_prev = f_req
         if v_ref <= 0.0 and v < 1e-3:  # stopped: hold the bus on the brake
             accel, brake, sat = 0.0, max(brake, 0.3), False
             i_drv = 0.0
-            f_drv_prev = 0.0  # the hold is not a force the driver has to take back at the launch
-        elif not (sat or limited):
+        elif not sat:
             i_drv += err * dt
 
         # ---------------- HCU: demand, mu (31), battery limits ------------------------

@@ -187,7 +187,6 @@ def _build(veh: Vehicle, calibration: Vehicle | None = None) -> SimSetup:
         soft_stop_v=_num(veh, "driver", "soft_stop_kmh", 4.0, 0.1, 30.0) / 3.6,
         soft_stop_a=_num(veh, "driver", "soft_stop_decel_mps2", 1.0, 0.05, 5.0),
         regen_pedal=_num(veh, "driver", "regen_pedal_threshold", 0.01, 0.0, 0.5),
-        drv_jerk=_num(veh, "driver", "max_jerk_mps3", 0.0, 0.0),
         follow_err=_num(veh, "driver", "follow_error_kmh", 10.0, 0.5),
         follow_time=_num(veh, "driver", "follow_time_s", 10.0, 0.1),
         soc_ref=_num(veh, "hcu", "soc_ref", soc0, 0.0, 1.0),
