@@ -16,15 +16,16 @@ Where it cannot (no C compiler, a read-only cache, a numba without pycc, or
 ``HEVVAL_AOT=0``), the JIT runs as before; a failed build is remembered, so
 it is tried once per source version, not in every process.
 
-The module is compiled with the loop's own flags (``fastmath``,
-``error_model="numpy"``) for the host CPU, as the JIT is; the two still
-differ by about 1e-9 relative on a cycle (the optimiser inlines differently),
-and one machine with one configuration always gives the same bits.  The compiled module holds the
-GIL, so :mod:`hevval.sim.batch` keeps the JIT (``nogil``) for its threads.
+The module is compiled with the loop's own options (:mod:`hevval.sim._jit`)
+for the host CPU, as the JIT is; the two still differ by about 1e-9 relative
+on a cycle (the optimiser inlines differently), and one machine with one
+configuration always gives the same bits.  The compiled module holds the GIL,
+so :mod:`hevval.sim.batch` keeps the JIT (``nogil``) for its threads.
 """
 
 from __future__ import annotations
 
+import functools
 import importlib.machinery
 import importlib.util
 import os
@@ -48,16 +49,23 @@ def enabled() -> bool:
 
 def build_dir() -> Path:
     """Where the module of the current sources, numba and Python lives."""
-    from hevval.sim._jitcache import fingerprint
     from hevval.sim.simulate import _cache_dir
+
+    return _cache_dir() / "aot" / _tag()
+
+
+@functools.lru_cache(maxsize=None)
+def _tag() -> str:
+    """Sources, numba, Python and CPU, once per process (every simulation asks; hashing the
+    sources and reading /proc/cpuinfo each time cost 0.4 ms, 2 % of a cycle)."""
+    from hevval.sim._jitcache import fingerprint
 
     try:
         from importlib.metadata import version
         numba_version = version("numba")
     except Exception:  # noqa: BLE001 - an unusual install: still one directory per source version
         numba_version = "unknown"
-    tag = f"{fingerprint()[:16]}-numba{numba_version}-{sys.implementation.cache_tag}-{_cpu_tag()}"
-    return _cache_dir() / "aot" / tag
+    return f"{fingerprint()[:16]}-numba{numba_version}-{sys.implementation.cache_tag}-{_cpu_tag()}"
 
 
 def _cpu_tag() -> str:
