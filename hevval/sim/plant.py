@@ -31,6 +31,13 @@ def _cell(xs, x):
 
 
 @kernel
+def _bilinear(z, i, j, fx, fy):
+    """The bilinear blend of the map ``z`` in cell (i, j) at fractions (fx, fy) of it."""
+    return ((1 - fx) * (1 - fy) * z[i, j] + fx * (1 - fy) * z[i + 1, j]
+            + (1 - fx) * fy * z[i, j + 1] + fx * fy * z[i + 1, j + 1])
+
+
+@kernel
 def interp2(xs, ys, z, x, y):
     """Twin of :func:`hevval.models.maps.interp2` (clamped bilinear); the same arithmetic as
     :func:`hevval.models.maps.interp2_scalar` with a bisection instead of a linear cell search."""
@@ -41,8 +48,7 @@ def interp2(xs, ys, z, x, y):
     j = _cell(ys, y)
     fx = (x - xs[i]) / (xs[i + 1] - xs[i])
     fy = (y - ys[j]) / (ys[j + 1] - ys[j])
-    return ((1 - fx) * (1 - fy) * z[i, j] + fx * (1 - fy) * z[i + 1, j]
-            + (1 - fx) * fy * z[i, j + 1] + fx * fy * z[i + 1, j + 1])
+    return _bilinear(z, i, j, fx, fy)
 
 
 @kernel
@@ -55,9 +61,7 @@ def interp2_pair(xs, ys, z1, z2, x, y):
     j = _cell(ys, y)
     fx = (x - xs[i]) / (xs[i + 1] - xs[i])
     fy = (y - ys[j]) / (ys[j + 1] - ys[j])
-    a, b, c, d = (1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy
-    return (a * z1[i, j] + b * z1[i + 1, j] + c * z1[i, j + 1] + d * z1[i + 1, j + 1],
-            a * z2[i, j] + b * z2[i + 1, j] + c * z2[i, j + 1] + d * z2[i + 1, j + 1])
+    return _bilinear(z1, i, j, fx, fy), _bilinear(z2, i, j, fx, fy)
 
 
 # -- engine (2)-(3) ---------------------------------------------------------------------

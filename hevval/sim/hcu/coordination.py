@@ -14,7 +14,7 @@ Clutch:     A  engine speed control to max(w_idle, w_c);
 from __future__ import annotations
 
 from hevval.sim._jit import kernel
-from hevval.sim.plant import _cell
+from hevval.sim.plant import _bilinear, _cell
 
 NONE, PHASE_A, PHASE_B, PHASE_C = 0, 1, 2, 3
 
@@ -48,9 +48,7 @@ def _row_power(mp_y, mp_z, i, fx, t):
     ny = mp_y.shape[0]
     t = min(max(t, mp_y[0]), mp_y[ny - 1])
     j = _cell(mp_y, t)
-    fy = (t - mp_y[j]) / (mp_y[j + 1] - mp_y[j])
-    return ((1 - fx) * (1 - fy) * mp_z[i, j] + fx * (1 - fy) * mp_z[i + 1, j]
-            + (1 - fx) * fy * mp_z[i, j + 1] + fx * fy * mp_z[i + 1, j + 1])
+    return _bilinear(mp_z, i, j, fx, (t - mp_y[j]) / (mp_y[j + 1] - mp_y[j]))
 
 
 @kernel
