@@ -2,8 +2,9 @@
 
 Each :class:`Check` names the measured channels that drive its model
 (``inputs``, plus ``initial``: channels of which only the first sample is
-used), the model function, and the measured channel its output is compared
-with.  The model sees the run only through :class:`Inputs`, which refuses any
+used), the sections of the vehicle file it needs (``needs``), the model
+function, and the measured channel its output is compared with.  An initial
+value may also be given instead of measured (``--soc0``, :mod:`hevval.initial`).  The model sees the run only through :class:`Inputs`, which refuses any
 channel the check does not declare, so a check cannot quietly use more of the
 measurement than Table 2 allows.  Adding a check is adding an entry to
 :data:`CHECKS`.
@@ -12,7 +13,7 @@ measurement than Table 2 allows.  Adding a check is adding an entry to
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Iterable, Mapping
 
 import numpy as np
 
@@ -27,8 +28,10 @@ DERIVATIVE_CUTOFF = 2.0
 class Inputs:
     """Read-only view of the declared input channels of one check."""
 
-    def __init__(self, run: Run, inputs: tuple[str, ...], initial: tuple[str, ...]):
+    def __init__(self, run: Run, inputs: tuple[str, ...], initial: tuple[str, ...],
+                 given: Mapping[str, float] | None = None):
         self._run, self._inputs, self._initial = run, inputs, initial
+        self._given = dict(given or {})  # initial values given by the user, not measured
         self.t = run.t
         self.rate = run.rate
 
@@ -40,6 +43,8 @@ class Inputs:
     def initial(self, name: str) -> float:
         if name not in self._initial:
             raise KeyError(f"channel '{name}' is not an initial value of this check")
+        if name in self._given:
+            return float(self._given[name])
         return float(self._run[name][0])
 
 
@@ -53,10 +58,15 @@ class Check:
     model: Callable[[Inputs, Vehicle], np.ndarray]
     equations: str
     verifies: str  # which parameters a good fit vouches for
+    needs: tuple[str, ...] = ()  # sections of vehicle.toml the model reads
 
     @property
     def required(self) -> tuple[str, ...]:
         return tuple(dict.fromkeys(self.inputs + self.initial + (self.output,)))
+
+    def channels_needed(self, given: Mapping[str, float] | None = None) -> tuple[str, ...]:
+        """The measured channels the check needs when the initial values in ``given`` are supplied."""
+        return tuple(n for n in self.required if n not in (given or {}) or n in self.inputs or n == self.output)
 
 
 # -- the models behind each check --------------------------------------------------
@@ -117,19 +127,43 @@ def _vehicle_speed(x: Inputs, v: Vehicle) -> np.ndarray:
 
 CHECKS: tuple[Check, ...] = (
     Check("battery_voltage", "Battery voltage", ("battery.current",), ("battery.soc",), "battery.voltage",
-          _battery_voltage, "(8), (9), (11)", "open-circuit voltage and charge/discharge resistance vs SOC"),
+          _battery_voltage, "(8), (9), (11)", "open-circuit voltage and charge/discharge resistance vs SOC",
+          needs=("battery",)),
     Check("battery_current", "Battery current", ("motor.torque", "motor.speed", "battery.voltage"), (),
-          "battery.current", _battery_current, "(6), (7), (10)", "motor/inverter electric power map"),
+          "battery.current", _battery_current, "(6), (7), (10)", "motor/inverter electric power map",
+          needs=("motor", "battery")),
     Check("soc", "State of charge", ("battery.current",), ("battery.soc",), "battery.soc",
-          _soc, "(11)", "capacity and coulombic efficiency"),
+          _soc, "(11)", "capacity and coulombic efficiency", needs=("battery",)),
     Check("fuel_rate", "Fuel rate", ("engine.throttle", "engine.speed"), (), "engine.fuel_rate",
-          _fuel_rate, "(2), (3)", "engine torque and fuel maps"),
+          _fuel_rate, "(2), (3)", "engine torque and fuel maps", needs=("engine",)),
     Check("amt_torque", "AMT output torque",
           ("engine.throttle", "engine.speed", "clutch.position", "motor.torque", "amt.gear"), (),
           "amt.output_torque", _amt_torque, "(2), (13)-(16)",
-          "engine torque map, inertias, clutch torque curve, gear ratios and efficiencies"),
+          "engine torque map, inertias, clutch torque curve, gear ratios and efficiencies",
+          needs=("engine", "clutch", "amt", "motor")),
     Check("vehicle_speed", "Vehicle speed", ("amt.output_torque", "vehicle.brake_torque"), ("vehicle.speed",),
-          "vehicle.speed", _vehicle_speed, "(23)-(27)", "final drive, wheel radius, mass, road load"),
+          "vehicle.speed", _vehicle_speed, "(23)-(27)", "final drive, wheel radius, mass, road load",
+          needs=("body",)),
 )
 
 BY_NAME = {c.name: c for c in CHECKS}
+
+
+def select(names: str | Iterable[str] | None) -> tuple[Check, ...]:
+    """The checks named in ``names`` (a comma-separated string or names), in
+    Table 2 order; None or empty: all of :data:`CHECKS`.  An unknown name is a
+    :class:`~hevval.errors.HevvalInputError` listing the known ones."""
+    from hevval.errors import HevvalInputError
+
+    if names is None:
+        return CHECKS
+    if isinstance(names, str):
+        names = names.split(",")
+    wanted = [n.strip() for n in names if n.strip()]
+    if not wanted:
+        return CHECKS
+    unknown = [n for n in wanted if n not in BY_NAME]
+    if unknown:
+        raise HevvalInputError(None, f"--checks: unknown check(s) {', '.join(unknown)} "
+                                     f"(known: {', '.join(BY_NAME)})")
+    return tuple(c for c in CHECKS if c.name in wanted)

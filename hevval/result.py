@@ -61,10 +61,27 @@ class ValidationResult:
     gates_source: str | None
     run: Run
     extras: dict = field(default_factory=dict)  # further figures (drivability, ...) by name
+    initial: tuple = ()  # hevval.initial.InitialValue: values at t = 0 given, not measured (--soc0)
+
+    @property
+    def evaluated_gates(self) -> list[GateResult]:
+        """Gates whose metric was computed (not those of skipped checks)."""
+        return [g for g in self.gates if g.value is not None]
+
+    @property
+    def nothing_validated(self) -> str | None:
+        """Why nothing was validated, or None: every check was skipped, or no gate
+        was evaluated.  Such a result never passes, whatever ``on_skipped`` says."""
+        if not any(c.status == OK for c in self.checks):
+            return "nothing was validated: " + ("no check was run" if not self.checks else "every check was skipped")
+        if not self.evaluated_gates:
+            return "nothing was validated: no gate was evaluated" + ("" if self.gates else " (no gates apply)")
+        return None
 
     @property
     def passed(self) -> bool:
-        return not any(g.status == FAIL for g in self.gates)
+        """True when at least one gate was evaluated and no gate failed."""
+        return self.nothing_validated is None and not any(g.status == FAIL for g in self.gates)
 
     @property
     def failed_gates(self) -> list[GateResult]:

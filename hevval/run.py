@@ -48,6 +48,15 @@ class RunMeta:
     extra: dict = field(default_factory=dict)  # reader-specific facts (format, topics, ...)
 
 
+def iso_time(posix: float | None) -> str | None:
+    """``posix`` [s since 1970, UTC] as ISO 8601 with microseconds (None stays None)."""
+    if posix is None:
+        return None
+    import datetime as _dt
+
+    return _dt.datetime.fromtimestamp(posix, tz=_dt.timezone.utc).isoformat(timespec="microseconds")
+
+
 def file_sha256(path: str | os.PathLike) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as f:

@@ -1,4 +1,4 @@
-"""The validation orchestrator: run every check of Table 2 on a run, score it,
+"""The validation orchestrator: run the checks of Table 2 on a run, score them,
 apply the gates.  ``validate_file`` is what ``hevval validate`` calls."""
 
 from __future__ import annotations
@@ -6,6 +6,7 @@ from __future__ import annotations
 import datetime as _dt
 import os
 from pathlib import Path
+from typing import Iterable
 
 import numpy as np
 
@@ -21,22 +22,36 @@ from hevval.run import DEFAULT_RATE, Run
 DEFAULT_GATES = Path(__file__).resolve().parents[1] / "datasets" / "gates" / "default.toml"
 
 
-def run_check(check: Check, run: Run, vehicle: Vehicle) -> CheckResult:
-    """One check: its model driven by the measured inputs, scored against the measured output."""
+def run_check(check: Check, run: Run, vehicle: Vehicle, given: dict[str, float] | None = None) -> CheckResult:
+    """One check: its model driven by the measured inputs (and the initial values
+    in ``given``, by channel), scored against the measured output.  Skipped, with
+    the reason, when the vehicle lacks a section the check needs or the run a channel."""
     base = dict(check=check, unit=unit_of(check.output) or "")
-    missing = run.missing(check.required)
+    absent = vehicle.missing(check.needs)
+    if absent:
+        return CheckResult(**base, status=SKIPPED, reason="vehicle has no " + ", ".join(f"[{s}]" for s in absent))
+    missing = run.missing(check.channels_needed(given))
     if missing:
         return CheckResult(**base, status=SKIPPED, reason="missing channel(s): " + ", ".join(missing))
-    sim = np.asarray(check.model(Inputs(run, check.inputs, check.initial), vehicle), dtype=float)
+    x = Inputs(run, check.inputs, check.initial, {k: v for k, v in (given or {}).items() if k in check.initial})
+    sim = np.asarray(check.model(x, vehicle), dtype=float)
     exp = np.asarray(run[check.output], dtype=float)
     return CheckResult(**base, status=OK, experiment=exp, simulation=sim,
                        metrics=fit_metrics(exp, sim, dt=1.0 / run.rate))
 
 
 def validate(run: Run, vehicle: Vehicle, gates: _gates.GateSet | None = None,
-             checks: tuple[Check, ...] = CHECKS) -> ValidationResult:
-    """Validate ``run`` against the subsystem models of ``vehicle``; gates optional."""
-    results = [run_check(c, run, vehicle) for c in checks]
+             checks: tuple[Check, ...] = CHECKS, soc0: float | str | None = None) -> ValidationResult:
+    """Validate ``run`` against the subsystem models of ``vehicle``; gates optional.
+
+    Only ``checks`` run, and only their gates are evaluated (``--checks``).
+    ``soc0``: the SOC at t = 0 instead of the measured one, a number or
+    ``"ocv"`` (:func:`hevval.initial.resolve_soc0`).
+    """
+    from hevval.initial import resolve_soc0
+
+    given = [v for v in (resolve_soc0(soc0, run, vehicle),) if v is not None]
+    results = [run_check(c, run, vehicle, {v.channel: v.value for v in given}) for c in checks]
     verdicts = []
     if gates is not None:
         for r in results:
@@ -51,16 +66,26 @@ def validate(run: Run, vehicle: Vehicle, gates: _gates.GateSet | None = None,
         hevval_version=__version__, vehicle_name=vehicle.name, vehicle_path=vehicle.path,
         rate=run.rate, created=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         t=run.t, checks=results, gates=verdicts, gates_source=None if gates is None else gates.source, run=run,
-        extras=extras)
+        extras=extras, initial=tuple(given))
 
 
 def validate_file(path: str | os.PathLike, mapping=None, dbc=None, vehicle_dir=None, gates_path=None,
-                  rate: float = DEFAULT_RATE) -> ValidationResult:
+                  rate: float = DEFAULT_RATE, checks: str | Iterable[str] | None = None,
+                  soc0: float | str | None = None) -> ValidationResult:
     """Read ``path`` (any supported format), validate it, apply ``gates_path``
-    (default: the shipped ``datasets/gates/default.toml``)."""
-    from hevval import ingest
+    (default: the shipped ``datasets/gates/default.toml``).
 
+    ``checks``: names (or a comma-separated string) of the checks to run,
+    default all; ``soc0``: see :func:`validate` (a string is parsed as ``--soc0``).
+    Bad names or values are a :class:`HevvalInputError` before any file is read.
+    """
+    from hevval import ingest
+    from hevval.checks import select
+    from hevval.initial import parse_soc0
+
+    chosen = select(checks)
+    soc0 = parse_soc0(soc0) if isinstance(soc0, str) else parse_soc0(None if soc0 is None else float(soc0))
     vehicle = load_vehicle(vehicle_dir or default_vehicle_dir())
     gates = _gates.load_gates(gates_path or DEFAULT_GATES, {c.name for c in CHECKS})
     run = ingest.read(path, mapping=mapping, dbc=dbc, rate=rate)
-    return validate(run, vehicle, gates)
+    return validate(run, vehicle, gates, checks=chosen, soc0=soc0)

@@ -42,7 +42,8 @@ def test_skipped_check_fails_its_gates_unless_ignored(cli, tmp_path):
     g.write_text('[battery_voltage]\nr2 = { min = 0.5 }\n')
     code, out, _ = cli("validate", p, "--gates", g)
     assert code == 1 and "skipped" in out
-    g.write_text('on_skipped = "ignore"\n[battery_voltage]\nr2 = { min = 0.5 }\n')
+    # ignored: the run passes on the gate that was evaluated (with none, nothing would be validated: exit 1)
+    g.write_text('on_skipped = "ignore"\n[battery_voltage]\nr2 = { min = 0.5 }\n[soc]\nr2 = { min = 0.5 }\n')
     code, out, _ = cli("validate", p, "--gates", g, "--json", tmp_path / "o.json")
     assert code == 0
     doc = json.loads((tmp_path / "o.json").read_text())

@@ -20,5 +20,6 @@ def register(app: typer.Typer) -> None:
         from hevval.sim.hcu.ecms import write_tables
 
         veh = load_vehicle(vehicle or default_vehicle_dir())
+        veh.require_simulator()
         path = write_tables(veh)
         typer.echo(f"wrote {path}")

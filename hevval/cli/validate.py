@@ -22,6 +22,10 @@ def validate(
     vehicle: Optional[Path] = typer.Option(None, "--vehicle", help="Vehicle directory (default: the reference bus)."),
     gates: Optional[Path] = typer.Option(None, "--gates", help="Gate TOML (default: datasets/gates/default.toml)."),
     rate: float = typer.Option(20.0, "--rate", help="Common time base [Hz]."),
+    checks: Optional[str] = typer.Option(None, "--checks", help="Run only these checks, comma-separated "
+                                         "(e.g. battery_voltage,soc); the gates of the others are not evaluated."),
+    soc0: Optional[str] = typer.Option(None, "--soc0", help="Initial SOC when the log has none: a value in "
+                                       "[0, 1], or 'ocv' to invert the OCV table at the first voltage (eq. 8)."),
     json_out: Optional[Path] = typer.Option(None, "--json", help="Write all metrics and verdicts as JSON."),
     traces: Optional[Path] = typer.Option(None, "--traces", help="Write aligned series (.csv or .parquet)."),
     html: Optional[Path] = typer.Option(None, "--html", help="Write a self-contained HTML report (opens offline)."),
@@ -33,7 +37,8 @@ def validate(
     """Validate the subsystem models against a bench run; exit 1 if a gate fails."""
     from hevval.validate import validate_file
 
-    result = validate_file(run, mapping=mapping, dbc=dbc or None, vehicle_dir=vehicle, gates_path=gates, rate=rate)
+    result = validate_file(run, mapping=mapping, dbc=dbc or None, vehicle_dir=vehicle, gates_path=gates, rate=rate,
+                           checks=checks, soc0=soc0)
     from hevval.report import write_outputs
 
     write_outputs(result, json=json_out, traces=traces, html=html, rerun=rrd, junit=junit)

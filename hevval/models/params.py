@@ -32,16 +32,16 @@ class EngineParams:
     motoring: Curve  # closed-throttle (friction) torque [N m, <= 0] vs speed [rad/s]
     fuel_map: Map2D  # fuel rate [kg/s] on speed [rad/s] x torque [N m]
     inertia: float  # [kg m^2]
-    idle_speed: float  # [rad/s]
-    max_speed: float  # [rad/s]
+    idle_speed: float | None  # [rad/s]; simulator only
+    max_speed: float | None  # [rad/s]; simulator only
     fuel_lhv: float  # lower heating value [J/kg]
     fuel_density: float  # [kg/m^3]
 
 
 @dataclass(frozen=True)
 class MotorParams:
-    max_torque: Curve  # [N m] vs speed [rad/s], >= 0
-    min_torque: Curve  # [N m] vs speed [rad/s], <= 0 (regeneration limit)
+    max_torque: Curve | None  # [N m] vs speed [rad/s], >= 0; simulator only
+    min_torque: Curve | None  # [N m] vs speed [rad/s], <= 0 (regeneration limit); simulator only
     power_map: Map2D  # electric power [W] on speed [rad/s] x torque [N m]; > 0 drawn from the bus
     inertia: float  # [kg m^2]
     time_constant: float  # torque response [s]
@@ -55,10 +55,10 @@ class BatteryParams:
     r_charge: np.ndarray  # [ohm]
     capacity: float  # [C] (A s)
     coulombic_efficiency: float  # applied to charging current [-]
-    soc_min: float
-    soc_max: float
-    voltage_min: float  # [V]
-    voltage_max: float  # [V]
+    soc_min: float | None  # simulator only (HCU limits)
+    soc_max: float | None
+    voltage_min: float | None  # [V]; simulator only
+    voltage_max: float | None  # [V]; simulator only
     aux_power: float  # electrical auxiliaries on the battery bus [W], drawn
 
 
@@ -66,9 +66,9 @@ class BatteryParams:
 class ClutchParams:
     torque_curve: Curve  # transmissible torque [N m] vs actuator position [rad]
     position_max: float  # fully closed [rad]; 0 is fully open
-    actuator_time_constant: float  # [s], eq. (12)
+    actuator_time_constant: float | None  # [s], eq. (12); simulator only
     static_friction_factor: float  # gamma > 1: static / kinetic capacity
-    lock_speed_threshold: float  # slip speed below which the clutch may lock [rad/s]
+    lock_speed_threshold: float | None  # slip speed below which the clutch may lock [rad/s]; simulator only
 
 
 @dataclass(frozen=True)
@@ -76,9 +76,9 @@ class AmtParams:
     ratios: np.ndarray  # i_g per gear 1..N
     efficiencies: np.ndarray  # per gear, 0..1
     input_inertia: float  # input shaft incl. clutch driven plate [kg m^2]
-    disengage_torque_threshold: float  # |T| below which a gear may be pulled out [N m]
-    sync_speed_window: float  # speed error accepted for engagement [rad/s]
-    min_speed_testing_time: float  # [s]
+    disengage_torque_threshold: float | None  # |T| below which a gear may be pulled out [N m]; simulator only
+    sync_speed_window: float | None  # speed error accepted for engagement [rad/s]; simulator only
+    min_speed_testing_time: float | None  # [s]; simulator only
 
     @property
     def n_gears(self) -> int:
@@ -97,17 +97,48 @@ class BodyParams:
     final_drive_efficiency: float
 
 
+#: the sections of ``vehicle.toml`` that hold subsystem parameters
+SECTIONS = ("engine", "motor", "battery", "clutch", "amt", "body")
+
+#: keys only the simulator needs (``hevval simulate``); ``validate`` runs without them
+SIMULATOR_ONLY = {
+    "engine": ("idle_speed_rpm", "max_speed_rpm"),
+    "motor": ("torque_limits",),
+    "battery": ("soc_min", "soc_max", "voltage_min_V", "voltage_max_V"),
+    "clutch": ("actuator_time_constant_s", "lock_speed_threshold_rpm"),
+    "amt": ("disengage_torque_threshold_Nm", "sync_speed_window_rpm", "min_speed_testing_time_s"),
+    "body": (),
+}
+
+
 @dataclass(frozen=True)
 class Vehicle:
+    """A vehicle directory's parameters; a section absent from ``vehicle.toml`` is None
+    (a partial vehicle: only the checks that need what is there can run)."""
+
     name: str
     path: str | None
-    engine: EngineParams
-    motor: MotorParams
-    battery: BatteryParams
-    clutch: ClutchParams
-    amt: AmtParams
-    body: BodyParams
+    engine: EngineParams | None
+    motor: MotorParams | None
+    battery: BatteryParams | None
+    clutch: ClutchParams | None
+    amt: AmtParams | None
+    body: BodyParams | None
     raw: dict = field(default_factory=dict)
+
+    def missing(self, sections) -> list[str]:
+        """Those of ``sections`` (names of :data:`SECTIONS`) this vehicle does not have."""
+        return [s for s in sections if getattr(self, s) is None]
+
+    def require_simulator(self) -> None:
+        """Raise :class:`HevvalInputError` naming the file and every section or key the
+        simulator needs that this vehicle lacks (:data:`SIMULATOR_ONLY`)."""
+        absent = [f"[{s}]" for s in self.missing(SECTIONS)]
+        absent += [f"[{s}] {k}" for s, keys in SIMULATOR_ONLY.items() if getattr(self, s) is not None
+                   for k in keys if k not in self.raw.get(s, {})]
+        if absent:
+            raise HevvalInputError(self.path, "the simulator needs " + ", ".join(absent)
+                                   + " (a partial vehicle can only be validated)")
 
 
 # -- reading helpers -------------------------------------------------------------------
@@ -122,10 +153,12 @@ class _Section:
             raise HevvalInputError(path, f"missing section [{name}]")
         self.t = table
 
-    def num(self, key: str, lo: float | None = None, hi: float | None = None, default=None) -> float:
+    def num(self, key: str, lo: float | None = None, hi: float | None = None, default=None) -> float | None:
         if key not in self.t:
             if default is not None:
                 return float(default)
+            if key in SIMULATOR_ONLY.get(self.name, ()):
+                return None  # required only by the simulator (Vehicle.require_simulator)
             raise HevvalInputError(self.path, f"[{self.name}] missing '{key}'")
         v = self.t[key]
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
@@ -134,9 +167,9 @@ class _Section:
             raise HevvalInputError(self.path, f"[{self.name}] '{key}' = {v} outside [{lo}, {hi}]")
         return float(v)
 
-    def positive(self, key: str, default=None) -> float:
+    def positive(self, key: str, default=None) -> float | None:
         v = self.num(key, default=default)
-        if v <= 0:
+        if v is not None and v <= 0:
             raise HevvalInputError(self.path, f"[{self.name}] '{key}' must be positive, got {v}")
         return v
 
@@ -226,15 +259,34 @@ def load_vehicle(directory: str | os.PathLike) -> Vehicle:
     Returns parameters in SI units (speeds in rad/s, torques in N m, powers in W,
     fuel in kg/s, capacity in A s).  Checks: monotonic axes, complete grids,
     positive efficiencies, inertias, masses and capacities, consistent sizes
-    (one efficiency per gear), limits in order.
+    (one efficiency per gear), limits in order.  Any of :data:`SECTIONS` may be
+    absent (a partial vehicle, e.g. only ``[battery]``): it is then None and the
+    checks that need it are skipped; keys of :data:`SIMULATOR_ONLY` may be absent
+    too and are asked for by :meth:`Vehicle.require_simulator`.
     """
     d = Path(directory)
     path = d / "vehicle.toml" if d.is_dir() else d
     if not path.exists():
         raise HevvalInputError(path, "vehicle file not found (a vehicle directory holds vehicle.toml)")
     doc = read_toml(path, "vehicle file")
+    if not any(s in doc for s in SECTIONS):
+        raise HevvalInputError(path, "no subsystem section (give at least one of "
+                                     + ", ".join(f"[{s}]" for s in SECTIONS) + ")")
+    parts = {s: (_LOADERS[s](_Section(doc, s, path)) if s in doc else None) for s in SECTIONS}
+    return Vehicle(name=str(doc.get("name", d.name)), path=str(path), raw=doc, **parts)
 
-    e = _Section(doc, "engine", path)
+
+def _scaled(v: float | None, factor: float) -> float | None:
+    return None if v is None else v * factor
+
+
+def _below(sec: _Section, lo: str, hi: str) -> None:
+    """``lo`` must be below ``hi`` where both keys are given."""
+    if lo in sec.t and hi in sec.t and not sec.t[lo] < sec.t[hi]:
+        raise HevvalInputError(sec.path, f"[{sec.name}] {lo} must be below {hi}")
+
+
+def _engine(e: _Section) -> EngineParams:
     csv, fl = e.table("full_load", ["speed_rpm", "max_torque_Nm", "motoring_torque_Nm"])
     full_load = _curve(csv, fl, "speed_rpm", "max_torque_Nm", RPM)
     motoring = _curve(csv, fl, "speed_rpm", "motoring_torque_Nm", RPM)
@@ -244,22 +296,25 @@ def load_vehicle(directory: str | os.PathLike) -> Vehicle:
     fuel_map = _grid(csv, fm, "speed_rpm", "torque_Nm", "fuel_rate_g_per_s", RPM, 1e-3)
     if np.any(fuel_map.z < 0):
         raise HevvalInputError(csv, "fuel rate must not be negative")
-    engine = EngineParams(
+    params = EngineParams(
         full_load=full_load, motoring=motoring, fuel_map=fuel_map,
-        inertia=e.positive("inertia_kgm2"), idle_speed=e.positive("idle_speed_rpm") * RPM,
-        max_speed=e.positive("max_speed_rpm") * RPM,
+        inertia=e.positive("inertia_kgm2"), idle_speed=_scaled(e.positive("idle_speed_rpm"), RPM),
+        max_speed=_scaled(e.positive("max_speed_rpm"), RPM),
         fuel_lhv=e.positive("fuel_lhv_MJ_per_kg", default=42.8) * 1e6,
         fuel_density=e.positive("fuel_density_kg_per_m3", default=835.0),
     )
-    if engine.idle_speed >= engine.max_speed:
-        raise HevvalInputError(path, "[engine] idle_speed_rpm must be below max_speed_rpm")
+    _below(e, "idle_speed_rpm", "max_speed_rpm")
+    return params
 
-    m = _Section(doc, "motor", path)
-    csv, tl = m.table("torque_limits", ["speed_rpm", "max_torque_Nm", "min_torque_Nm"])
-    max_t = _curve(csv, tl, "speed_rpm", "max_torque_Nm", RPM)
-    min_t = _curve(csv, tl, "speed_rpm", "min_torque_Nm", RPM)
-    if np.any(max_t.y < 0) or np.any(min_t.y > 0):
-        raise HevvalInputError(csv, "max_torque_Nm must be >= 0 and min_torque_Nm <= 0")
+
+def _motor(m: _Section) -> MotorParams:
+    max_t = min_t = None  # the torque limits: simulator only
+    if "torque_limits" in m.t:
+        csv, tl = m.table("torque_limits", ["speed_rpm", "max_torque_Nm", "min_torque_Nm"])
+        max_t = _curve(csv, tl, "speed_rpm", "max_torque_Nm", RPM)
+        min_t = _curve(csv, tl, "speed_rpm", "min_torque_Nm", RPM)
+        if np.any(max_t.y < 0) or np.any(min_t.y > 0):
+            raise HevvalInputError(csv, "max_torque_Nm must be >= 0 and min_torque_Nm <= 0")
     csv, pm = m.table("power_map", ["speed_rpm", "torque_Nm", "electric_power_W"])
     power_map = _grid(csv, pm, "speed_rpm", "torque_Nm", "electric_power_W", RPM)
     # efficiency must be positive and below 1 in both quadrants: P_el > P_mech when motoring,
@@ -270,16 +325,17 @@ def load_vehicle(directory: str | os.PathLike) -> Vehicle:
         i, j = np.argwhere(power_map.z < p_mech - 1e-6)[0]
         raise HevvalInputError(csv, f"electric power below mechanical power at {power_map.x[i] / RPM:.0f} rpm, "
                                     f"{power_map.y[j]:.0f} N m (efficiency above 1)")
-    motor = MotorParams(max_torque=max_t, min_torque=min_t, power_map=power_map,
-                        inertia=m.positive("inertia_kgm2"), time_constant=m.positive("time_constant_s", 0.02))
+    return MotorParams(max_torque=max_t, min_torque=min_t, power_map=power_map,
+                       inertia=m.positive("inertia_kgm2"), time_constant=m.positive("time_constant_s", 0.02))
 
-    b = _Section(doc, "battery", path)
+
+def _battery(b: _Section) -> BatteryParams:
     csv, bt = b.table("table", ["soc", "ocv_V", "r_discharge_ohm", "r_charge_ohm"])
     _increasing(csv, "soc", bt["soc"])
     for c in ("ocv_V", "r_discharge_ohm", "r_charge_ohm"):
         if np.any(bt[c] <= 0):
             raise HevvalInputError(csv, f"column '{c}' must be positive")
-    battery = BatteryParams(
+    params = BatteryParams(
         soc=bt["soc"], ocv=bt["ocv_V"], r_discharge=bt["r_discharge_ohm"], r_charge=bt["r_charge_ohm"],
         capacity=b.positive("capacity_Ah") * 3600.0,
         coulombic_efficiency=b.num("coulombic_efficiency", 0.5, 1.0, default=1.0),
@@ -287,22 +343,26 @@ def load_vehicle(directory: str | os.PathLike) -> Vehicle:
         voltage_min=b.positive("voltage_min_V"), voltage_max=b.positive("voltage_max_V"),
         aux_power=b.num("aux_power_W", 0.0, None, default=0.0),
     )
-    if battery.soc_min >= battery.soc_max or battery.voltage_min >= battery.voltage_max:
-        raise HevvalInputError(path, "[battery] soc_min/voltage_min must be below soc_max/voltage_max")
+    _below(b, "soc_min", "soc_max")
+    _below(b, "voltage_min_V", "voltage_max_V")
+    return params
 
-    c = _Section(doc, "clutch", path)
+
+def _clutch(c: _Section) -> ClutchParams:
     csv, ct = c.table("torque_curve", ["position_rad", "torque_Nm"])
     curve = _curve(csv, ct, "position_rad", "torque_Nm")
     if np.any(np.diff(curve.y) < 0) or curve.y[0] < 0:
         raise HevvalInputError(csv, "clutch torque must be >= 0 and non-decreasing with position")
-    clutch = ClutchParams(
+    return ClutchParams(
         torque_curve=curve, position_max=float(curve.x[-1]),
         actuator_time_constant=c.positive("actuator_time_constant_s"),
         static_friction_factor=c.num("static_friction_factor", 1.0, 3.0),
-        lock_speed_threshold=c.positive("lock_speed_threshold_rpm") * RPM,
+        lock_speed_threshold=_scaled(c.positive("lock_speed_threshold_rpm"), RPM),
     )
 
-    a = _Section(doc, "amt", path)
+
+def _amt(a: _Section) -> AmtParams:
+    path = a.path
     ratios, effs = a.array("ratios"), a.array("efficiencies")
     if ratios.size != effs.size:
         raise HevvalInputError(path, f"[amt] {ratios.size} ratios but {effs.size} efficiencies")
@@ -310,23 +370,26 @@ def load_vehicle(directory: str | os.PathLike) -> Vehicle:
         raise HevvalInputError(path, "[amt] ratios must be positive and decreasing from first gear")
     if np.any(effs <= 0) or np.any(effs > 1):
         raise HevvalInputError(path, "[amt] efficiencies must be in (0, 1]")
-    amt = AmtParams(
+    return AmtParams(
         ratios=ratios, efficiencies=effs, input_inertia=a.positive("input_inertia_kgm2"),
         disengage_torque_threshold=a.positive("disengage_torque_threshold_Nm"),
-        sync_speed_window=a.positive("sync_speed_window_rpm") * RPM,
+        sync_speed_window=_scaled(a.positive("sync_speed_window_rpm"), RPM),
         min_speed_testing_time=a.positive("min_speed_testing_time_s"),
     )
 
-    v = _Section(doc, "body", path)
-    body = BodyParams(
+
+def _body(v: _Section) -> BodyParams:
+    return BodyParams(
         mass=v.positive("mass_kg"), wheel_radius=v.positive("wheel_radius_m"),
         wheel_inertia=v.num("wheel_inertia_kgm2", 0.0), road_load_a=v.num("road_load_A_N", 0.0),
         road_load_b=v.num("road_load_B_N_per_mps", 0.0), road_load_c=v.num("road_load_C_N_per_mps2", 0.0),
         final_drive_ratio=v.positive("final_drive_ratio"),
         final_drive_efficiency=v.num("final_drive_efficiency", 0.01, 1.0),
     )
-    return Vehicle(name=str(doc.get("name", d.name)), path=str(path), engine=engine, motor=motor,
-                   battery=battery, clutch=clutch, amt=amt, body=body, raw=doc)
+
+
+_LOADERS = {"engine": _engine, "motor": _motor, "battery": _battery, "clutch": _clutch, "amt": _amt,
+            "body": _body}
 
 
 def default_vehicle_dir() -> Path:

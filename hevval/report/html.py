@@ -30,6 +30,7 @@ from hevval.metrics.gates import FAIL, PASS, SKIP
 from hevval.report.sections import (EXPERIMENT, RESIDUAL, SIMULATION, Plot, Section, Table, compare_sections,
                                     is_compare_result, slug)
 from hevval.result import OK, ValidationResult
+from hevval.run import iso_time
 from hevval.units import from_si, to_si
 
 MAX_SCATTER_POINTS = 5000
@@ -150,8 +151,10 @@ def _header(result: ValidationResult | None, title: str, provenance: list | None
                  ("hevval version", result.hevval_version),
                  ("vehicle", result.vehicle_name + (f" ({result.vehicle_path})" if result.vehicle_path else "")),
                  ("date (UTC)", result.created),
+                 ("start time (t = 0)", iso_time(result.start_time) or "not known"),
                  ("time base", f"{result.rate:g} Hz, {dur:.1f} s, {result.t.size} samples"),
                  ("gates", result.gates_source or "none applied")]
+        rows += [(f"initial {v.channel}", f"{v.value:.6g} {v.how}") for v in result.initial]
     rows += list(provenance or [])
     body = "".join(f"<tr><th>{_e(k)}</th><td><code>{_e(v)}</code></td></tr>" for k, v in rows)
     return f'<header><h1>{_e(title)}</h1><table class="prov">{body}</table></header>'
@@ -159,11 +162,15 @@ def _header(result: ValidationResult | None, title: str, provenance: list | None
 
 def _gate_summary(result: ValidationResult) -> str:
     gates = result.gates
+    nothing = result.nothing_validated
     if not gates:
-        return '<section id="gates"><h2>Gates</h2><p class="verdict none">no gates applied</p></section>'
+        return ('<section id="gates"><h2>Gates</h2><p class="verdict none">no gates applied</p>'
+                + (f'<p class="verdict fail">FAIL: {_e(nothing)}</p>' if nothing else "") + "</section>")
     failed = result.failed_gates
     verdict = (f'<p class="verdict fail">FAIL: {len(failed)} of {len(gates)} gates failed</p>' if failed else
-               f'<p class="verdict pass">PASS: all {len(gates)} gates passed</p>')
+               f'<p class="verdict pass">PASS: all {len(gates)} gates passed</p>' if not nothing else "")
+    if nothing:
+        verdict += f'<p class="verdict fail">FAIL: {_e(nothing)}</p>'
     rows = []
     for g in gates:
         cls = {FAIL: "fail", PASS: "pass", SKIP: "skip"}.get(g.status, "")

@@ -7,6 +7,7 @@ import math
 import os
 
 from hevval.result import ValidationResult
+from hevval.run import iso_time
 
 
 def _clean(x):
@@ -23,12 +24,16 @@ def to_dict(result: ValidationResult) -> dict:
     """The result as plain JSON-able data (NaN becomes null)."""
     return _clean({
         "hevval_version": result.hevval_version,
-        "input": {"path": result.source, "sha256": result.sha256, "start_time": result.start_time},
+        # start_time: POSIX time [s] of t = 0 (after trimming to the span every channel covers)
+        "input": {"path": result.source, "sha256": result.sha256, "start_time": result.start_time,
+                  "start_time_iso": iso_time(result.start_time)},
         "vehicle": {"name": result.vehicle_name, "path": result.vehicle_path},
         "rate_hz": result.rate,
         "duration_s": float(result.t[-1]) if result.t.size else 0.0,
         "created": result.created,
         "passed": result.passed,
+        "nothing_validated": result.nothing_validated,
+        "initial": [v.as_dict() for v in result.initial],
         "gates_source": result.gates_source,
         "checks": [{
             "name": c.name, "title": c.title, "status": c.status, "reason": c.reason,

@@ -22,6 +22,7 @@ import xml.etree.ElementTree as ET
 
 from hevval.metrics.gates import FAIL, SKIP
 from hevval.result import OK, ValidationResult
+from hevval.run import iso_time
 
 
 def _num(x) -> str:
@@ -45,7 +46,8 @@ def to_element(result: ValidationResult) -> ET.Element:
     suite = ET.SubElement(root, "testsuite", name=suite_name, timestamp=result.created,
                           hostname=socket.gethostname() or "localhost")
     props = ET.SubElement(suite, "properties")
-    for name, value in (("input", result.source), ("sha256", result.sha256), ("hevval_version", result.hevval_version),
+    for name, value in (("input", result.source), ("sha256", result.sha256), ("start_time", iso_time(result.start_time)),
+                        ("hevval_version", result.hevval_version),
                         ("vehicle", result.vehicle_name), ("vehicle_path", result.vehicle_path),
                         ("gates", result.gates_source), ("rate_hz", f"{result.rate:g}"),
                         ("duration_s", f"{float(result.t[-1]) if result.t.size else 0.0:g}")):
@@ -89,6 +91,10 @@ def to_element(result: ValidationResult) -> ET.Element:
             elif g.status == SKIP:
                 ET.SubElement(tc, "skipped", message=g.message)
                 counts["skipped"] += 1
+    if result.nothing_validated:  # never a green suite when nothing was checked
+        tc = case("validation", "validation.something_validated")
+        ET.SubElement(tc, "failure", message=result.nothing_validated, type="NothingValidated")
+        counts["failures"] += 1
     attrs = {k: str(v) for k, v in counts.items()}
     attrs["errors"] = "0"
     for el in (root, suite):
@@ -98,7 +104,8 @@ def to_element(result: ValidationResult) -> ET.Element:
             el.set("time", f"{elapsed_total:.3f}")
     ET.SubElement(suite, "system-out").text = (
         f"{result.source} (sha256 {result.sha256}), vehicle {result.vehicle_name}, hevval {result.hevval_version}: "
-        + ("passed" if result.passed else f"{len(result.failed_gates)} of {len(result.gates)} gates failed"))
+        + ("passed" if result.passed else result.nothing_validated
+           or f"{len(result.failed_gates)} of {len(result.gates)} gates failed"))
     return root
 
 

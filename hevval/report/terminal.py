@@ -56,12 +56,17 @@ def render(result: ValidationResult, console=None, verbose: bool = False) -> Non
         console.print(f"drivability ({d.cutoff:g} Hz zero-phase Butterworth, order {d.order}, {d.rate:g} Hz): "
                       f"acceleration {a.min:+.2f} .. {a.max:+.2f} m/s², {100 * a.share_beyond:.2f} % beyond ±{a.limit:g}; "
                       f"jerk {j.min:+.2f} .. {j.max:+.2f} m/s³, {100 * j.share_beyond:.2f} % beyond ±{j.limit:g}")
+    for v in result.initial:
+        console.print(f"initial {v.channel} = {v.value:.4g} {v.how}")
     failed = result.failed_gates
-    if not result.gates:
+    nothing = result.nothing_validated
+    if nothing:
+        console.print(f"[red bold]FAIL: {nothing}[/]" + ("" if result.gates else " (no gates applied)"))
+    elif not result.gates:
         console.print("no gates applied")
     elif failed:
         console.print(f"[red bold]{len(failed)} of {len(result.gates)} gates failed[/] ({result.gates_source}):")
         for g in failed:
             console.print(f"  {g.check}: {g.message}")
-    else:
+    elif not nothing:
         console.print(f"[green bold]all {len(result.gates)} gates passed[/] ({result.gates_source})")

@@ -158,6 +158,7 @@ def _build(veh: Vehicle, calibration: Vehicle | None = None) -> SimSetup:
     """Read the simulator's parameters of ``veh`` (its [plant], [driver], [hcu], [shift], [ecms] sections)."""
     from hevval.sim.hcu.ecms import build_tables, load_tables
 
+    veh.require_simulator()
     soc0, dt = 0.6, 0.01  # placeholders, set by _finish
     e, m, b, c, a, body = veh.engine, veh.motor, veh.battery, veh.clutch, veh.amt, veh.body
     thr_tau = _num(veh, "plant", "throttle_time_constant_s", 0.05, 1e-4)
