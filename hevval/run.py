@@ -44,7 +44,9 @@ class Signal:
 class RunMeta:
     source: str | None = None  # path of the file the run came from
     sha256: str | None = None  # of that file
-    start_time: float | None = None  # POSIX time [s] of t = 0, when the source knows it
+    # POSIX time [s] of the run's t = 0 (the start of the span every channel covers), when the
+    # source knows it.  Handed to Run.from_signals it is the time of the signals' own t = 0.
+    start_time: float | None = None
     extra: dict = field(default_factory=dict)  # reader-specific facts (format, topics, ...)
 
 
@@ -145,8 +147,9 @@ class Run:
             else:
                 data[name] = np.interp(grid, ts, s.v)
             kinds[name] = kind
-        # meta.start_time, when known, is the POSIX time of the log's origin
-        start = None if meta.start_time is None else meta.start_time + t0
+        # meta.start_time, when known, is the POSIX time of the signals' time origin (their t = 0);
+        # the run's t = 0 is the start of the overlap, origin + t0 on that clock
+        start = None if meta.start_time is None else float(meta.start_time) + float(origin + t0)
         return cls(t=grid - t0, data=data, kinds=kinds, meta=replace(meta, start_time=start))
 
     @classmethod

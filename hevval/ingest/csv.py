@@ -1,7 +1,8 @@
 """CSV logs.
 
 Native layout: a column ``t`` [s] and one column per canonical channel in SI
-units (what :func:`write` produces).  Any other layout goes through a mapping
+units (what :func:`write` produces); a first line ``# start_time=<POSIX s>``,
+when present, gives the absolute time of ``t = 0``.  Any other layout goes through a mapping
 (:mod:`hevval.ingest.mapping`): its ``[time]`` section names the time column
 and unit, or gives ``rate_hz`` for logs whose stamps are unusable.
 """
@@ -15,14 +16,15 @@ import numpy as np
 from hevval.errors import HevvalInputError
 from hevval.ingest.mapping import Mapping, time_from_column
 from hevval.ingest.raw import RawLog
-from hevval.run import Run, Signal
+from hevval.run import Run, Signal, iso_time
 
 
 def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, **_) -> RawLog:
     import pandas as pd
 
+    start_line = _start_time_line(path)
     try:
-        df = pd.read_csv(path, skipinitialspace=True)
+        df = pd.read_csv(path, skipinitialspace=True, skiprows=1 if start_line is not None else 0)
     except pd.errors.EmptyDataError:
         raise HevvalInputError(path, "empty file (no header)") from None
     except (pd.errors.ParserError, UnicodeDecodeError) as e:
@@ -36,7 +38,7 @@ def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, **_) -> Ra
         c for c in df.columns if "." in c}  # canonical names pass through
     time_col = (mapping.time_source if mapping else None) or "t"
     rate = mapping.time_rate if mapping else None
-    start = None
+    start = start_line
     if rate is not None:
         t = np.arange(len(df)) / rate
     else:
@@ -46,7 +48,8 @@ def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, **_) -> Ra
         col = df[time_col]
         if unit != "datetime":
             col = _numeric(path, time_col, col)
-        t, start = time_from_column(col, unit, path)
+        t, start_of_column = time_from_column(col, unit, path)
+        start = start_of_column if start_of_column is not None else start
     signals = {}
     for name in df.columns:
         if name == time_col or (wanted is not None and name not in wanted):
@@ -56,6 +59,31 @@ def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, **_) -> Ra
     if len(df.columns) < 2:
         raise HevvalInputError(path, "no signal columns besides time")
     return RawLog(signals=signals, start_time=start, format="csv")
+
+
+START_PREFIX = "# start_time="
+
+
+def _start_time_line(path) -> float | None:
+    """The POSIX time of the first line ``# start_time=<s> ...``, or None (a bounded read)."""
+    import gzip
+
+    opener = gzip.open if str(path).lower().endswith(".gz") else open
+    try:
+        with opener(path, "rt", encoding="utf-8", errors="replace") as f:
+            first = f.readline(256)
+    except (OSError, EOFError):
+        return None  # pandas reports what is wrong with the file
+    if not first.startswith(START_PREFIX):
+        return None
+    text = first[len(START_PREFIX):].split()[0] if first[len(START_PREFIX):].split() else ""
+    try:
+        value = float(text)
+    except ValueError:
+        raise HevvalInputError(path, f"first line: start_time must be POSIX seconds, got {text!r}") from None
+    if not np.isfinite(value):
+        raise HevvalInputError(path, f"first line: start_time must be finite, got {text!r}")
+    return value
 
 
 def _numeric(path, name, col) -> np.ndarray:
@@ -79,5 +107,8 @@ def write(run: Run, path: str | os.PathLike) -> None:
 
     df = run.to_frame()
     with atomic_path(path) as tmp:
-        # repr-exact floats so the CSV and MCAP copies of a run are the same numbers
-        df.to_csv(tmp, index=False, float_format=None)
+        with open(tmp, "w", newline="") as f:
+            if run.meta.start_time is not None:  # absolute time of t = 0, read back by read_raw
+                f.write(f"{START_PREFIX}{float(run.meta.start_time)!r} ({iso_time(run.meta.start_time)})\n")
+            # repr-exact floats so the CSV and MCAP copies of a run are the same numbers
+            df.to_csv(f, index=False, float_format=None)

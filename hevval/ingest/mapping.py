@@ -170,14 +170,8 @@ def time_from_column(values, unit: str, path) -> tuple[np.ndarray, float | None]
     Numeric times are kept as given (their origin may be anything); ISO date
     strings (``unit = "datetime"``) become seconds from the first stamp.
     """
-    if unit == "datetime":
-        import pandas as pd
+    if unit == "datetime":  # integer ns whatever pandas' datetime resolution
+        from hevval.ingest.timebase import datetime_ns, seconds_from_ns
 
-        try:
-            ts = pd.to_datetime(values, utc=True)
-        except (ValueError, TypeError) as e:
-            raise HevvalInputError(path, f"time column is not a date-time: {e}") from None
-        ns = ts.asi8 if hasattr(ts, "asi8") else ts.astype("int64").to_numpy()
-        ns = np.asarray(ns, dtype=np.int64)
-        return (ns - ns[0]) / 1e9, ns[0] / 1e9
+        return seconds_from_ns(datetime_ns(values, path, getattr(values, "name", None) or "time"))
     return np.asarray(values, dtype=float) * TIME_UNITS[unit], None

@@ -1,5 +1,11 @@
-"""Parquet logs: native layout only (column ``t`` [s] plus canonical names), as
-written by ``hevval ingest -o run.parquet``; other layouts through a mapping."""
+"""Parquet logs: native layout (column ``t`` [s] plus canonical names), as
+written by ``hevval ingest -o run.parquet``; other layouts through a mapping.
+
+The time column is numeric (in the mapping's ``[time] unit``, default s) or an
+Arrow timestamp of any unit (s, ms, us, ns) and time zone, read as integer
+nanoseconds (:mod:`hevval.ingest.timebase`); its first stamp is then the start
+time.  The file's key-value metadata ``hevval.start_time`` (POSIX s, written by
+:func:`write`) gives the absolute time of ``t = 0`` of a numeric column."""
 
 from __future__ import annotations
 
@@ -23,7 +29,7 @@ def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, **_) -> Ra
     time_col = (mapping.time_source if mapping else None) or "t"
     if time_col not in table.column_names:
         raise HevvalInputError(path, f"no time column '{time_col}'")
-    t = table[time_col].to_numpy().astype(float)
+    t, start = _time(path, table, time_col, mapping)
     signals = {}
     for name in table.column_names:
         if name != time_col:
@@ -31,7 +37,39 @@ def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, **_) -> Ra
                 signals[name] = Signal(t, table[name].to_numpy().astype(float))
             except (TypeError, ValueError):
                 raise HevvalInputError(path, f"column '{name}' is not numeric") from None
-    return RawLog(signals=signals, format="parquet")
+    return RawLog(signals=signals, start_time=start, format="parquet")
+
+
+START_KEY = b"hevval.start_time"
+
+
+def _time(path, table, name: str, mapping: Mapping | None) -> tuple[np.ndarray, float | None]:
+    """(t [s], POSIX time of t's origin or None) of the time column ``name``."""
+    from hevval.ingest.mapping import TIME_UNITS
+    from hevval.ingest.timebase import arrow_time_ns, seconds_from_ns
+
+    col = table[name]
+    try:
+        ns = arrow_time_ns(col)
+    except ValueError as e:
+        raise HevvalInputError(path, f"time column '{name}': {e}") from None
+    if ns is not None:
+        return seconds_from_ns(ns)
+    unit = mapping.time_unit if mapping else "s"
+    if unit == "datetime":
+        raise HevvalInputError(path, f"time column '{name}' is {col.type}, not an Arrow timestamp")
+    try:
+        t = col.to_numpy().astype(float) * TIME_UNITS[unit]
+    except (TypeError, ValueError):
+        raise HevvalInputError(path, f"time column '{name}' is not numeric ({col.type})") from None
+    meta = table.schema.metadata or {}
+    start = None
+    if START_KEY in meta:
+        try:
+            start = float(meta[START_KEY])
+        except ValueError:
+            raise HevvalInputError(path, f"metadata {START_KEY.decode()} is not a number: {meta[START_KEY]!r}") from None
+    return t, start
 
 
 def write(run: Run, path: str | os.PathLike) -> None:
@@ -41,5 +79,8 @@ def write(run: Run, path: str | os.PathLike) -> None:
     from hevval.atomic import atomic_path
 
     cols = {"t": run.t, **{n: np.asarray(run[n]) for n in run.names}}
+    table = pa.table(cols)
+    if run.meta.start_time is not None:  # absolute time of t = 0, read back by read_raw
+        table = table.replace_schema_metadata({START_KEY: repr(float(run.meta.start_time)).encode()})
     with atomic_path(path) as tmp:
-        pq.write_table(pa.table(cols), tmp)
+        pq.write_table(table, tmp)

@@ -1,6 +1,8 @@
 """The aligned series behind every check: ``t`` plus ``<check>.experiment``,
 ``<check>.simulation`` for each check that ran, in SI units.  Parquet or CSV
-by the file's extension."""
+by the file's extension.  The absolute time of ``t = 0``, when known, is the
+first line ``# start_time=<POSIX s> (<ISO>)`` of a CSV and the key-value
+metadata ``hevval.start_time`` of a Parquet file, as in hevval's run files."""
 
 from __future__ import annotations
 
@@ -34,8 +36,23 @@ def write(result: ValidationResult, path: str | os.PathLike) -> None:
     check_path(path)
     suffix = path.suffix.lower()
     df = to_frame(result)
+    start = result.start_time
     with atomic_path(path) as tmp:
         if suffix == ".csv":
-            df.to_csv(tmp, index=False)
+            from hevval.ingest.csv import START_PREFIX
+            from hevval.run import iso_time
+
+            with open(tmp, "w", newline="") as f:
+                if start is not None:
+                    f.write(f"{START_PREFIX}{float(start)!r} ({iso_time(start)})\n")
+                df.to_csv(f, index=False)
         else:
-            df.to_parquet(tmp, index=False)
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+
+            from hevval.ingest.parquet import START_KEY
+
+            table = pa.Table.from_pandas(df, preserve_index=False)
+            if start is not None:
+                table = table.replace_schema_metadata({**(table.schema.metadata or {}), START_KEY: repr(float(start)).encode()})
+            pq.write_table(table, tmp)
