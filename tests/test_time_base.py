@@ -161,3 +161,40 @@ def test_start_time_in_every_validation_output(cli, tmp_path):
     assert traces["csv"].read_text().splitlines()[0].startswith(f"# start_time={T0.timestamp()!r}")
     meta = pq.read_schema(traces["parquet"]).metadata
     assert float(meta[b"hevval.start_time"]) == pytest.approx(T0.timestamp(), rel=0, abs=1e-6)
+
+
+# -- property: any instants, any resolution, any text precision ------------------------------
+
+from hypothesis import given, seed, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@seed(9)
+@settings(max_examples=60, deadline=None)
+@given(start_ns=st.integers(0, 4_000_000_000 * 10**9), steps=st.lists(st.integers(1, 10**12), min_size=1, max_size=20),
+       unit=st.sampled_from(UNITS))
+def test_datetime_ns_is_the_instant_at_any_resolution(start_ns, steps, unit):
+    """Random instants (1970..2096) truncated to ``unit``: numpy datetime64, a pandas
+    Series of that resolution and ISO text at that precision all give the same integer ns."""
+    per = {"s": 10**9, "ms": 10**6, "us": 10**3, "ns": 1}[unit]
+    ns = (start_ns + np.cumsum([0] + steps)) // per * per
+    stamps = ns.astype("datetime64[ns]").astype(f"datetime64[{unit}]")
+    assert np.array_equal(datetime_ns(stamps), ns)
+    assert np.array_equal(datetime_ns(pd.Series(stamps)), ns)
+    text = [np.datetime_as_string(s, unit=unit) for s in stamps]
+    assert np.array_equal(datetime_ns(text), ns)
+
+
+@seed(9)
+@settings(max_examples=80, deadline=None)
+@given(value=st.floats(allow_nan=True, allow_infinity=True))
+def test_soc0_parser_accepts_exactly_the_socs(value):
+    from hevval.errors import HevvalInputError
+    from hevval.initial import parse_soc0
+
+    text = repr(value)
+    if 0.0 <= value <= 1.0:
+        assert parse_soc0(text) == value and parse_soc0(f"{value * 100!r}%") == pytest.approx(value)
+    else:
+        with pytest.raises(HevvalInputError, match="--soc0"):
+            parse_soc0(text)
