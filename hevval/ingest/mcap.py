@@ -268,7 +268,8 @@ def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, **_) -> Ra
             order = np.argsort(t, kind="stable")
             t, v = t[order], v[order]
         signals[name] = Signal(t, v)
-    extra = {"topics": sorted({sc.channels[c].topic for c in sc.messages if sc.messages[c].count})}
+    extra = {"topics": sorted({sc.channels[c].topic for c in sc.messages if sc.messages[c].count}),
+             "metadata": {n: dict(m) for n, m in sc.metadata}}  # every metadata record, e.g. the emulated cycle
     meta = dict(next((m for n, m in sc.metadata if n == "hevval"), {}))
     start = t0 / 1e9
     if meta.get("start_time_known") == "false":

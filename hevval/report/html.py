@@ -113,6 +113,9 @@ class _Page:
         return f'<div class="fig" id="{_e(div)}"></div>'
 
 
+Page = _Page  # for other reporters that build their own pages (the campaign report)
+
+
 def _layout(title: str, x_title: str, y_title: str, height: int = 340, **extra) -> dict:
     axis = {"showline": True, "mirror": True, "ticks": "outside", "linecolor": "#444", "gridcolor": "#e5e5e5",
             "zeroline": False, "automargin": True}
@@ -534,6 +537,11 @@ def render(result: ValidationResult | None, sections: tuple[Section, ...] | list
     nav_html = "<nav>" + "".join(f'<a href="#{_e(i)}">{_e(t)}</a>' for i, t in nav) + "</nav>"
     version = result.hevval_version if result is not None else hevval_version
     body.insert(1, nav_html)
+    return document(title, body, page, version)
+
+
+def document(title: str, body: list[str], page: "_Page", version: str) -> str:
+    """The page around ``body`` (HTML parts): styles, the figures of ``page`` and plotly.js inline."""
     return "".join([
         "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">",
         f'<meta http-equiv="Content-Security-Policy" content="{CSP}">',

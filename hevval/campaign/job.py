@@ -1,0 +1,144 @@
+"""One validation task: (run path, settings) -> rows of the results table.
+
+The task is a pure function of its arguments (plus the files they name), so the same
+task gives the same rows on a local worker or a Dask worker, and a re-run can be skipped
+when the run's SHA-256 and the settings fingerprint are already in the table.  A run that
+cannot be read is not an exception but a row carrying exactly the message
+``hevval validate`` would print (exit 2), so one bad file never ends a campaign.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import json
+import math
+import os
+import tempfile
+
+from hevval.campaign.settings import ValidateSettings
+
+OK, SKIPPED, ERROR = "ok", "skipped", "error"
+
+# One row per run x check x metric.  Types are fixed so that partitions written by
+# different workers and campaigns concatenate into one table.
+COLUMNS = {
+    "run": "string", "sha256": "string", "start_time": "float64", "vehicle": "string", "cycle": "string",
+    "check": "string", "metric": "string", "value": "float64", "gate_min": "float64", "gate_max": "float64",
+    "verdict": "string", "status": "string", "reason": "string", "hevval_version": "string",
+    "settings": "string", "run_meta": "string", "run_passed": "bool",
+}
+
+
+@functools.lru_cache(maxsize=4)
+def _loaded(settings: ValidateSettings):
+    """Vehicle, gates and checks of ``settings``, loaded once per worker process."""
+    from hevval.checks import CHECKS
+    from hevval.metrics import gates as _gates
+    from hevval.models.params import load_vehicle
+
+    vehicle = load_vehicle(settings.vehicle)
+    gates = _gates.load_gates(settings.gates, {c.name for c in CHECKS})
+    checks = CHECKS
+    if settings.checks is not None:
+        from hevval.errors import HevvalInputError
+
+        known = {c.name for c in CHECKS}
+        unknown = sorted(set(settings.checks) - known)
+        if unknown:
+            raise HevvalInputError(None, f"--checks: unknown check(s) {', '.join(unknown)} "
+                                         f"(known: {', '.join(sorted(known))})")
+        checks = tuple(c for c in CHECKS if c.name in settings.checks)
+    return vehicle, gates, checks
+
+
+def check_settings(settings: ValidateSettings) -> None:
+    """Load the settings once in the calling process, so that bad settings are exit 2 for the
+    whole campaign before any task starts (raises :class:`HevvalInputError`)."""
+    _loaded(settings)
+
+
+@contextlib.contextmanager
+def _local(path: str):
+    """A local file for ``path``; a URL (``s3://...``) is fetched through fsspec into a
+    temporary file that is removed afterwards (the readers need random access)."""
+    if "://" not in path:
+        yield path
+        return
+    import fsspec
+
+    suffix = "".join(os.path.basename(path).partition(".")[1:])
+    fd, tmp = tempfile.mkstemp(suffix=suffix and "." + suffix.lstrip("."))
+    try:
+        with os.fdopen(fd, "wb") as out, fsspec.open(path, "rb") as src:
+            for block in iter(lambda: src.read(1 << 20), b""):
+                out.write(block)
+        yield tmp
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+
+
+def _cycle_of(meta) -> str | None:
+    for rec in (meta.extra.get("metadata") or {}).values():
+        if isinstance(rec, dict) and rec.get("cycle"):
+            return str(rec["cycle"])
+    return meta.extra.get("cycle")
+
+
+def _finite(x) -> float:
+    return float("nan") if x is None else float(x)
+
+
+def result_rows(path: str, result, settings: ValidateSettings) -> list[dict]:
+    """Rows of one :class:`~hevval.result.ValidationResult`: every metric of every check, with
+    the gate bound and verdict where a gate applies to it."""
+    from hevval import __version__
+    from hevval.metrics.fit import NAMES
+
+    gates = {(g.check, g.metric): g for g in result.gates}
+    meta = result.run.meta
+    base = {"run": path, "sha256": result.sha256, "start_time": _finite(result.start_time),
+            "vehicle": result.vehicle_name, "cycle": _cycle_of(meta), "hevval_version": __version__,
+            "settings": settings.fingerprint, "run_passed": bool(result.passed),
+            "run_meta": json.dumps({k: v for k, v in meta.extra.items()}, sort_keys=True, default=str)}
+    rows = []
+    for c in result.checks:
+        for m in NAMES:
+            g = gates.get((c.name, m))
+            value = math.nan if c.metrics is None else float(getattr(c.metrics, m))
+            rows.append({**base, "check": c.name, "metric": m, "value": value,
+                         "gate_min": _finite(g and g.min), "gate_max": _finite(g and g.max),
+                         "verdict": g.status if g else None, "status": c.status, "reason": c.reason})
+    return rows
+
+
+def error_row(path: str, sha256: str | None, message: str, settings: ValidateSettings) -> dict:
+    from hevval import __version__
+
+    nan = float("nan")
+    return {"run": path, "sha256": sha256, "start_time": nan, "vehicle": None, "cycle": None, "check": None,
+            "metric": None, "value": nan, "gate_min": nan, "gate_max": nan, "verdict": None, "status": ERROR,
+            "reason": message, "hevval_version": __version__, "settings": settings.fingerprint, "run_meta": None,
+            "run_passed": False}
+
+
+def validate_job(path: str, settings: ValidateSettings) -> list[dict]:
+    """Validate one run with ``settings`` (resolved, see :meth:`ValidateSettings.resolved`)."""
+    from hevval import ingest
+    from hevval.errors import HevvalInputError
+    from hevval.run import file_sha256
+    from hevval.validate import validate
+
+    sha = None
+    try:
+        with _local(path) as local:
+            sha = file_sha256(local)
+            vehicle, gates, checks = _loaded(settings)
+            run = ingest.read(local, mapping=settings.mapping, dbc=list(settings.dbc) or None, rate=settings.rate)
+        result = validate(run, vehicle, gates, checks=checks)
+    except HevvalInputError as e:
+        return [error_row(path, sha, "error: " + " ".join(str(e).split()), settings)]
+    except OSError as e:
+        return [error_row(path, sha, f"error: {path}: {e.strerror or e}", settings)]
+    return result_rows(path, result, settings)

@@ -1,0 +1,230 @@
+"""Campaign reports, read only from the results table: HTML (pass/fail matrix, metric
+distributions against their gates, worst runs, trends over start time) and JUnit.
+
+Where a run was validated by several campaigns, the latest campaign's rows count.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import math
+import os
+from pathlib import Path
+
+PASS, FAIL, SKIPPED, ERROR, UNGATED = "pass", "fail", "skipped", "error", "ungated"
+_STATE_CODE = {PASS: 0, UNGATED: 1, SKIPPED: 2, FAIL: 3, ERROR: 4}
+_STATE_COLOUR = {PASS: "#2ca02c", UNGATED: "#9ecae1", SKIPPED: "#bbbbbb", FAIL: "#d62728", ERROR: "#222222"}
+
+
+def latest(df, since: str | None = None):
+    """Rows of each run's latest campaign; ``since`` (ISO date) keeps runs that started then or later."""
+    if df.empty:
+        return df
+    last = df.groupby("run")["campaign"].transform("max")
+    df = df[df["campaign"] == last]
+    if since:
+        try:
+            t0 = _dt.datetime.fromisoformat(since)
+        except ValueError:
+            from hevval.errors import HevvalInputError
+
+            raise HevvalInputError(None, f"--since: not an ISO date or time: {since!r}") from None
+        if t0.tzinfo is None:
+            t0 = t0.replace(tzinfo=_dt.timezone.utc)
+        df = df[df["start_time"] >= t0.timestamp()]
+    return df
+
+
+def states(df):
+    """Per run and check: pass, fail, skipped, ungated (ran, no gate) or error (run unreadable)."""
+    out: dict[str, dict[str, str]] = {}
+    for run, g in df.groupby("run", sort=True):
+        if (g["status"] == "error").any():
+            out[run] = {"*": ERROR}
+            continue
+        row = {}
+        for check, c in g.groupby("check", sort=False):
+            v = set(c["verdict"].dropna())
+            row[check] = (FAIL if FAIL in v else SKIPPED if (c["status"] == "skipped").all()
+                          else PASS if PASS in v else UNGATED)
+        out[run] = row
+    return out
+
+
+def worst_runs(df, n: int = 20) -> list[tuple[str, int, str]]:
+    """(run, failed gates, what failed) of the ``n`` worst runs: unreadable first, then by failed gates."""
+    rows = []
+    for run, g in df.groupby("run"):
+        if (g["status"] == "error").any():
+            rows.append((run, math.inf, str(g["reason"].iloc[0])))
+            continue
+        f = g[g["verdict"] == FAIL]
+        if not f.empty:
+            rows.append((run, len(f), ", ".join(f"{c}.{m}" for c, m in zip(f["check"], f["metric"]))))
+    rows.sort(key=lambda r: (-r[1], r[0]))
+    return [(r, (-1 if k == math.inf else int(k)), w) for r, k, w in rows[:n]]
+
+
+def _gated(df):
+    """(check, metric) pairs that carry a gate, in table order."""
+    g = df[df["verdict"].notna() & df["value"].notna()]
+    return list(dict.fromkeys(zip(g["check"], g["metric"])))
+
+
+def render_html(df, title: str = "hevval campaign", reports: dict[str, str] | None = None,
+                group_by: list[str] | None = None, since: str | None = None) -> str:
+    """The campaign report as one self-contained HTML string.  ``reports`` maps a run to the
+    link of its own HTML report; ``group_by`` colours the trends by those columns."""
+    from hevval import __version__
+    from hevval.report import html as H
+
+    df = latest(df, since)
+    e = H._e
+    page = H.Page()
+    st = states(df)
+    runs = sorted(st)
+    checks = list(dict.fromkeys(c for c in df["check"].dropna()))
+    n_err = sum(1 for r in runs if st[r].get("*") == ERROR)
+    n_fail = sum(1 for r in runs if FAIL in st[r].values())
+    body = [f"<header><h1>{e(title)}</h1><p>{len(runs)} runs: {len(runs) - n_fail - n_err} passed, "
+            f"{n_fail} failed a gate, {n_err} could not be read; campaigns "
+            f"{e(', '.join(sorted(df['campaign'].astype(str).unique())) if not df.empty else '-')}; "
+            f"hevval {e(', '.join(sorted(df['hevval_version'].dropna().unique())) if not df.empty else __version__)}"
+            "</p></header>"]
+    if runs and checks:
+        z = [[_STATE_CODE[st[r].get("*") or st[r].get(c, UNGATED)] for c in checks] for r in runs]
+        text = [[st[r].get("*") or st[r].get(c, UNGATED) for c in checks] for r in runs]
+        k = len(_STATE_CODE) - 1
+        scale = _colour_steps()
+        lay = H._layout("pass/fail matrix (runs x checks)", "check", "run", height=max(260, 18 * len(runs) + 120))
+        lay["yaxis"].update(type="category", automargin=True)
+        lay["xaxis"].update(type="category")
+        body.append("<h2 id=\"matrix\">Pass/fail matrix</h2>" + page.figure("fig-matrix", [{
+            "type": "heatmap", "z": z, "x": checks, "y": [Path(r).name for r in runs], "text": text,
+            "hovertemplate": "%{y}<br>%{x}: %{text}<extra></extra>", "zmin": 0, "zmax": k,
+            "colorscale": scale, "showscale": False, "xgap": 1, "ygap": 1}], lay))
+        body.append("<p>" + " ".join(f'<span style="color:{_STATE_COLOUR[s]}">&#9632;</span> {s}'
+                                     for s in _STATE_CODE) + "</p>")
+    worst = worst_runs(df)
+    if worst:
+        cells = []
+        for run, nfail, what in worst:
+            link = (reports or {}).get(run)
+            name = f'<a href="{e(link)}">{e(run)}</a>' if link else e(run)
+            cells.append(f"<tr><td>{name}</td><td>{'unreadable' if nfail < 0 else nfail}</td><td>{e(what)}</td></tr>")
+        body.append("<h2 id=\"worst\">Worst runs</h2><table><tr><th>run</th><th>failed gates</th>"
+                    "<th>what</th></tr>" + "".join(cells) + "</table>")
+    ok = df[df["status"] == "ok"]
+    body.append("<h2 id=\"distributions\">Metric distributions and gates</h2>")
+    for check, metric in _gated(ok):
+        g = ok[(ok["check"] == check) & (ok["metric"] == metric)]
+        vals = [float(v) for v in g["value"] if math.isfinite(v)]
+        lay = H._layout(f"{check}: {metric}", metric, "runs", height=280)
+        shapes = [{"type": "line", "xref": "x", "yref": "paper", "x0": b, "x1": b, "y0": 0, "y1": 1,
+                   "line": {"color": H.COLOURS["limit"], "dash": "dash"}}
+                  for b in (g["gate_min"].iloc[0], g["gate_max"].iloc[0]) if math.isfinite(b)]
+        lay["shapes"] = shapes
+        body.append(page.figure(f"fig-dist-{H.slug(check)}-{metric}", [{
+            "type": "histogram", "x": vals, "name": metric, "marker": {"color": H.COLOURS["experiment"]}}], lay))
+    body.append("<h2 id=\"trends\">Trends over start time</h2>")
+    has_time = ok["start_time"].notna().any() if not ok.empty else False
+    if not has_time:
+        body.append("<p>No run carries an absolute start time, so there is no trend to draw.</p>")
+    for check, metric in (_gated(ok) if has_time else []):
+        g = ok[(ok["check"] == check) & (ok["metric"] == metric) & ok["start_time"].notna()].sort_values("start_time")
+        keys = [c for c in (group_by or []) if c in g.columns]
+        groups = g.groupby(keys, dropna=False) if keys else [("all runs", g)]
+        traces = []
+        for i, (name, sub) in enumerate(groups):
+            label = name if isinstance(name, str) else " / ".join(str(x) for x in (name if isinstance(name, tuple) else (name,)))
+            traces.append({"type": "scatter", "mode": "markers", "name": label,
+                           "x": [_dt.datetime.fromtimestamp(t, _dt.timezone.utc).isoformat() for t in sub["start_time"]],
+                           "y": [float(v) for v in sub["value"]], "text": [Path(r).name for r in sub["run"]],
+                           "marker": {"color": H._CYCLE[i % len(H._CYCLE)], "size": 6}})
+        lay = H._layout(f"{check}: {metric} over start time", "start time (UTC)", metric, height=300)
+        lay["xaxis"]["type"] = "date"
+        lay["shapes"] = [{"type": "line", "xref": "paper", "yref": "y", "x0": 0, "x1": 1, "y0": b, "y1": b,
+                          "line": {"color": H.COLOURS["limit"], "dash": "dash"}}
+                         for b in (g["gate_min"].iloc[0], g["gate_max"].iloc[0]) if math.isfinite(b)]
+        body.append(page.figure(f"fig-trend-{H.slug(check)}-{metric}", traces, lay))
+    nav = "<nav>" + "".join(f'<a href="#{i}">{t}</a>' for i, t in (("matrix", "matrix"), ("worst", "worst runs"),
+                                                                    ("distributions", "distributions"),
+                                                                    ("trends", "trends"))) + "</nav>"
+    body.insert(1, nav)
+    return H.document(title, body, page, __version__)
+
+
+def _colour_steps():
+    """A stepped colour scale: each state code its own colour (plotly interpolates otherwise)."""
+    k = len(_STATE_CODE) - 1
+    out = []
+    for s, code in _STATE_CODE.items():
+        lo, hi = max(code - 0.5, 0) / k, min(code + 0.5, k) / k
+        out += [[lo, _STATE_COLOUR[s]], [hi, _STATE_COLOUR[s]]]
+    return out
+
+
+def write_html(df, path: str | os.PathLike, **opts) -> None:
+    from hevval.atomic import write_text
+    from hevval.report.html import check_path
+
+    check_path(path)
+    write_text(path, render_html(df, **opts))
+
+
+def junit_xml(df) -> str:
+    """JUnit XML: one test suite per run, one test case per check and per gate."""
+    import xml.etree.ElementTree as ET
+
+    df = latest(df)
+    root = ET.Element("testsuites", name="hevval campaign")
+    totals = {"tests": 0, "failures": 0, "errors": 0, "skipped": 0}
+    for run, g in df.groupby("run", sort=True):
+        suite = ET.SubElement(root, "testsuite", name=_clean(run))
+        counts = dict.fromkeys(totals, 0)
+        if (g["status"] == "error").any():
+            case = ET.SubElement(suite, "testcase", classname=_clean(run), name="read")
+            ET.SubElement(case, "error", message=_clean(str(g["reason"].iloc[0])))
+            counts["tests"] += 1
+            counts["errors"] += 1
+        for check, c in g[g["status"] != "error"].groupby("check", sort=False):
+            case = ET.SubElement(suite, "testcase", classname=_clean(run), name=_clean(check))
+            counts["tests"] += 1
+            if (c["status"] == "skipped").all():
+                ET.SubElement(case, "skipped", message=_clean(str(c["reason"].iloc[0])))
+                counts["skipped"] += 1
+            for _, r in c[c["verdict"].notna()].iterrows():
+                case = ET.SubElement(suite, "testcase", classname=_clean(run), name=_clean(f"{check}: {r['metric']} gate"))
+                counts["tests"] += 1
+                bound = _bound_text(r)
+                if r["verdict"] == FAIL:
+                    ET.SubElement(case, "failure", message=_clean(f"{r['metric']} = {r['value']:.6g}, gate {bound}"))
+                    counts["failures"] += 1
+                elif r["verdict"] != PASS:
+                    ET.SubElement(case, "skipped", message=_clean(f"gate {bound} not evaluated"))
+                    counts["skipped"] += 1
+        for k, v in counts.items():
+            suite.set(k, str(v))
+            totals[k] += v
+    for k, v in totals.items():
+        root.set(k, str(v))
+    return ET.tostring(root, encoding="unicode", xml_declaration=True) + "\n"
+
+
+def _bound_text(r) -> str:
+    lo, hi = r["gate_min"], r["gate_max"]
+    if math.isfinite(lo) and math.isfinite(hi):
+        return f"{lo:g} <= {r['metric']} <= {hi:g}"
+    return f"{r['metric']} >= {lo:g}" if math.isfinite(lo) else f"{r['metric']} <= {hi:g}"
+
+
+def _clean(s: str) -> str:
+    """Text safe in XML 1.0: control characters (from a file name, a log) become escapes."""
+    return "".join(ch if ch in "\t\n\r" or ord(ch) >= 0x20 and ch not in "\ufffe\uffff" else f"\\x{ord(ch):02x}"
+                   for ch in str(s))
+
+
+def write_junit(df, path: str | os.PathLike) -> None:
+    from hevval.atomic import write_text
+
+    write_text(path, junit_xml(df))
