@@ -257,3 +257,50 @@ def test_fsspec_urls_are_read_through_fsspec(tmp_path):
     local = validate_job(str(runs / "r0.mcap"), s)
     assert [r["value"] for r in rows] == pytest.approx([r["value"] for r in local], nan_ok=True)
     assert rows[0]["run"] == urls[0]
+
+
+def test_campaign_html_renders_in_chromium_without_errors_or_requests(campaign, tmp_path):
+    import time
+
+    from test_report_html import CHROMIUM, DevTools, Page
+
+    if CHROMIUM is None:
+        pytest.skip("chromium is not installed (apt-get install chromium)")
+    from hevval.campaign.report import write_html
+
+    d, runs, s, df = campaign
+    out = tmp_path / "campaign.html"
+    write_html(df, out, group_by=["cycle"])
+    dt = DevTools()
+    try:
+        page = Page(dt)
+        page.call("Page.navigate", {"url": out.resolve().as_uri()})
+        deadline, state = time.monotonic() + 25, None
+        while time.monotonic() < deadline:
+            state = page.eval("window.hevval ? JSON.stringify(window.hevval) : null")
+            if state and (json.loads(state)["ready"] or json.loads(state)["errors"]):
+                break
+            time.sleep(0.2)
+        dt.pump(0.5)
+        state = json.loads(state)
+        assert state["errors"] == [] and state["ready"] and state["rendered"] == state["total"] > 3
+        urls = [e["request"]["url"] for e in page.events("Network.requestWillBeSent")]
+        assert [u for u in urls if u != out.resolve().as_uri() and not u.startswith(("data:", "blob:"))] == []
+        # one matrix cell per run and check: 5 runs (one unreadable) x 6 checks
+        cells = page.eval("JSON.stringify(document.getElementById('fig-matrix').data[0].z)")
+        z = json.loads(cells)
+        assert len(z) == 5 and all(len(r) == 6 for r in z) and sum(v == 4 for r in z for v in r) == 6
+    finally:
+        dt.close()
+
+
+def test_the_documented_pandas_query_runs(campaign):
+    import re
+
+    d, runs, s, df = campaign
+    doc = (ROOT / "docs" / "campaign.md").read_text()
+    block = re.search(r"Reading it back.*?```python\n(.*?)```", doc, re.S).group(1)
+    env = {}
+    exec(block.replace('"results/"', repr(str(d / "res") + "/")), env)
+    assert set(env["failed"].index.get_level_values(0)) <= {c for c in df["check"].dropna()}
+    assert len(env["df"]) == len(df) and len(env["since"]) == int((df["start_time"] >= pd.Timestamp("2026-12-01", tz="UTC").timestamp()).sum())

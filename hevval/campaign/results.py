@@ -3,7 +3,7 @@
 Layout of a results folder::
 
     results/
-      hevval-results.json               # format, schema version, hevval version that made it
+      _hevval-results.json              # format, schema version, hevval version that made it
       campaign=20261220T101500-3f2a/    # one folder per campaign (hive partitioning)
         part-00000.parquet              # rows of the runs finished by then, written atomically
         part-00001.parquet
@@ -25,7 +25,7 @@ from pathlib import Path
 
 from hevval.errors import HevvalInputError
 
-MANIFEST = "hevval-results.json"
+MANIFEST = "_hevval-results.json"  # "_" first: Parquet readers skip it
 FORMAT = "hevval-campaign-results"
 SCHEMA_VERSION = 1  # bump when a column changes meaning or type; adding a column keeps it
 
