@@ -297,7 +297,10 @@ def test_campaign_html_renders_in_chromium_without_errors_or_requests(campaign, 
 def test_the_documented_pandas_query_runs(campaign):
     import re
 
-    d, runs, s, df = campaign
+    from hevval.campaign.results import read_results
+
+    d, runs, s, _ = campaign
+    df = read_results(d / "res")  # other tests add campaigns to this folder
     doc = (ROOT / "docs" / "campaign.md").read_text()
     block = re.search(r"Reading it back.*?```python\n(.*?)```", doc, re.S).group(1)
     env = {}
