@@ -307,3 +307,23 @@ def test_the_documented_pandas_query_runs(campaign):
     exec(block.replace('"results/"', repr(str(d / "res") + "/")), env)
     assert set(env["failed"].index.get_level_values(0)) <= {c for c in df["check"].dropna()}
     assert len(env["df"]) == len(df) and len(env["since"]) == int((df["start_time"] >= pd.Timestamp("2026-12-01", tz="UTC").timestamp()).sum())
+
+
+def test_real_bev_logs_with_checks_and_soc0_equal_validate_file(tmp_path, cli):
+    from hevval.campaign.results import read_results
+    from hevval.validate import validate_file
+
+    bev = ROOT / "datasets" / "realdata" / "motives_bev"
+    veh = ROOT / "datasets" / "vehicles" / "motives_bev"
+    args = ("--mapping", bev / "mapping.toml", "--vehicle", veh, "--checks", "battery_voltage", "--soc0", "ocv")
+    code, out, err = cli("campaign", "validate", str(bev / "*.csv.gz"), "-o", tmp_path / "res", "--workers", "1", *args)
+    df = read_results(tmp_path / "res")
+    assert set(df["check"]) == {"battery_voltage"}
+    for run in sorted(set(df["run"])):
+        ref = validate_file(run, mapping=bev / "mapping.toml", vehicle_dir=veh, checks="battery_voltage", soc0="ocv")
+        got = df[(df["run"] == run) & (df["metric"] == "r2")]["value"].iloc[0]
+        assert got == ref.check("battery_voltage").metrics.r2
+        assert bool(df[df["run"] == run]["run_passed"].iloc[0]) == ref.passed
+    assert code == (0 if df["run_passed"].all() else 1)
+    code, out, err = cli("campaign", "validate", str(bev / "*.csv.gz"), "-o", tmp_path / "res2", "--soc0", "full")
+    assert code == 2 and "--soc0" in err and not (tmp_path / "res2").exists()

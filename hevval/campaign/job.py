@@ -32,24 +32,17 @@ COLUMNS = {
 
 @functools.lru_cache(maxsize=4)
 def _loaded(settings: ValidateSettings):
-    """Vehicle, gates and checks of ``settings``, loaded once per worker process."""
-    from hevval.checks import CHECKS
+    """Vehicle, gates, checks and --soc0 of ``settings``, loaded once per worker process."""
+    from hevval.checks import CHECKS, select
+    from hevval.initial import parse_soc0
     from hevval.metrics import gates as _gates
     from hevval.models.params import load_vehicle
 
+    checks = select(settings.checks)
+    soc0 = parse_soc0(settings.soc0)
     vehicle = load_vehicle(settings.vehicle)
     gates = _gates.load_gates(settings.gates, {c.name for c in CHECKS})
-    checks = CHECKS
-    if settings.checks is not None:
-        from hevval.errors import HevvalInputError
-
-        known = {c.name for c in CHECKS}
-        unknown = sorted(set(settings.checks) - known)
-        if unknown:
-            raise HevvalInputError(None, f"--checks: unknown check(s) {', '.join(unknown)} "
-                                         f"(known: {', '.join(sorted(known))})")
-        checks = tuple(c for c in CHECKS if c.name in settings.checks)
-    return vehicle, gates, checks
+    return vehicle, gates, checks, soc0
 
 
 def check_settings(settings: ValidateSettings) -> None:
@@ -134,9 +127,9 @@ def validate_job(path: str, settings: ValidateSettings) -> list[dict]:
     try:
         with _local(path) as local:
             sha = file_sha256(local)
-            vehicle, gates, checks = _loaded(settings)
+            vehicle, gates, checks, soc0 = _loaded(settings)
             run = ingest.read(local, mapping=settings.mapping, dbc=list(settings.dbc) or None, rate=settings.rate)
-        result = validate(run, vehicle, gates, checks=checks)
+            result = validate(run, vehicle, gates, checks=checks, soc0=soc0)
     except HevvalInputError as e:
         return [error_row(path, sha, "error: " + " ".join(str(e).split()), settings)]
     except OSError as e:

@@ -26,6 +26,7 @@ class ValidateSettings:
     gates: str | None = None  # gate file; None = the shipped defaults
     rate: float = 20.0  # common time base [Hz]
     checks: tuple[str, ...] | None = None  # None = every check
+    soc0: str | None = None  # --soc0: a number or "ocv", as text
     fingerprint: str = field(default="", compare=False)
 
     def resolved(self) -> "ValidateSettings":
@@ -37,7 +38,7 @@ class ValidateSettings:
         s = ValidateSettings(mapping=ab(self.mapping), dbc=tuple(ab(d) for d in self.dbc),
                              vehicle=ab(self.vehicle or default_vehicle_dir()),
                              gates=ab(self.gates or DEFAULT_GATES), rate=float(self.rate),
-                             checks=None if self.checks is None else tuple(sorted(self.checks)))
+                             checks=None if self.checks is None else tuple(sorted(self.checks)), soc0=self.soc0)
         return ValidateSettings(**{**s.__dict__, "fingerprint": _fingerprint(s)})
 
 
@@ -54,7 +55,7 @@ def _fingerprint(s: ValidateSettings) -> str:
     from hevval import __version__
 
     h = hashlib.sha256()
-    h.update(f"hevval {__version__}\nrate {s.rate!r}\nchecks {s.checks!r}\n".encode())
+    h.update(f"hevval {__version__}\nrate {s.rate!r}\nchecks {s.checks!r}\nsoc0 {s.soc0!r}\n".encode())
     for label, p in (("mapping", s.mapping), ("gates", s.gates), *(("dbc", d) for d in s.dbc)):
         h.update(f"{label}\n".encode())
         if p is not None:

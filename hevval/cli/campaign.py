@@ -55,6 +55,8 @@ def validate_cmd(
     vehicle: Optional[Path] = typer.Option(None, "--vehicle", help="Vehicle directory (default: the reference bus)."),
     gates: Optional[Path] = typer.Option(None, "--gates", help="Gate TOML (default: the shipped gates)."),
     checks: Optional[str] = typer.Option(None, "--checks", help="Comma-separated checks to run (default: all)."),
+    soc0: Optional[str] = typer.Option(None, "--soc0", help="Initial SOC: a number 0..1, or 'ocv' (from the "
+                                                           "first sample's voltage), for logs without a SOC channel."),
     rate: float = typer.Option(20.0, "--rate", help="Common time base [Hz]."),
     workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Worker processes (default: one per core)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler",
@@ -71,7 +73,8 @@ def validate_cmd(
 
     sel = None if checks is None else tuple(c.strip() for c in checks.split(",") if c.strip())
     settings = ValidateSettings(mapping=mapping and str(mapping), dbc=tuple(str(d) for d in dbc or ()),
-                                vehicle=vehicle and str(vehicle), gates=gates and str(gates), rate=rate, checks=sel)
+                                vehicle=vehicle and str(vehicle), gates=gates and str(gates), rate=rate, checks=sel,
+                                soc0=soc0)
     if reports is not None and html is None:
         from hevval.errors import HevvalInputError
 
@@ -111,7 +114,7 @@ def _write_run_reports(df, settings, folder: Path, html: Path) -> dict[str, str]
     from hevval.validate import validate
 
     s = settings.resolved()
-    vehicle, gates, checks = _loaded(s)
+    vehicle, gates, checks, soc0 = _loaded(s)
     folder.mkdir(exist_ok=True)
     links = {}
     for i, (run, nfail, _) in enumerate(worst_runs(latest(df))):
@@ -119,7 +122,7 @@ def _write_run_reports(df, settings, folder: Path, html: Path) -> dict[str, str]
             continue  # unreadable: there is no report to write
         r = ingest.read(run, mapping=s.mapping, dbc=list(s.dbc) or None, rate=s.rate)
         out = folder / f"{i:03d}-{Path(run).stem}.html"
-        H.write(validate(r, vehicle, gates, checks=checks), out)
+        H.write(validate(r, vehicle, gates, checks=checks, soc0=soc0), out)
         links[run] = os.path.relpath(out, Path(html).resolve().parent if Path(html).is_absolute() else Path(html).parent)
     return links
 
