@@ -18,6 +18,15 @@ The mapping's ``[can]`` section::
     j1939 = true                          # PGN matching for every extended-ID message
     j1939_source_address = 0x00           # or a list: keep J1939 frames from these senders only
 
+    [can.isotp]
+    pairs = [[0x7E4, 0x7EC]]              # ISO-TP request/response IDs to reassemble
+
+Diagnostic responses (UDS 0x22, OBD2 modes 01/09) that span several frames
+are reassembled (:mod:`hevval.ingest.isotp`) for the pairs the DBC marks, the
+mapping declares, and the default 0x7E0..0x7E7 -> 0x7E8..0x7EF where the DBC
+message at the response ID is longer than 8 bytes; the DBC message at the
+response ID then describes the payload from the service byte on.
+
 Values are in the DBC's units; the mapping converts them to SI
 (``unit = "rpm"`` etc.).  Signals with a value table (gears, states) and
 multiplexer signals are ``discrete``: they hold their value when resampled.
@@ -41,7 +50,7 @@ from hevval.ingest.mapping import Mapping
 from hevval.ingest.raw import RawLog
 from hevval.run import Signal
 
-CAN_KEYS = {"dbc", "buses", "j1939", "j1939_source_address"}
+CAN_KEYS = {"dbc", "buses", "j1939", "j1939_source_address", "isotp"}
 
 
 @dataclass(frozen=True)
@@ -52,6 +61,7 @@ class CanOptions:
     buses: dict | None = None  # logged bus label -> name used in source names
     j1939: bool = False
     source_addresses: tuple[int, ...] | None = None
+    isotp_pairs: tuple[tuple[int, int], ...] = ()  # [can.isotp] pairs: (request ID, response ID)
 
 
 def can_options(mapping: Mapping | None) -> CanOptions:
@@ -90,7 +100,20 @@ def can_options(mapping: Mapping | None) -> CanOptions:
         if not isinstance(sa, list) or not all(isinstance(a, int) and 0 <= a <= 255 for a in sa):
             raise bad("j1939_source_address must be an address 0..255 or a list of them")
         sa = tuple(sa)
-    return CanOptions(dbc=dbc, buses=buses, j1939=j1939, source_addresses=sa)
+    return CanOptions(dbc=dbc, buses=buses, j1939=j1939, source_addresses=sa, isotp_pairs=_isotp_pairs(sec, bad))
+
+
+def _isotp_pairs(sec: dict, bad) -> tuple[tuple[int, int], ...]:
+    tp = sec.get("isotp", {})
+    if not isinstance(tp, dict) or set(tp) - {"pairs"}:
+        raise bad("isotp must be a table with the one key 'pairs', e.g. [can.isotp] pairs = [[0x7E4, 0x7EC]]")
+    pairs = tp.get("pairs", [])
+    ok = isinstance(pairs, list) and all(
+        isinstance(p, list) and len(p) == 2 and all(isinstance(i, int) and 0 <= i < 1 << 29 for i in p)
+        for p in pairs)
+    if not ok:
+        raise bad("isotp pairs must be a list of [request ID, response ID], e.g. [[0x7E4, 0x7EC]]")
+    return tuple((int(a), int(b)) for a, b in pairs)
 
 
 def dbc_paths(path, dbc, opts: CanOptions) -> list[str]:
@@ -173,11 +196,15 @@ def decode_log(path, frames: Frames, mapping: Mapping | None, dbc, info: dict | 
     frames, dropped = rename_buses(frames, opts.buses)
     if len(frames) == 0:
         raise HevvalInputError(path, "no CAN data frames in the log")
-    result = candecode.decode(frames, dbcs, opts.source_addresses, wanted)
+    from hevval.ingest import isotp
+
+    pairs = isotp.pairs_for(dbcs, opts.isotp_pairs)
+    result = candecode.decode(frames, dbcs, opts.source_addresses, wanted, isotp=pairs)
     if not result.messages:
         common = sorted(result.unknown_ids.items(), key=lambda kv: -kv[1])[:5]
         ids = ", ".join(f"{k} ({v})" for k, v in common)
         extra = f"; {result.filtered} J1939 frames from other source addresses" if result.filtered else ""
+        extra += "".join(f"; ISO-TP {p.label}: {_pair_summary(p)}" for p in result.isotp)
         raise HevvalInputError(path, f"no frame decodable with {dbcs.label}: none of {len(frames)} frames "
                                      f"has an ID in the DBC (most common: {ids}){extra}")
     if all(r.decoded == 0 for r in result.messages.values()):
@@ -198,12 +225,28 @@ def decode_log(path, frames: Frames, mapping: Mapping | None, dbc, info: dict | 
         facts["filtered_source_address"] = result.filtered
     if result.transport:
         facts["j1939_transport"] = result.transport
+    if result.isotp:
+        facts["isotp"] = {p.label: {**p.counts, "broken": p.broken, "dids": p.dids} for p in result.isotp}
+        warn = [f"ISO-TP {p.label}: {_pair_summary(p)}" for p in result.isotp
+                if p.broken or p.counts["stray_cf"] or p.counts["invalid"]]
+        if warn:
+            facts["warnings"] = warn
     if dropped:
         facts["ignored_bus_frames"] = dropped
     for k, v in (info or {}).items():
         if v:
             facts[k] = v
     return result, dbcs, facts
+
+
+def _pair_summary(p) -> str:
+    """``74 responses, 2 broken (seq_gap 2), 3 stray_cf, 10 flow_control`` (counts that are not 0)."""
+    from hevval.ingest.isotp import BROKEN
+
+    broken = ", ".join(f"{k} {p.counts[k]}" for k in BROKEN if p.counts[k])
+    out = [f"{p.responses} responses", f"{p.broken} broken" + (f" ({broken})" if broken else "")]
+    out += [f"{p.counts[k]} {k}" for k in ("stray_cf", "flow_control", "invalid") if p.counts[k]]
+    return ", ".join(out)
 
 
 def signals_from_result(path, result: DecodeResult, mapping: Mapping | None, dbcs: DbcSet

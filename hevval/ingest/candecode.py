@@ -253,6 +253,7 @@ class DecodeResult:
     filtered: int = 0  # J1939 frames dropped by the source-address filter
     transport: dict = field(default_factory=dict)  # J1939 TP statistics
     n_frames: int = 0
+    isotp: list = field(default_factory=list)  # isotp.PairStats per (bus, response ID)
 
     @property
     def decode_errors(self) -> dict[str, int]:
@@ -427,7 +428,8 @@ def _resolve(dbcs: DbcSet, frame_id: int, ext: bool):
 
 
 def decode(frames: Frames, dbcs: DbcSet, source_addresses: Iterable[int] | None = None,
-           wanted: set[tuple[str, str]] | None = None, transport: bool = True) -> DecodeResult:
+           wanted: set[tuple[str, str]] | None = None, transport: bool = True,
+           isotp: dict | None = None) -> DecodeResult:
     """Decode all frames with the DBC set.
 
     Parameters
@@ -443,6 +445,12 @@ def decode(frames: Frames, dbcs: DbcSet, source_addresses: Iterable[int] | None 
         messages, so error counts do not depend on it).
     transport : bool
         Reassemble J1939 TP.BAM messages (when the DBC has J1939 messages).
+    isotp : dict, optional
+        ISO-TP response streams, ``(response ID, extended) -> (request ID or
+        None, byte limit)`` (:func:`hevval.ingest.isotp.pairs_for`): their
+        frames are reassembled into virtual frames at the response ID, one per
+        response, stamped at its first frame, and decoded with the DBC message
+        there (:mod:`hevval.ingest.isotp`).
     """
     frames = frames.sorted()
     sa_ok = None if source_addresses is None else np.array(sorted(set(int(a) for a in source_addresses)))
@@ -451,11 +459,15 @@ def decode(frames: Frames, dbcs: DbcSet, source_addresses: Iterable[int] | None 
     msg_of: dict[str, object] = {}
     unknown: dict[str, int] = {}
     tp_idx: list[np.ndarray] = []
+    diag: list[tuple[tuple[int, bool], np.ndarray]] = []
     filtered = 0
     j1939 = bool(dbcs.by_pgn)
     for k, key in enumerate(uniq.tolist()):
         fid, ext = key & 0xFFFFFFFF, bool(key >> 32)
         idx = order[bounds[k]:bounds[k + 1]]
+        if isotp and (fid, ext) in isotp:
+            diag.append(((fid, ext), idx))
+            continue
         if j1939 and ext and transport and int(j1939_pgn(fid)) in (PGN_TP_CM, PGN_TP_DT):
             tp_idx.append(idx)
             continue
@@ -486,8 +498,47 @@ def decode(frames: Frames, dbcs: DbcSet, source_addresses: Iterable[int] | None 
             for lab, k in sub.unknown_ids.items():
                 unknown[f"{lab} (TP)"] = k
             filtered += sub.filtered
+    pair_stats = []
+    if diag:
+        virtual, pair_stats = _reassemble_isotp(frames, diag, isotp)
+        if len(virtual):
+            sub = decode(virtual, dbcs, None, wanted, transport=False)
+            results.update(sub.messages)
+            for lab, k in sub.unknown_ids.items():
+                unknown[f"{lab} (ISO-TP)"] = k
     return DecodeResult(messages=results, unknown_ids=unknown, filtered=filtered,
-                        transport=tp_stats, n_frames=len(frames))
+                        transport=tp_stats, n_frames=len(frames), isotp=pair_stats)
+
+
+def _reassemble_isotp(frames: Frames, diag, pairs) -> tuple[Frames, list]:
+    """Virtual frames (one per complete response, at its first frame's time)
+    and per-stream statistics, from the frames of the ISO-TP response IDs."""
+    from hevval.ingest import isotp
+
+    keys = [k for k, _ in diag]
+    idx = np.concatenate([i for _, i in diag])
+    code = np.concatenate([np.full(i.size, j, dtype=np.int64) for j, (_, i) in enumerate(diag)])
+    o = np.argsort(idx, kind="stable")  # back to time order across IDs
+    idx, code = idx[o], code[o]
+    code = code * max(len(frames.buses), 1) + frames.bus[idx]  # one stream per (ID, bus)
+    streams, stream = np.unique(code, return_inverse=True)
+    nb = max(len(frames.buses), 1)
+    maxlen = np.array([pairs[keys[c // nb]][1] for c in streams.tolist()], dtype=np.int64)
+    first, payload, plen, counts = isotp.reassemble(frames.t[idx], stream, frames.data[idx],
+                                                    frames.length[idx], maxlen)
+    rows = idx[first]
+    virtual = Frames(frames.t[rows], frames.id[rows], frames.ext[rows], frames.bus[rows],
+                     plen, payload, list(frames.buses))
+    vstream = stream[first]
+    svc = isotp.service_codes(payload, plen)
+    stats = []
+    for j, c in enumerate(streams.tolist()):
+        (rid, ext), bus = keys[c // nb], frames.buses[c % nb] if frames.buses else "can0"
+        u, k = np.unique(svc[vstream == j], return_counts=True)
+        dids = {isotp.service_label(int(a)): int(b) for a, b in zip(u.tolist(), k.tolist())}
+        stats.append(isotp.PairStats(bus, pairs[(rid, ext)][0], rid, ext,
+                                     dict(zip(isotp.COUNTERS, counts[j].tolist())), dict(sorted(dids.items()))))
+    return virtual, stats
 
 
 def _merge(a: MessageResult, b: MessageResult) -> MessageResult:
