@@ -5,6 +5,11 @@ other edge, to show km/h and rpm).
 ``to_si(values, unit, target)`` converts ``values`` given in ``unit`` into the
 SI unit ``target`` and refuses conversions across dimensions (km/h onto an
 engine speed).  Volume flows convert to mass flows through a fuel density.
+
+Unit strings as real files spell them (``kmh``, ``kph``, ``1/min``, ``U/min``,
+``degC``, ``°C``, ``Nm``, ``l/h``, ``m/s2`` ...) are mapped onto the table's
+keys by :func:`normalize`, including ``°`` mis-decoded from a UTF-8 DBC read
+as cp1252 (``Â°C``).  Celsius converts to kelvin with its offset.
 """
 
 from __future__ import annotations
@@ -32,6 +37,14 @@ UNITS: dict[str, tuple[str, float]] = {
     # angle / actuator travel
     "rad": ("rad", 1.0),
     "deg": ("rad", math.pi / 180.0),
+    # temperature (degC carries an offset, see OFFSETS)
+    "K": ("K", 1.0),
+    "degC": ("K", 1.0),
+    # pressure
+    "Pa": ("Pa", 1.0),
+    "kPa": ("Pa", 1e3),
+    "bar": ("Pa", 1e5),
+    "mbar": ("Pa", 1e2),
     # ratio
     "1": ("1", 1.0),
     "-": ("1", 1.0),
@@ -59,6 +72,7 @@ UNITS: dict[str, tuple[str, float]] = {
     "mA": ("A", 1e-3),
     "V": ("V", 1.0),
     "mV": ("V", 1e-3),
+    "kV": ("V", 1e3),
     "Ah": ("C", 3600.0),
     # time, distance, acceleration
     "s": ("s", 1.0),
@@ -68,7 +82,53 @@ UNITS: dict[str, tuple[str, float]] = {
     "m": ("m", 1.0),
     "km": ("m", 1e3),
     "m/s^2": ("m/s^2", 1.0),
+    "h": ("s", 3600.0),
+    "min": ("s", 60.0),
+    "kWh": ("J", 3.6e6),
+    "J": ("J", 1.0),
 }
+
+#: SI value = factor * value + offset, for units with an offset
+OFFSETS: dict[str, float] = {"degC": 273.15}
+
+#: spellings found in vendor DBCs, MF4 and CSV headers -> key of UNITS
+#: (matched after stripping, removing blanks around "/" and, failing that, ignoring case)
+ALIASES: dict[str, str] = {
+    "rpm": "rpm", "RPM": "rpm", "U/min": "rpm", "r/min": "rpm", "rev/min": "rpm", "min-1": "rpm",
+    "min^-1": "rpm", "1/min": "1/min", "rad/sec": "rad/s",
+    "kmh": "km/h", "km/hr": "km/h", "kph": "kph", "Km/h": "km/h", "KPH": "km/h", "m/sec": "m/s",
+    "degC": "degC", "deg C": "degC", "°C": "degC", "\u00c2\u00b0C": "degC", "\u00baC": "degC", "C°": "degC",
+    "Celsius": "degC", "degrees C": "degC", "K": "K",
+    "°": "deg", "\u00c2\u00b0": "deg", "degree": "deg", "degrees": "deg",
+    "percent": "%", "%": "%", "pct": "%",
+    "Nm": "Nm", "N*m": "N m", "N-m": "N m",
+    "l/h": "l/h", "L/h": "L/h", "ltr/h": "L/h", "lph": "L/h", "L/hr": "L/h", "l/hr": "L/h",
+    "m/s2": "m/s^2", "m/s²": "m/s^2", "m/s\u00c2\u00b2": "m/s^2", "m/s/s": "m/s^2",
+    "Volt": "V", "volt": "V", "Amp": "A", "amp": "A",
+    "sec": "s", "msec": "ms",
+}
+
+
+def normalize(unit: str | None) -> str | None:
+    """The key of :data:`UNITS` for a unit string as a file spells it, or None for
+    no unit (empty); raises :class:`UnitError` for a spelling it does not know."""
+    if unit is None:
+        return None
+    u = " ".join(str(unit).split())
+    if not u:
+        return None
+    u = u.replace(" /", "/").replace("/ ", "/")
+    if u in UNITS:
+        return u
+    if u in ALIASES:
+        return ALIASES[u]
+    low = u.lower()
+    for table in (UNITS, ALIASES):
+        for k, v in table.items():
+            # KM/H, KW, Rpm, but never M (mega) for m (milli)
+            if k.lower() == low and not (u[0] == "M" and k[0] == "m"):
+                return k if table is UNITS else v
+    raise UnitError(f"unknown unit '{unit}' (known: {', '.join(sorted(UNITS))} and spellings of them)")
 
 
 class UnitError(ValueError):
@@ -76,10 +136,11 @@ class UnitError(ValueError):
 
 
 def si_unit(unit: str) -> str:
-    try:
-        return UNITS[unit][0]
-    except KeyError:
-        raise UnitError(f"unknown unit '{unit}' (known: {', '.join(sorted(UNITS))})") from None
+    """The SI unit (dimension) of ``unit``, e.g. ``rad/s`` for ``rpm``."""
+    key = normalize(unit)
+    if key is None:
+        raise UnitError("empty unit")
+    return UNITS[key][0]
 
 
 def factor(unit: str, target: str, density: float = DIESEL_DENSITY) -> float:
@@ -88,7 +149,7 @@ def factor(unit: str, target: str, density: float = DIESEL_DENSITY) -> float:
     ``density`` [kg/m^3] is used only to turn a volume flow into a mass flow.
     """
     src_si = si_unit(unit)
-    f = UNITS[unit][1]
+    f = UNITS[normalize(unit)][1]
     if src_si == target:
         return f
     if src_si == "m^3/s" and target == "kg/s":
@@ -96,10 +157,14 @@ def factor(unit: str, target: str, density: float = DIESEL_DENSITY) -> float:
     raise UnitError(f"unit '{unit}' ({src_si}) cannot be converted to {target}")
 
 
-def to_si(values, unit: str, target: str, density: float = DIESEL_DENSITY) -> np.ndarray:
-    return np.asarray(values, dtype=float) * factor(unit, target, density)
+def to_si(values, unit: str, target: str | None = None, density: float = DIESEL_DENSITY) -> np.ndarray:
+    """``values`` in ``unit`` -> SI ``target`` (default: the unit's own SI unit), offsets included."""
+    key = normalize(unit)
+    f = factor(unit, target, density) if target else UNITS[key][1]
+    return np.asarray(values, dtype=float) * f + OFFSETS.get(key, 0.0)
 
 
 def from_si(values, unit: str) -> np.ndarray:
     """Inverse conversion, for reports (``unit`` must not be a volume flow)."""
-    return np.asarray(values, dtype=float) / UNITS[unit][1]
+    key = normalize(unit)
+    return (np.asarray(values, dtype=float) - OFFSETS.get(key, 0.0)) / UNITS[key][1]

@@ -101,9 +101,13 @@ def read(path, mapping=None, dbc=None, rate: float = DEFAULT_RATE) -> Run:
     """
     path = Path(path)
     raw, mapping = read_raw(path, mapping, dbc)
-    signals = _mapping.apply(raw, mapping, path)
-    meta = RunMeta(source=str(path), sha256=file_sha256(path), start_time=raw.start_time,
-                   extra={"format": raw.format, **raw.extra})
+    uses: dict = {}
+    signals = _mapping.apply(raw, mapping, path, uses)
+    extra = {"format": raw.format, **raw.extra}
+    if uses:  # how each mapped channel's unit was decided; "taken as SI" is worth a look
+        extra["unit_sources"] = {k: {"found": u.found, "from": u.used, "to": u.to, "by": u.by}
+                                 for k, u in uses.items()}
+    meta = RunMeta(source=str(path), sha256=file_sha256(path), start_time=raw.start_time, extra=extra)
     return Run.from_signals(signals, rate=rate, meta=meta, path=path)
 
 

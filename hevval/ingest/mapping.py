@@ -16,7 +16,11 @@ names* differ by format (a CSV column, an MCAP ``topic.field`` path, a CAN
     "engine.fuel_rate" = { source = "FuelFlow", unit = "L/h", density = 832.0 }
     "amt.gear"        = { source = "GearActual", kind = "discrete" }
 
-Keys per channel: ``source`` (required), ``unit`` (default: already SI),
+Keys per channel: ``source`` (required), ``unit`` (default: the source's own
+unit -- the DBC signal's, the MF4 channel's, the Parquet field's ``unit``
+metadata -- and SI only where the source has none; a ``unit`` of another
+dimension than the source's is an error unless ``override_source_unit = true``,
+for files whose unit is wrong),
 ``sign`` (+1 or -1), ``scale`` and ``offset`` (applied to the raw value before
 the unit: ``(raw * scale + offset)``, for raw counts), ``kind``
 (``continuous``/``discrete``, for channels outside the canonical table) and
@@ -54,6 +58,19 @@ class ChannelMap:
     offset: float = 0.0
     kind: str | None = None
     density: float = units.DIESEL_DENSITY
+    override_source_unit: bool = False
+
+
+@dataclass(frozen=True)
+class UnitUse:
+    """How one mapped channel's unit was decided: ``found`` is the source's own
+    unit string ('' for none), ``used`` the unit converted from (None: taken
+    as SI), ``to`` the SI unit, ``by`` "mapping", "source" or "taken as SI"."""
+
+    found: str
+    used: str | None
+    to: str | None
+    by: str
 
 
 @dataclass(frozen=True)
@@ -101,7 +118,8 @@ def from_dict(doc: dict, path: str | None = None) -> Mapping:
             spec = {"source": spec}
         if not isinstance(spec, dict) or "source" not in spec:
             raise bad(f"channel '{name}': needs a 'source'")
-        unknown = set(spec) - {"source", "unit", "sign", "scale", "offset", "kind", "density"}
+        unknown = set(spec) - {"source", "unit", "sign", "scale", "offset", "kind", "density",
+                               "override_source_unit"}
         if unknown:
             raise bad(f"channel '{name}': unknown key(s) {', '.join(sorted(unknown))}")
         unit = spec.get("unit")
@@ -122,24 +140,60 @@ def from_dict(doc: dict, path: str | None = None) -> Mapping:
             raise bad(f"channel '{name}': kind must be '{CONTINUOUS}' or '{DISCRETE}'")
         if "." not in name:
             raise bad(f"channel '{name}': canonical names look like 'subsystem.quantity'")
+        override = spec.get("override_source_unit", False)
+        if not isinstance(override, bool) or (override and unit is None):
+            raise bad(f"channel '{name}': override_source_unit must be true or false, and needs a unit")
         chans.append(ChannelMap(
             channel=name, source=str(spec["source"]), unit=unit, sign=float(sign),
             scale=float(spec.get("scale", 1.0)), offset=float(spec.get("offset", 0.0)), kind=kind,
-            density=float(spec.get("density", units.DIESEL_DENSITY)),
+            density=float(spec.get("density", units.DIESEL_DENSITY)), override_source_unit=override,
         ))
     sections = {k: v for k, v in doc.items() if k not in ("time", "channels")}
     return Mapping(channels=tuple(chans), time_source=time.get("source"), time_unit=time_unit,
                    time_rate=None if rate is None else float(rate), path=path, sections=sections)
 
 
-def apply(raw: RawLog, mapping: Mapping | None, path: str | os.PathLike | None = None) -> dict[str, Signal]:
+def unit_use(c: ChannelMap, found: str | None, where) -> UnitUse:
+    """The unit to convert channel ``c`` from, given the source's own unit
+    string ``found``; exit-2 errors name the channel, the source and both units."""
+    target = unit_of(c.channel)
+    found = found or ""
+    try:
+        src = units.normalize(found)
+    except units.UnitError:
+        src = None
+        if c.unit is None:
+            raise HevvalInputError(where, f"channel '{c.channel}': source '{c.source}' has the unit '{found}', "
+                                          "which hevval does not know; give unit = ... in the mapping") from None
+    if c.unit is not None:
+        if src is not None and not c.override_source_unit and units.si_unit(src) != units.si_unit(c.unit):
+            raise HevvalInputError(where, f"channel '{c.channel}': the mapping says unit '{c.unit}' "
+                                          f"({units.si_unit(c.unit)}) but source '{c.source}' is in '{found}' "
+                                          f"({units.si_unit(src)}); fix the unit, or set override_source_unit = "
+                                          "true if the source's unit is wrong")
+        return UnitUse(found, c.unit, target or units.si_unit(c.unit), "mapping")
+    if src is None:
+        return UnitUse(found, None, target, "taken as SI")
+    try:
+        if target is not None:
+            units.factor(src, target, c.density)
+    except units.UnitError:
+        raise HevvalInputError(where, f"channel '{c.channel}' is in {target} but source '{c.source}' is in "
+                                      f"'{found}' ({units.si_unit(src)}); map another source, or give unit and "
+                                      "override_source_unit = true if the source's unit is wrong") from None
+    return UnitUse(found, src, target or units.si_unit(src), "source")
+
+
+def apply(raw: RawLog, mapping: Mapping | None, path: str | os.PathLike | None = None,
+          unit_uses: dict[str, UnitUse] | None = None) -> dict[str, Signal]:
     """Canonical signals from a raw log.
 
     Without a mapping the log is taken to be in the native layout: every signal
     keeps its name (canonical names are expected; others pass through as extra
     channels).  With a mapping, mapped signals are renamed and converted to SI,
     canonical names the mapping does not override pass through, and other
-    source signals are dropped.
+    source signals are dropped.  ``unit_uses``, when given, receives per
+    mapped channel how its unit was decided (:func:`unit_use`).
     """
     if mapping is None:
         return dict(raw.signals)
@@ -152,10 +206,12 @@ def apply(raw: RawLog, mapping: Mapping | None, path: str | os.PathLike | None =
             have = ", ".join(sorted(raw.signals)[:12]) + (" ..." if len(raw.signals) > 12 else "")
             raise HevvalInputError(mapping.path or path,
                                    f"channel '{c.channel}': source signal '{c.source}' not in {path} (it has: {have})")
-        target = unit_of(c.channel)
+        use = unit_use(c, raw.extra.get("units", {}).get(c.source), mapping.path or path)
+        if unit_uses is not None:
+            unit_uses[c.channel] = use
         v = s.v * c.scale + c.offset
-        if c.unit is not None:
-            v = v * (units.factor(c.unit, target, c.density) if target else units.UNITS[c.unit][1])
+        if use.used is not None:
+            v = units.to_si(v, use.used, unit_of(c.channel), c.density)
         out[c.channel] = Signal(s.t, c.sign * v, c.kind or s.kind)
         used.add(c.source)
     for name, s in raw.signals.items():

@@ -24,14 +24,18 @@ def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, **_) -> Ra
     if time_col not in table.column_names:
         raise HevvalInputError(path, f"no time column '{time_col}'")
     t = table[time_col].to_numpy().astype(float)
-    signals = {}
+    signals, units = {}, {}
+    for field in table.schema:  # Arrow field metadata b"unit" (as other tools write it)
+        meta = field.metadata or {}
+        if b"unit" in meta:
+            units[field.name] = meta[b"unit"].decode("utf-8", "replace")
     for name in table.column_names:
         if name != time_col:
             try:
                 signals[name] = Signal(t, table[name].to_numpy().astype(float))
             except (TypeError, ValueError):
                 raise HevvalInputError(path, f"column '{name}' is not numeric") from None
-    return RawLog(signals=signals, format="parquet")
+    return RawLog(signals=signals, format="parquet", extra={"units": units} if units else {})
 
 
 def write(run: Run, path: str | os.PathLike) -> None:
