@@ -149,16 +149,34 @@ def check_mapping(mapping: Mapping | None, dbcs: DbcSet) -> set[tuple[str, str]]
         if not msg:
             raise HevvalInputError(mapping.path, f"channel '{c.channel}': source '{c.source}' is not a "
                                                  "CAN signal name ('Message.Signal' or 'bus:Message.Signal')")
-        m = dbcs.message(msg)
-        if m is None:
-            raise HevvalInputError(mapping.path, f"channel '{c.channel}': DBC {dbcs.label} has no message "
-                                                 f"'{msg}' (for source '{c.source}')")
-        names = [s.name for s in m.signals]
-        if sig not in names:
-            raise HevvalInputError(mapping.path, f"channel '{c.channel}': message '{msg}' in DBC {dbcs.label} "
-                                                 f"has no signal '{sig}' (it has: {', '.join(names[:12])})")
-        wanted.add((msg, sig))
+        msg = dbcs.canonical(msg)
+        for name in dbcs.aliases.get(msg, [msg]):  # a name at several IDs: whichever occurs
+            m = dbcs.message(name)
+            if m is None:
+                raise HevvalInputError(mapping.path, f"channel '{c.channel}': DBC {dbcs.label} has no message "
+                                                     f"'{msg}' (for source '{c.source}')")
+            names = [s.name for s in m.signals]
+            if sig not in names:
+                raise HevvalInputError(mapping.path, f"channel '{c.channel}': message '{name}' in DBC "
+                                                     f"{dbcs.label} has no signal '{sig}' (it has: "
+                                                     f"{', '.join(names[:12])})")
+            wanted.add((name, sig))
     return wanted
+
+
+def _one_of_aliases(path, where: str, msg: str, sig: str, dbcs: DbcSet, buses_of: dict) -> str:
+    """The ``Name@0xID`` message meant by a plain ``Name`` defined at several IDs: the one
+    that occurs in the log; several occurring is an error naming them."""
+    names = dbcs.aliases[msg]
+    seen = [n for n in names if n in buses_of]
+    if len(seen) > 1:
+        ids = ", ".join(n.partition("@")[2] for n in seen)
+        raise HevvalInputError(path, f"{where}: message '{msg}' is defined at several IDs and {ids} all occur "
+                                     f"in the log; name one in the mapping, e.g. '{seen[0]}.{sig}'")
+    if not seen:
+        ids = ", ".join(n.partition("@")[2] for n in names)
+        raise HevvalInputError(path, f"{where}: no frame of message '{msg}' (IDs {ids}) in the log")
+    return seen[0]
 
 
 def rename_buses(frames: Frames, buses: dict | None) -> tuple[Frames, int]:
@@ -270,6 +288,9 @@ def signals_from_result(path, result: DecodeResult, mapping: Mapping | None, dbc
     for c in mapping.channels:
         bus, msg, sig = split_source(c.source)
         where = f"channel '{c.channel}': source '{c.source}'"
+        msg = dbcs.canonical(msg)
+        if msg in dbcs.aliases:
+            msg = _one_of_aliases(path, where, msg, sig, dbcs, buses_of)
         if bus is not None:
             r = result.messages.get((bus, msg))
             if r is None:
@@ -291,6 +312,9 @@ def signals_from_result(path, result: DecodeResult, mapping: Mapping | None, dbc
                 raise HevvalInputError(path, f"{where}: message '{msg}' is logged on buses {', '.join(seen)}; "
                                              f"name one, e.g. '{seen[0]}:{msg}.{sig}'")
             results = [result.messages[(seen[0], msg)]]
+            s = results[0].signals[sig]
+            signals[c.source] = Signal(s.t, s.v, "discrete" if s.discrete else None)
+            units[c.source] = s.unit
         r = results[0]
         if r.decoded == 0:
             why = ", ".join(f"{k} x{v}" for k, v in r.errors.items())

@@ -149,12 +149,26 @@ class DbcSet:
     by_id: dict  # (frame_id, is_extended) -> Message (non-J1939 messages)
     by_pgn: dict  # pgn -> [Message, ...] (J1939 messages)
     origin: dict  # message name -> DBC path
+    #: a name defined at several IDs -> the names its messages carry here, ``Name@0xID``
+    aliases: dict = field(default_factory=dict)
 
     @property
     def label(self) -> str:
         return ", ".join(Path(p).name for p in self.paths)
 
+    def canonical(self, name: str) -> str:
+        """``Name@0x7e8`` spelled as :meth:`load_dbcs` names it (``Name@0x7E8``); others unchanged."""
+        base, at, ident = name.partition("@")
+        if not at:
+            return name
+        try:
+            fid = int(ident, 16)
+        except ValueError:
+            return name
+        return f"{base}@{id_label(fid, fid > 0x7FF)}"
+
     def message(self, name: str):
+        name = self.canonical(name)
         return next((m for m in self.messages if m.name == name), None)
 
     def is_j1939(self, msg) -> bool:
@@ -167,9 +181,11 @@ def load_dbcs(paths: str | os.PathLike | Iterable[str | os.PathLike], j1939: boo
     Parameters
     ----------
     paths : path or iterable of paths
-        DBC files; messages of all are merged.  The same message name or the
-        same frame identifier in two files is an error (decoded names would
-        collide).
+        DBC files; messages of all are merged.  The same frame identifier in
+        two files is an error.  A message name defined at several IDs (vendor
+        files do this for one module on two ID ranges) is accepted: each of
+        its messages is named ``Name@0xID`` and :attr:`DbcSet.aliases` lists
+        them under the plain name.
     j1939 : bool
         Treat every extended-ID message as J1939 (PGN matching) even when the
         DBC marks none (by ``VFrameFormat "J1939PG"`` per message or the
@@ -197,21 +213,30 @@ def load_dbcs(paths: str | os.PathLike | Iterable[str | os.PathLike], j1939: boo
         proto = attrs.get("ProtocolType")
         whole_j1939 = j1939 or (proto is not None and str(proto.value).upper() == "J1939")
         for m in db.messages:
-            if m.name in origin:
-                raise HevvalInputError(p, f"message '{m.name}' is also defined in {origin[m.name]}")
             key = (m.frame_id, bool(m.is_extended_frame))
             if m.is_extended_frame and (m.protocol == "j1939" or whole_j1939):
                 by_pgn.setdefault(int(j1939_pgn(m.frame_id)), []).append(m)
             else:
                 if key in by_id:
                     raise HevvalInputError(p, f"frame id {id_label(*key)} of '{m.name}' is also "
-                                              f"'{by_id[key].name}' in {origin[by_id[key].name]}")
+                                              f"defined as '{by_id[key].name}' in {origin[id(by_id[key])]}")
                 by_id[key] = m
-            origin[m.name] = p
+            origin[id(m)] = p
             messages.append(m)
     if not messages:
         raise HevvalInputError(paths[0], "DBC file defines no messages")
-    return DbcSet(paths, messages, by_id, by_pgn, origin)
+    aliases: dict[str, list[str]] = {}
+    count: dict[str, int] = {}
+    for m in messages:
+        count[m.name] = count.get(m.name, 0) + 1
+    by_obj, origin = origin, {}
+    for m in messages:
+        if count[m.name] > 1:
+            new = f"{m.name}@{id_label(m.frame_id, m.is_extended_frame)}"
+            aliases.setdefault(m.name, []).append(new)
+            m.name = new
+        origin[m.name] = by_obj[id(m)]
+    return DbcSet(paths, messages, by_id, by_pgn, origin, aliases)
 
 
 # ----------------------------------------------------------------------------- results
