@@ -62,6 +62,21 @@ class MessageReport:
 
 
 @dataclass
+class MappedChannel:
+    """One channel of the mapping: where it comes from, its unit as found in the
+    source ('' for none), the unit converted from and to (``by``: "mapping",
+    "source" or "taken as SI"), and the timing of its logged samples."""
+
+    channel: str
+    source: str
+    found: str
+    used: str | None
+    to: str | None
+    by: str
+    timing: Timing
+
+
+@dataclass
 class LogReport:
     """Result of :func:`inspect_log`."""
 
@@ -74,6 +89,8 @@ class LogReport:
     channels: dict[str, Timing] = field(default_factory=dict)  # non-CAN logs
     units: dict[str, str] = field(default_factory=dict)
     notes: dict = field(default_factory=dict)  # transport, filtered, skipped frame types
+    mapped: list[MappedChannel] = field(default_factory=list)  # with --mapping
+    isotp: list = field(default_factory=list)  # hevval.ingest.isotp.PairStats per pair and bus
 
     @property
     def decode_errors(self) -> dict[str, int]:
@@ -166,6 +183,11 @@ def inspect_log(path: str | os.PathLike, dbc=None, mapping=None) -> LogReport:
                 mr.signals[sname] = Timing.of(s.t)
                 mr.units[sname] = s.unit
             rep.messages.append(mr)
+        rep.isotp = list(result.isotp)
+        if mapping is not None and mapping.channels:
+            can.check_mapping(mapping, dbcs)
+            signals, units = can.signals_from_result(path, result, mapping, dbcs)
+            rep.mapped = _mapped(mapping, signals, units, path)
         return rep
     from hevval.ingest import read_raw
 
@@ -173,4 +195,20 @@ def inspect_log(path: str | os.PathLike, dbc=None, mapping=None) -> LogReport:
     rep = LogReport(str(path), raw.format or fmt, units=dict(raw.extra.get("units", {})))
     for name, s in sorted(raw.signals.items()):
         rep.channels[name] = Timing.of(s.t)
+    if mapping is not None and mapping.channels:
+        rep.mapped = _mapped(mapping, raw.signals, rep.units, path)
     return rep
+
+
+def _mapped(mapping, signals: dict, units: dict, path) -> list[MappedChannel]:
+    """The mapping's channels as :class:`MappedChannel` rows (unit errors are exit 2, as for ingest)."""
+    from hevval.ingest.mapping import unit_use
+
+    out = []
+    for c in mapping.channels:
+        s = signals.get(c.source)
+        if s is None:
+            raise HevvalInputError(mapping.path, f"channel '{c.channel}': source signal '{c.source}' not in {path}")
+        u = unit_use(c, units.get(c.source), mapping.path)
+        out.append(MappedChannel(c.channel, c.source, u.found, u.used, u.to, u.by, Timing.of(s.t)))
+    return out

@@ -58,6 +58,27 @@ def render(rep) -> None:
         for k, v in rep.unknown_ids.items():
             tab.add_row(k, str(v))
         con.print(tab)
+    if rep.mapped:
+        tab = Table(title="mapped channels")
+        for col in ("channel", "source", "unit found", "converted", "count", "rate [Hz]", "max gap [s]"):
+            tab.add_column(escape(col), justify="right" if col in ("count", "rate [Hz]", "max gap [s]") else "left")
+        for m in rep.mapped:
+            conv = "taken as SI" if m.used is None else f"{m.used} -> {m.to} ({m.by})"
+            tab.add_row(escape(m.channel), escape(m.source), escape(m.found or "(none)"), escape(conv),
+                        str(m.timing.count), _f(m.timing.rate, 2), _f(m.timing.max_gap, 4))
+        con.print(tab)
+    if rep.isotp:
+        tab = Table(title="ISO-TP pairs (bus:request->response)")
+        for col in ("pair", "responses", "broken", "other frames", "DIDs seen (responses)"):
+            tab.add_column(escape(col), justify="right" if col in ("responses", "broken") else "left")
+        from hevval.ingest.isotp import BROKEN
+
+        for p in rep.isotp:
+            why = ", ".join(f"{k} {p.counts[k]}" for k in BROKEN if p.counts[k])
+            other = ", ".join(f"{k} {p.counts[k]}" for k in ("stray_cf", "flow_control", "invalid") if p.counts[k])
+            tab.add_row(escape(p.label), str(p.responses), str(p.broken) + (f" ({why})" if why else ""),
+                        escape(other or "-"), escape(", ".join(f"{k} ({v})" for k, v in p.dids.items()) or "-"))
+        con.print(tab)
     errs = rep.decode_errors
     if rep.frames is not None and rep.messages and any(m.decoded for m in rep.messages):
         con.print(f"decode errors: {sum(errs.values())} frames" + (f" ({', '.join(f'{k}: {v}' for k, v in errs.items())})"
@@ -74,7 +95,9 @@ def register(app: typer.Typer) -> None:
         dbc: Optional[List[Path]] = typer.Option(None, "--dbc", help="DBC file for raw CAN frames (repeatable)."),
         mapping: Optional[Path] = typer.Option(None, "--mapping", help="Mapping TOML ([can] section, [time])."),
     ) -> None:
-        """Show messages, signals, rates, gaps, jitter, unknown IDs and decode errors of a log."""
+        """Show messages, signals, rates, gaps, jitter, unknown IDs and decode errors of a log;
+        with --mapping also each mapped channel's source, unit as found, unit converted to, rate and
+        gaps; for ISO-TP diagnostic polling the responses, broken responses and DIDs per pair."""
         from hevval.inspect import inspect_log
 
         render(inspect_log(log, dbc=list(dbc) if dbc else None, mapping=mapping))

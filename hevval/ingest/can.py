@@ -140,8 +140,9 @@ def split_source(source: str) -> tuple[str | None, str, str]:
 
 
 def check_mapping(mapping: Mapping | None, dbcs: DbcSet) -> set[tuple[str, str]] | None:
-    """The (message, signal) pairs the mapping needs; every one must be in the DBC."""
-    if mapping is None:
+    """The (message, signal) pairs the mapping needs; every one must be in the DBC.
+    None (decode everything) without a mapping or when it maps no channel."""
+    if mapping is None or not mapping.channels:
         return None
     wanted = set()
     for c in mapping.channels:

@@ -175,6 +175,22 @@ class DbcSet:
         return any(msg in ms for ms in self.by_pgn.values())
 
 
+class _quiet:
+    """Raise a logger's level to ERROR inside a ``with`` block."""
+
+    def __init__(self, name: str):
+        import logging
+
+        self.log = logging.getLogger(name)
+
+    def __enter__(self):
+        self.level = self.log.level
+        self.log.setLevel(40)
+
+    def __exit__(self, *exc):
+        self.log.setLevel(self.level)
+
+
 def load_dbcs(paths: str | os.PathLike | Iterable[str | os.PathLike], j1939: bool = False) -> DbcSet:
     """Load DBC file(s).
 
@@ -203,7 +219,9 @@ def load_dbcs(paths: str | os.PathLike | Iterable[str | os.PathLike], j1939: boo
         if not Path(p).is_file():
             raise HevvalInputError(p, "DBC file not found")
         try:
-            db = cantools.database.load_file(p, database_format="dbc", strict=False)
+            # cantools logs a warning for a name at two IDs: accepted here (see above), not worth a line
+            with _quiet("cantools"):
+                db = cantools.database.load_file(p, database_format="dbc", strict=False)
         except Exception as e:  # cantools raises parse errors of several libraries
             msg = " ".join(str(e).split()) or type(e).__name__
             raise HevvalInputError(p, f"not a readable DBC file: {msg}") from None
