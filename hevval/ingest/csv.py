@@ -21,6 +21,12 @@ from hevval.run import Run, Signal
 def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, **_) -> RawLog:
     import pandas as pd
 
+    from hevval.ingest.raw import read_long_csv
+
+    long = read_long_csv(path)  # the t,channel,value table of `hevval ingest --raw`
+    if long is not None:
+        return long
+
     try:
         df = pd.read_csv(path, skipinitialspace=True)
     except pd.errors.EmptyDataError:

@@ -20,6 +20,14 @@ def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, **_) -> Ra
         table = pq.read_table(path)
     except Exception as e:  # pyarrow raises several types for a broken file
         raise HevvalInputError(path, f"not a readable Parquet file: {e}") from None
+    kv = table.schema.metadata or {}
+    if kv.get(b"hevval.layout") == b"long":  # the t,channel,value table of `hevval ingest --raw`
+        from hevval.ingest.raw import START_KEY, from_long, parse_start
+
+        start = kv.get(START_KEY.encode())
+        return from_long(table["t"].to_numpy(), table["channel"].to_numpy(zero_copy_only=False),
+                         table["value"].to_numpy(), None if start is None else parse_start(start.decode()),
+                         "parquet-long")
     time_col = (mapping.time_source if mapping else None) or "t"
     if time_col not in table.column_names:
         raise HevvalInputError(path, f"no time column '{time_col}'")
