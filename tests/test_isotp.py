@@ -156,6 +156,8 @@ def _payload(rng, did: int, n: int = 100) -> bytes:
 
 
 def test_nested_multiplexed_100_byte_payload_decodes_as_cantools(tmp_path):
+    """Service -> DID -> signals (extended multiplexing), a payload over 64 bytes,
+    and a DID whose response is shorter than the DBC message."""
     import cantools
 
     dbc = tmp_path / "resp.dbc"
@@ -165,7 +167,8 @@ def test_nested_multiplexed_100_byte_payload_decodes_as_cantools(tmp_path):
     rows, sent = [], []
     t = 0.0
     for k in range(20):
-        p = _payload(rng, 0x1234 if k % 3 else 0x1235)
+        # DID 0x1235 answers 30 bytes: shorter than the DBC message, whose length is the longest DID's
+        p = _payload(rng, 0x1234) if k % 3 else _payload(rng, 0x1235, 30)
         rows.append((t, 0x7E1, bytes.fromhex("0322123400000000")))
         for j, f in enumerate(segment(p)):
             rows.append((t + 0.01 + 0.001 * j, 0x7E9, f))
@@ -174,12 +177,13 @@ def test_nested_multiplexed_100_byte_payload_decodes_as_cantools(tmp_path):
     log = _candump(tmp_path / "diag.log", rows)
     raw, _ = ingest.read_raw(log, dbc=dbc)  # the default pair 0x7E1 -> 0x7E9 (DBC message of 100 bytes)
     for name in ("A", "Far", "B"):
-        ref = [(tt, db.decode_message(0x7E9, p, decode_choices=False)) for tt, p in sent]
+        ref = [(tt, db.decode_message(0x7E9, p, decode_choices=False, allow_truncated=True)) for tt, p in sent]
         ref = [(tt, d[name]) for tt, d in ref if name in d]
         s = raw.signals[f"Resp_7E9.{name}"]
         np.testing.assert_array_equal(s.v, [v for _, v in ref])
         np.testing.assert_allclose(s.t + raw.start_time, [1700000000 + tt for tt, _ in ref], rtol=0, atol=2e-6)
     assert raw.extra["isotp"]["can0:0x7E1->0x7E9"]["dids"] == {"0x62 0x1234": 13, "0x62 0x1235": 7}
+    assert raw.extra["decode_errors"] == {}
 
 
 def test_pairs_from_dbc_attribute_and_from_mapping(tmp_path):

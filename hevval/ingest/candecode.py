@@ -472,7 +472,7 @@ def _resolve(dbcs: DbcSet, frame_id: int, ext: bool):
 
 def decode(frames: Frames, dbcs: DbcSet, source_addresses: Iterable[int] | None = None,
            wanted: set[tuple[str, str]] | None = None, transport: bool = True,
-           isotp: dict | None = None) -> DecodeResult:
+           isotp: dict | None = None, truncated: bool = False) -> DecodeResult:
     """Decode all frames with the DBC set.
 
     Parameters
@@ -494,6 +494,9 @@ def decode(frames: Frames, dbcs: DbcSet, source_addresses: Iterable[int] | None 
         frames are reassembled into virtual frames at the response ID, one per
         response, stamped at its first frame, and decoded with the DBC message
         there (:mod:`hevval.ingest.isotp`).
+    truncated : bool
+        Frames may be shorter than their DBC message; signals beyond a frame's
+        end are absent (used for the ISO-TP payloads).
     """
     frames = frames.sorted()
     sa_ok = None if source_addresses is None else np.array(sorted(set(int(a) for a in source_addresses)))
@@ -527,7 +530,7 @@ def decode(frames: Frames, dbcs: DbcSet, source_addresses: Iterable[int] | None 
     results: dict[tuple[str, str], MessageResult] = {}
     for name, parts in per_msg.items():
         idx = np.sort(np.concatenate(parts)) if len(parts) > 1 else parts[0]
-        for r in _decode_message(frames, idx, msg_of[name], wanted):
+        for r in _decode_message(frames, idx, msg_of[name], wanted, truncated):
             results[(r.bus, r.name)] = r
 
     tp_stats: dict = {}
@@ -545,7 +548,7 @@ def decode(frames: Frames, dbcs: DbcSet, source_addresses: Iterable[int] | None 
     if diag:
         virtual, pair_stats = _reassemble_isotp(frames, diag, isotp)
         if len(virtual):
-            sub = decode(virtual, dbcs, None, wanted, transport=False)
+            sub = decode(virtual, dbcs, None, wanted, transport=False, truncated=True)
             results.update(sub.messages)
             for lab, k in sub.unknown_ids.items():
                 unknown[f"{lab} (ISO-TP)"] = k
@@ -617,12 +620,20 @@ def _dedup(t: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
     return t[keep], v[keep], int(t.size - keep.sum())
 
 
-def _decode_message(frames: Frames, idx: np.ndarray, msg, wanted) -> list[MessageResult]:
-    """Decode the frames ``idx`` of one DBC message; one result per bus."""
+def _decode_message(frames: Frames, idx: np.ndarray, msg, wanted, truncated: bool = False) -> list[MessageResult]:
+    """Decode the frames ``idx`` of one DBC message; one result per bus.
+
+    ``truncated``: frames shorter than the DBC length are not errors; a signal
+    is present only where it ends within the frame (cantools'
+    ``allow_truncated=True``).  For reassembled ISO-TP payloads, whose length
+    is exact and differs by DID while the DBC length is the longest.
+    """
     need = int(msg.length)
     errors: dict[str, int] = {}
     lengths = frames.length[idx]
     short = lengths < need
+    if truncated:
+        short = np.zeros(idx.size, dtype=bool)
     if short.any():
         got = np.unique(lengths[short])
         errors[f"frame shorter than DBC length {need} (got {', '.join(map(str, got[:5].tolist()))})"] = int(short.sum())
@@ -658,11 +669,13 @@ def _decode_message(frames: Frames, idx: np.ndarray, msg, wanted) -> list[Messag
         if a is not None:
             return a
         if s.multiplexer_signal is None or not s.multiplexer_ids:
-            a = np.ones(m, dtype=bool)
+            a = np.ones(m, dtype=bool) if not truncated else frames.length[ok_idx] > _span(s)[1]
         else:
             mux = by_name[s.multiplexer_signal]
             muxval = value(mux).astype(np.int64)  # cantools compares int(scaled value)
             a = present(mux) & np.isin(muxval, list(s.multiplexer_ids))
+            if truncated:
+                a &= frames.length[ok_idx] > _span(s)[1]
         active[s.name] = a
         return a
 
