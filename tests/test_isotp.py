@@ -306,3 +306,30 @@ def test_broken_isotp_input_is_exit_2_or_one_counted_warning(tmp_path, case, cod
     assert log.read_bytes() == before
     if code == 2:
         assert not out.exists() and list(tmp_path.iterdir()) == [log]
+
+
+def test_obd2_pci_first_layout_and_declared_payload_layout_decode_the_real_log_identically(tmp_path):
+    """The shared OBD2 DBC describes the raw frame, PCI byte first, in 8 bytes: the
+    0x7E0 -> 0x7E8 default leaves it frame by frame.  The same signals described
+    from the service byte on, with the pair declared, are reassembled first:
+    every value and time is the same."""
+    import re
+
+    obd2 = Path(__file__).parent / "data" / "css-canedge" / "obd2-car"
+    log = obd2 / "7512BE4D_00000427_00000001.MF4"
+    pci_first = obd2 / "obd2_mode01_subset_handwritten.dbc"
+    lines = [re.sub(r": (\d+)\|", lambda m: f": {int(m.group(1)) - 8}|", ln) if ln.startswith(" SG_") else ln
+             for ln in pci_first.read_text().splitlines() if "PciLength" not in ln]
+    payload = tmp_path / "obd2_payload.dbc"
+    payload.write_text("\n".join(lines).replace(": 8 Vector__XXX", ": 7 Vector__XXX"))
+    m = tmp_path / "m.toml"
+    m.write_text(f'[can]\ndbc = ["{payload}"]\n[can.isotp]\npairs = [[0x7E0, 0x7E8]]\n')
+    a, _ = ingest.read_raw(log, dbc=pci_first)
+    assert "isotp" not in a.extra  # frame by frame
+    b, _ = ingest.read_raw(log, mapping=m)
+    pair = b.extra["isotp"]["can0:0x7E0->0x7E8"]
+    assert pair["responses"] > 7000 and pair["dids"]["0x41 0x0C"] == 273
+    assert sorted(b.signals) == sorted(k for k in a.signals if not k.endswith(".PciLength"))
+    for k, s in b.signals.items():
+        np.testing.assert_array_equal(s.v, a.signals[k].v)
+        np.testing.assert_array_equal(s.t, a.signals[k].t)
