@@ -20,7 +20,15 @@ is extrapolated linearly (it is a per-frame loop, so linear is fair); this is
 printed with the numbers.  Values are checked identical between (a) and (b)
 on every signal of that subset.
 
+ISO-TP case (issue 9): 10 % of the frames replaced by UDS polling of a BMS
+(0x7E4 -> 0x7EC, 62-byte responses to DID 0x0101: a first frame and 8
+consecutive frames each); ``candecode.decode`` timed on the same frames with
+reassembly off (the 0x7EC frames then fail as too short) and on; the ratio
+(target <= 1.20) is printed.  The reassembled values are checked against
+cantools on the payloads.
+
 Run:  python benchmarks/bench_can_decode.py [--frames 1000000] [--subset 100000] [--repeat 3]
+      python benchmarks/bench_can_decode.py --isotp-only [--frames 1000000]
 """
 
 from __future__ import annotations
@@ -75,12 +83,78 @@ def baseline_decode(frames: list[tuple[int, bytes]], db) -> dict[str, np.ndarray
     return {k: np.array(v, dtype=float) for k, v in acc.items()}
 
 
+BMS_UDS_DBC = (ROOT / "tests" / "data" / "css-canedge" / "kia-ev6-uds" / "kia_ev6_bms_uds_handwritten.dbc")
+
+
+def with_uds(t, ids, data, lengths, share: float = 0.10, seed: int = 7):
+    """The frames with ``share`` of them replaced by 9-frame UDS responses (and
+    the bytes of each response, for checking)."""
+    rng = np.random.default_rng(seed)
+    n = t.size
+    n_resp = int(n * share) // 9
+    starts = np.sort(rng.choice(np.arange(0, n - 9, 9), n_resp, replace=False))
+    ids, data, lengths = ids.copy(), data.copy(), lengths.copy()
+    payloads = []
+    for s0 in starts.tolist():
+        p = bytes([0x62, 0x01, 0x01]) + rng.integers(0, 256, 59, dtype=np.uint8).tobytes()
+        rows = [bytes([0x10, 62]) + p[:6]] + [bytes([0x20 | (k + 1) & 0xF]) + p[6 + 7 * k:13 + 7 * k] for k in range(8)]
+        for j, r in enumerate(rows):
+            ids[s0 + j] = 0x7EC
+            data[s0 + j, :8] = np.frombuffer(r, dtype=np.uint8)
+            lengths[s0 + j] = 8
+        payloads.append((float(t[s0]), p))
+    return ids, data, lengths, payloads
+
+
+def bench_isotp(n_frames: int, repeat: int) -> float:
+    """Decode time with and without ISO-TP reassembly when 10 % of frames are UDS responses."""
+    import cantools
+
+    from hevval.ingest import candecode, isotp
+
+    with tempfile.TemporaryDirectory() as d:
+        dbc = Path(d) / "pt_uds.dbc"
+        dbc.write_text(POWERTRAIN_DBC + "\n" + BMS_UDS_DBC.read_text().split("BU_: BMS", 1)[1])
+        t, ids, data, lengths = random_frames(n_frames, seed=42)
+        ids, data, lengths, payloads = with_uds(t, ids, data, lengths)
+        frames = candecode.Frames(t, ids, np.zeros(t.size, bool), np.zeros(t.size, np.int16), lengths, data)
+        dbcs = candecode.load_dbcs(dbc)
+        pairs = isotp.pairs_for(dbcs)
+        assert (0x7EC, False) in pairs
+        plain = candecode.Frames(t[ids != 0x7EC], ids[ids != 0x7EC], np.zeros(int((ids != 0x7EC).sum()), bool),
+                                 np.zeros(int((ids != 0x7EC).sum()), np.int16), lengths[ids != 0x7EC],
+                                 data[ids != 0x7EC])
+        candecode.decode(frames, dbcs, isotp=pairs)  # warm-up (numba cache)
+        t_plain, _ = _median_time(lambda: candecode.decode(plain, dbcs), repeat)
+        t_off, _ = _median_time(lambda: candecode.decode(frames, dbcs), repeat)
+        t_on, res = _median_time(lambda: candecode.decode(frames, dbcs, isotp=pairs), repeat)
+        db = cantools.database.load_file(dbc, strict=False)
+        msg = db.get_message_by_name("BMS_UDS_Response_7EC")
+        r = res.messages[("can0", "BMS_UDS_Response_7EC")]
+        ref = [msg.decode(p, decode_choices=False) for _, p in payloads]
+        for name in ("SOC_BMS", "BatteryCurrent", "BatteryDCVoltage"):
+            assert np.array_equal(r.signals[name].v, [x[name] for x in ref]), name
+        assert np.array_equal(r.t, [tt for tt, _ in payloads])
+    n_diag = int((ids == 0x7EC).sum())
+    ratio = t_on / t_off
+    print(f"ISO-TP case: {n_frames} frames, {n_diag} of them ({n_diag / n_frames:.0%}) in {len(payloads)} "
+          f"UDS responses of 9 frames; median of {repeat}")
+    print(f"  decode, reassembly off (0x7EC frames fail as short) : {t_off:8.3f} s")
+    print(f"  decode, reassembly on                              : {t_on:8.3f} s   ratio {ratio:.2f} (target <= 1.20)")
+    print(f"  (decode of the frames without the UDS traffic       : {t_plain:8.3f} s)")
+    print(f"  reassembled values equal cantools on all {len(payloads)} payloads")
+    return ratio
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=1_000_000)
     ap.add_argument("--subset", type=int, default=100_000, help="frames for the (extrapolated) baseline")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--isotp-only", action="store_true", help="run only the ISO-TP case")
     args = ap.parse_args(argv)
+    if args.isotp_only:
+        return 0 if bench_isotp(args.frames, args.repeat) <= 1.20 else 1
 
     import cantools
 
@@ -154,7 +228,9 @@ def main(argv=None) -> int:
     print(f"  per million frames: hevval {h_file / M:.2f} s, baseline {base_full / M:.2f} s")
     ok = base_full / h_run >= 10
     print("PASS: >= 10x faster to the canonical run" if ok else "FAIL: less than 10x faster")
-    return 0 if ok else 1
+    print()
+    ok_tp = bench_isotp(args.frames, args.repeat) <= 1.20
+    return 0 if ok and ok_tp else 1
 
 
 if __name__ == "__main__":
