@@ -257,7 +257,7 @@ def test_ev6_agrees_with_can_isotp_and_cantools(path, reader):
     assert len(responses) == 74
     ref = [(t, msg.decode(p, decode_choices=False)) for t, p in responses
            if p[:3] == b"\x62\x01\x01"]
-    assert len(ref) == 24  # DID 0x0101 is polled 24 times (irregularly, gaps of 5 to 15 s)
+    assert len(ref) == 24  # DID 0x0101 is polled 24 times in 125 s: every 5 s, one gap of 15 s
     raw, _ = ingest.read_raw(path, dbc=EV6_DBC)
     origin = raw.start_time if path.suffix == ".log" else 0.0  # candump times are POSIX, moved to 0
     for name in ("SOC_BMS", "BatteryCurrent", "BatteryDCVoltage"):
@@ -267,6 +267,12 @@ def test_ev6_agrees_with_can_isotp_and_cantools(path, reader):
     soc = raw.signals["BMS_UDS_Response_7EC.SOC_BMS"].v
     volt = raw.signals["BMS_UDS_Response_7EC.BatteryDCVoltage"].v
     assert 0 < soc.min() and soc.max() <= 100 and 500 < volt.min() and volt.max() < 850  # an 800 V EV
+    # the byte positions and the sign (+ = discharge) together: the terminal voltage falls with
+    # discharge current through the pack resistance, V = OCV - R I (eq. 8's R-int model); for
+    # 192 cells of about 1 mOhm in series R is about 0.2 Ohm
+    amps = raw.signals["BMS_UDS_Response_7EC.BatteryCurrent"].v
+    slope = np.polyfit(amps, volt, 1)[0]
+    assert np.corrcoef(amps, volt)[0, 1] < -0.9 and 0.1 < -slope < 0.4
 
 
 def test_ev6_mapping_to_canonical_run():
