@@ -73,10 +73,10 @@ def test_first_frame_and_consecutive_frames_wrap_after_0xF():
 def test_can_fd_escapes_single_frame_and_32bit_first_frame():
     sf = segment(bytes(range(20)), fd=True)
     assert sf[0][:2] == bytes([0, 20]) and len(sf) == 1
-    big = bytes(i % 251 for i in range(5000))  # > 4095: FF with the 32-bit length
+    big = bytes(i % 251 for i in range(70000))  # > 4095: FF with the 32-bit length 0x00011170
     ff = segment(big, fd=True)
-    assert ff[0][:6] == bytes([0x10, 0, 0, 0, 0x13, 0x88])
-    _, got, c = run(sf + ff, maxlen=6000)
+    assert ff[0][:6] == bytes([0x10, 0, 0, 0x01, 0x11, 0x70])
+    _, got, c = run(sf + ff, maxlen=80000)
     assert got == [bytes(range(20)), big] and c["responses"] == 2
 
 
@@ -112,6 +112,7 @@ def test_broken_responses_drop_only_themselves(case, expect):
 @settings(max_examples=60, deadline=None, derandomize=True)
 @given(st.lists(st.binary(min_size=1, max_size=200), min_size=1, max_size=8), st.data())
 def test_split_reassemble_and_one_lost_frame_drops_exactly_one_response(payloads, data):
+    """Reassembly inverts segmentation; one lost or one swapped frame drops exactly its response."""
     rows, owner = [], []
     for k, p in enumerate(payloads):
         seg = segment(p)
@@ -126,6 +127,13 @@ def test_split_reassemble_and_one_lost_frame_drops_exactly_one_response(payloads
     starts_lost = rows[lost][0] >> 4 in (0, 1)
     assert c["seq_gap"] + c["interrupted"] + c["cut_off"] == (0 if starts_lost else 1)
     assert c["stray_cf"] == (owner.count(k) - 1 if starts_lost else 0)
+    # two consecutive frames of one response out of order: that response is dropped
+    swaps = [i for i in range(len(rows) - 1) if owner[i] == owner[i + 1] and rows[i][0] >> 4 == 2]
+    if swaps:
+        i = data.draw(st.sampled_from(swaps))
+        k = owner[i]
+        _, got, c = run(rows[:i] + [rows[i + 1], rows[i]] + rows[i + 2:])
+        assert got == payloads[:k] + payloads[k + 1:] and c["seq_gap"] == 1
 
 
 # ----------------------------------------------------------------------------- DBC-described payloads
@@ -139,10 +147,12 @@ BO_ 2025 Resp_7E9: 100 ECU
  SG_ A m4660 : 31|16@0- (0.1,0) [-3276.8|3276.7] "A" Vector__XXX
  SG_ Far m4660 : 799|8@0+ (1,-40) [-40|215] "degC" Vector__XXX
  SG_ B m4661 : 24|8@1+ (0.5,0) [0|127.5] "%" Vector__XXX
+ SG_ C m4661 : 399|8@0+ (1,0) [0|255] "" Vector__XXX
 SG_MUL_VAL_ 2025 DID Service 98-98;
 SG_MUL_VAL_ 2025 A DID 4660-4660;
 SG_MUL_VAL_ 2025 Far DID 4660-4660;
 SG_MUL_VAL_ 2025 B DID 4661-4661;
+SG_MUL_VAL_ 2025 C DID 4661-4661;
 """
 
 
@@ -168,7 +178,7 @@ def test_nested_multiplexed_100_byte_payload_decodes_as_cantools(tmp_path):
     t = 0.0
     for k in range(20):
         # DID 0x1235 answers 30 bytes: shorter than the DBC message, whose length is the longest DID's
-        p = _payload(rng, 0x1234) if k % 3 else _payload(rng, 0x1235, 30)
+        p = _payload(rng, 0x1234) if k % 3 else _payload(rng, 0x1235, 30 if k % 2 else 60)
         rows.append((t, 0x7E1, bytes.fromhex("0322123400000000")))
         for j, f in enumerate(segment(p)):
             rows.append((t + 0.01 + 0.001 * j, 0x7E9, f))
@@ -176,7 +186,7 @@ def test_nested_multiplexed_100_byte_payload_decodes_as_cantools(tmp_path):
         t += 0.5
     log = _candump(tmp_path / "diag.log", rows)
     raw, _ = ingest.read_raw(log, dbc=dbc)  # the default pair 0x7E1 -> 0x7E9 (DBC message of 100 bytes)
-    for name in ("A", "Far", "B"):
+    for name in ("A", "Far", "B", "C"):  # C (byte 49) is beyond the 30-byte answers: absent there
         ref = [(tt, db.decode_message(0x7E9, p, decode_choices=False, allow_truncated=True)) for tt, p in sent]
         ref = [(tt, d[name]) for tt, d in ref if name in d]
         s = raw.signals[f"Resp_7E9.{name}"]
