@@ -215,3 +215,28 @@ def test_mf4_channel_unit_is_the_source_unit(tmp_path):
     mdf.save(p, overwrite=True)
     run = ingest.read(p, mapping=_mapping(tmp_path, '"vehicle.speed" = { source = "VehSpd" }\n'), rate=20)
     np.testing.assert_allclose(run["vehicle.speed"], v / 3.6, rtol=1e-12)
+
+
+def test_bench_mapping_without_units_gives_the_same_run_and_verbose_says_taken_as_si(tmp_path):
+    """The emulated bench's mapping with every unit key removed: the DBC's units
+    (rpm, Nm, %, km/h, g/s ...) convert to the same SI run; the unit-less
+    state signals are taken as SI, and ``validate --verbose`` says so."""
+    import re
+
+    bench = Path(__file__).parents[1] / "datasets" / "bench"
+    text = (bench / "ctcbc_bench.toml").read_text()
+    bare = tmp_path / "bare.toml"
+    bare.write_text(re.sub(r', unit = "[^"]*"', "", text).replace('"ctcbc_bench.dbc"', f'"{bench / "ctcbc_bench.dbc"}"'))
+    assert "unit =" not in bare.read_text()
+    log = bench / "ctcbc_bench.log.gz"
+    a = ingest.read(log, mapping=bench / "ctcbc_bench.toml")
+    b = ingest.read(log, mapping=bare)
+    assert a.names == b.names
+    for n in a.names:
+        np.testing.assert_array_equal(a[n], b[n], err_msg=n)
+    assert b.meta.extra["unit_sources"]["engine.speed"]["by"] == "source"
+    assert b.meta.extra["unit_sources"]["amt.gear"]["by"] == "taken as SI"
+    res = CliRunner().invoke(app, ["validate", str(log), "--mapping", str(bare), "--verbose"])
+    assert res.exit_code in (0, 1), res.output
+    assert "unit of amt.gear: taken as SI (the source has no unit)" in res.stdout
+    assert "unit of engine.speed: rpm -> rad/s (source)" in res.stdout

@@ -47,6 +47,11 @@ def render(result: ValidationResult, console=None, verbose: bool = False) -> Non
         for c in result.checks:
             initial = tuple(f"{n}(t=0)" for n in c.initial)
             console.print(f"  {c.name}: {', '.join(c.inputs + initial)} -> {c.output}   eq. {c.equations}")
+        # how the mapping's channels got their units; "taken as SI" is a source without a unit
+        meta = getattr(getattr(result, "run", None), "meta", None)
+        for ch, u in ((getattr(meta, "extra", None) or {}).get("unit_sources") or {}).items():
+            how = "taken as SI (the source has no unit)" if u["from"] is None else f"{u['from']} -> {u['to']} ({u['by']})"
+            console.print(f"  unit of {ch}: {how}")
     for c in result.checks:
         if c.status == OK and c.metrics.reason:
             console.print(f"  [yellow]{c.name}[/]: {c.metrics.reason}")
