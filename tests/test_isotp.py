@@ -225,8 +225,8 @@ def test_ev6_mf4_and_candump_decode_identically():
     assert sorted(a.signals) == sorted(b.signals)
     for k in a.signals:
         np.testing.assert_array_equal(a.signals[k].v, b.signals[k].v)
-        # candump stamps are rounded to 1 us; the MF4 keeps the logger's 10 us ticks
-        np.testing.assert_allclose(a.signals[k].t + a.start_time, b.signals[k].t + b.start_time, rtol=0, atol=1e-5)
+        # absolute times: the same stamps in both copies (rtol=0: a relative tolerance at POSIX times is ~100 s)
+        np.testing.assert_allclose(a.signals[k].t + a.start_time, b.signals[k].t + b.start_time, rtol=0, atol=0)
     assert a.extra["isotp"] == b.extra["isotp"]
     pair = a.extra["isotp"]["can0:0x7E4->0x7EC"]
     assert pair["responses"] == 74 and pair["broken"] == 0
@@ -349,3 +349,25 @@ def test_obd2_pci_first_layout_and_declared_payload_layout_decode_the_real_log_i
     for k, s in b.signals.items():
         np.testing.assert_array_equal(s.v, a.signals[k].v)
         np.testing.assert_array_equal(s.t, a.signals[k].t)
+
+
+def test_inspect_shows_responses_broken_responses_and_dids_per_pair(tmp_path):
+    from hevval.inspect import inspect_log
+
+    rep = inspect_log(EV6_LOG, dbc=EV6_DBC)
+    (p,) = rep.isotp
+    assert (p.label, p.responses, p.broken) == ("can0:0x7E4->0x7EC", 74, 0)
+    assert p.dids == {"0x62 0x0101": 24, "0x62 0x0102": 26, "0x62 0x0105": 24}
+    # a log with a broken response: its reason is in the table
+    good = segment(bytes.fromhex("620101") + bytes(range(59)))
+    log = _candump(tmp_path / "gap.log", [(0.01 * i, 0x7EC, r) for i, r in enumerate(good + good[:3] + good[4:])])
+    res = CliRunner().invoke(app, ["inspect", str(log), "--dbc", str(EV6_DBC)])
+    assert res.exit_code == 0, res.output
+    row = next(ln for ln in res.stdout.splitlines() if "can0:0x7E4->0x7EC" in ln)
+    assert [c.strip() for c in row.split("│")[1:5]] == ["can0:0x7E4->0x7EC", "1", "1 (seq_gap 1)", "-"]  # the rest of the broken response is not stray
+    assert "0x62 0x0101 (1)" in row
+    res = CliRunner().invoke(app, ["inspect", str(EV6_LOG), "--mapping", str(EV6 / "ev6.toml")])
+    row = next(ln for ln in res.stdout.splitlines() if "battery.soc" in ln)
+    cells = [c.strip() for c in row.split("│")[1:8]]
+    assert cells[:6] == ["battery.soc", "BMS_UDS_Response_7EC.SOC_BMS", "%", "% -> 1 (source)", "24", "0.18"]
+    assert float(cells[6]) == pytest.approx(15.011, abs=1e-3)  # the one long gap between polls [s]

@@ -258,7 +258,9 @@ def pairs_for(dbcs, declared=()) -> dict[tuple[int, bool], tuple[int | None, int
     out: dict[tuple[int, bool], tuple[int | None, int]] = {}
 
     def limit(rid, ext):
-        m = dbcs.by_id.get((rid, ext))
+        from hevval.ingest.candecode import _resolve
+
+        m = _resolve(dbcs, rid, ext)  # by ID, or by PGN for a J1939 DBC (0x18DAF1xx responses)
         return int(m.length) if m is not None else MAX_12BIT
 
     for (rid, ext), m in dbcs.by_id.items():
