@@ -48,11 +48,10 @@ def frames_of(rows: list[bytes], t0: float = 0.0, dt: float = 0.001) -> tuple[np
 
 
 def run(rows: list[bytes], maxlen: int = 4095):
-    t, data, length = frames_of(rows)
-    first, payload, plen, counts = isotp.reassemble(t, np.zeros(len(rows), np.int64), data, length,
-                                                    np.array([maxlen]))
-    got = [bytes(payload[i, :plen[i]]) for i in range(plen.size)]
-    return first, got, dict(zip(isotp.COUNTERS, counts[0].tolist()))
+    _, data, length = frames_of(rows)
+    r = isotp.reassemble(np.zeros(len(rows), np.int64), data, length, np.array([maxlen]))
+    got = [r.payload(i) for i in range(r.first.size)]
+    return r.first, got, dict(zip(isotp.COUNTERS, r.counts[0].tolist()))
 
 
 # ----------------------------------------------------------------------------- frame types

@@ -546,17 +546,15 @@ def decode(frames: Frames, dbcs: DbcSet, source_addresses: Iterable[int] | None 
             filtered += sub.filtered
     pair_stats = []
     if diag:
-        virtual, pair_stats = _reassemble_isotp(frames, diag, isotp)
+        virtual, pair_stats = _reassemble_isotp(frames, diag, isotp, dbcs)
         if len(virtual):
             sub = decode(virtual, dbcs, None, wanted, transport=False, truncated=True)
             results.update(sub.messages)
-            for lab, k in sub.unknown_ids.items():
-                unknown[f"{lab} (ISO-TP)"] = k
     return DecodeResult(messages=results, unknown_ids=unknown, filtered=filtered,
                         transport=tp_stats, n_frames=len(frames), isotp=pair_stats)
 
 
-def _reassemble_isotp(frames: Frames, diag, pairs) -> tuple[Frames, list]:
+def _reassemble_isotp(frames: Frames, diag, pairs, dbcs: DbcSet) -> tuple[Frames, list]:
     """Virtual frames (one per complete response, at its first frame's time)
     and per-stream statistics, from the frames of the ISO-TP response IDs."""
     from hevval.ingest import isotp
@@ -570,20 +568,22 @@ def _reassemble_isotp(frames: Frames, diag, pairs) -> tuple[Frames, list]:
     streams, stream = np.unique(code, return_inverse=True)
     nb = max(len(frames.buses), 1)
     maxlen = np.array([pairs[keys[c // nb]][1] for c in streams.tolist()], dtype=np.int64)
-    first, payload, plen, counts = isotp.reassemble(frames.t[idx], stream, frames.data[idx],
-                                                    frames.length[idx], maxlen)
-    rows = idx[first]
+    resp = isotp.reassemble(stream, frames.data[idx], frames.length[idx], maxlen)
+    vstream = stream[resp.first]
+    # virtual frames only where a DBC message can decode them (else only counted)
+    known = np.array([_resolve(dbcs, *keys[c // nb]) is not None for c in streams.tolist()], dtype=bool)
+    sel = np.flatnonzero(known[vstream]) if vstream.size else np.zeros(0, np.int64)
+    rows = idx[resp.first[sel]]
     virtual = Frames(frames.t[rows], frames.id[rows], frames.ext[rows], frames.bus[rows],
-                     plen, payload, list(frames.buses))
-    vstream = stream[first]
-    svc = isotp.service_codes(payload, plen)
+                     resp.length[sel], resp.matrix(sel), list(frames.buses))
+    svc = isotp.service_codes(resp)
     stats = []
     for j, c in enumerate(streams.tolist()):
         (rid, ext), bus = keys[c // nb], frames.buses[c % nb] if frames.buses else "can0"
         u, k = np.unique(svc[vstream == j], return_counts=True)
         dids = {isotp.service_label(int(a)): int(b) for a, b in zip(u.tolist(), k.tolist())}
         stats.append(isotp.PairStats(bus, pairs[(rid, ext)][0], rid, ext,
-                                     dict(zip(isotp.COUNTERS, counts[j].tolist())), dict(sorted(dids.items()))))
+                                     dict(zip(isotp.COUNTERS, resp.counts[j].tolist())), dict(sorted(dids.items()))))
     return virtual, stats
 
 

@@ -78,26 +78,26 @@ class PairStats:
 
 
 @_njit
-def _kernel(stream, data, length, maxlen, out, out_row, out_len, out_at, counts):
+def _kernel(stream, data, length, maxlen, scratch, flat, out_row, out_len, out_off, counts):
     """Reassemble the frames (time order) of all streams.
 
     stream[i] : stream index of frame i; data/length : its bytes;
-    maxlen[s] : most bytes a response of stream s may announce (its width in
-    ``out``).  Fills out (the bytes, rows in order of first frames) and
-    out_row/out_len/out_at (per complete response, in order of completion:
-    its first frame, length and row of ``out``) and counts[s, k] (see COUNTERS); returns the number
-    of complete responses.
+    maxlen[s] : most bytes a response of stream s may announce; scratch[s] :
+    the response in progress on stream s.  A completed response is appended
+    to ``flat`` (never longer than all frame bytes: every byte comes from one
+    frame) and out_row/out_len/out_off get its first frame, length and offset
+    in ``flat``, in order of completion; counts[s, k] see COUNTERS.  Returns
+    the number of complete responses.
     """
     ns = maxlen.size
-    cur = np.full(ns, -1, np.int64)  # row in `out` of the response in progress, -1: none
-    need = np.zeros(ns, np.int64)  # announced length of it
+    busy = np.zeros(ns, np.bool_)  # a response in progress
+    need = np.zeros(ns, np.int64)  # its announced length
     have = np.zeros(ns, np.int64)  # bytes received so far
     sn = np.zeros(ns, np.int64)  # next expected sequence number
     first = np.zeros(ns, np.int64)  # frame index of its first frame
     discard = np.zeros(ns, np.bool_)  # dropping the CFs of a broken response
     nout = 0
-    nrow = 0  # rows of `out` used (including ones being filled)
-    free_row = np.full(ns, -1, np.int64)  # a row left by a broken response, reused
+    fill = 0
     for i in range(stream.size):
         s = stream[i]
         n = length[i]
@@ -109,27 +109,24 @@ def _kernel(stream, data, length, maxlen, out, out_row, out_len, out_at, counts)
             counts[s, 6] += 1
             continue
         if pci == 2:
-            if cur[s] < 0:
+            if not busy[s]:
                 if not discard[s]:
                     counts[s, 5] += 1
                 continue
             if (data[i, 0] & 0xF) != sn[s]:
                 counts[s, 1] += 1  # lost or out-of-order frame: the whole response is unusable
-                free_row[s] = cur[s]
-                cur[s] = -1
+                busy[s] = False
                 discard[s] = True
                 continue
             take = min(n - 1, need[s] - have[s])
-            r = cur[s]
             for k in range(take):
-                out[r, have[s] + k] = data[i, 1 + k]
+                scratch[s, have[s] + k] = data[i, 1 + k]
             have[s] += take
             sn[s] = (sn[s] + 1) & 0xF
         elif pci == 0 or pci == 1:
-            if cur[s] >= 0:
+            if busy[s]:
                 counts[s, 2] += 1  # the previous response never completed
-                free_row[s] = cur[s]
-                cur[s] = -1
+                busy[s] = False
             discard[s] = False
             if pci == 0:
                 dl = np.int64(data[i, 0] & 0xF)
@@ -154,68 +151,97 @@ def _kernel(stream, data, length, maxlen, out, out_row, out_len, out_at, counts)
                 counts[s, 4] += 1
                 discard[s] = True
                 continue
-            r = free_row[s]
-            if r >= 0:
-                free_row[s] = -1
-                out[r, :] = 0
-            else:
-                r = nrow
-                nrow += 1
             take = min(n - off, dl)
             for k in range(take):
-                out[r, k] = data[i, off + k]
-            cur[s], need[s], have[s], sn[s], first[s] = r, dl, take, 1, i
+                scratch[s, k] = data[i, off + k]
+            busy[s], need[s], have[s], sn[s], first[s] = True, dl, take, 1, i
         else:
             counts[s, 7] += 1
             continue
-        if cur[s] >= 0 and have[s] >= need[s]:
+        if busy[s] and have[s] >= need[s]:
+            for k in range(need[s]):
+                flat[fill + k] = scratch[s, k]
             out_row[nout] = first[s]
             out_len[nout] = need[s]
-            out_at[nout] = cur[s]
+            out_off[nout] = fill
+            fill += need[s]
             nout += 1
             counts[s, 0] += 1
-            cur[s] = -1
+            busy[s] = False
     for s in range(ns):
-        if cur[s] >= 0:
+        if busy[s]:
             counts[s, 3] += 1
     return nout
 
 
-def reassemble(t, stream, data, length, maxlen):
-    """Reassemble responses; pure function over arrays.
+@_njit
+def _fill(flat, off, plen, mat):
+    for r in range(off.size):
+        for k in range(min(plen[r], mat.shape[1])):
+            mat[r, k] = flat[off[r] + k]
+
+
+@dataclass
+class Responses:
+    """Complete responses, in order of their first frames (see :func:`reassemble`)."""
+
+    first: np.ndarray  # int64 (m,): index of each response's first frame (its time stamp)
+    length: np.ndarray  # int64 (m,): payload length [bytes]
+    offset: np.ndarray  # int64 (m,): start of each payload in ``flat``
+    flat: np.ndarray  # uint8: the payloads, service byte first, one after the other
+    counts: np.ndarray  # int64 (k, len(COUNTERS)) per stream
+
+    def payload(self, r: int) -> bytes:
+        return bytes(self.flat[self.offset[r]:self.offset[r] + self.length[r]])
+
+    def matrix(self, rows: np.ndarray | None = None, width: int | None = None) -> np.ndarray:
+        """The payloads of ``rows`` (default all) as a zero-padded (m, width) matrix."""
+        rows = np.arange(self.first.size) if rows is None else rows
+        if width is None:
+            width = int(self.length[rows].max()) if rows.size else 0
+        mat = np.zeros((rows.size, width), dtype=np.uint8)
+        _fill(self.flat, self.offset[rows], self.length[rows], mat)
+        return mat
+
+
+def reassemble(stream, data, length, maxlen) -> Responses:
+    """Reassemble the responses of ISO-TP streams.
 
     Parameters
     ----------
-    t : float64 (n,)  frame times [s], in time order
-    stream : int64 (n,)  stream index 0..k-1 of each frame ((bus, response ID) pairs)
+    stream : int64 (n,)  stream index 0..k-1 of each frame (a (bus, response ID) pair), in time order
     data : uint8 (n, w), length : (n,)  frame bytes and byte counts
-    maxlen : int64 (k,)  most bytes a response of each stream may announce
-
-    Returns
-    -------
-    first : int64 (m,)  index of each complete response's first frame (its time stamp)
-    payload : uint8 (m, W)  reassembled bytes (service byte first), zero padded
-    plen : int64 (m,)  payload lengths [bytes]
-    counts : int64 (k, len(COUNTERS))
+    maxlen : int64 (k,)  most bytes a response of each stream may announce [bytes]
     """
     stream = np.ascontiguousarray(stream, dtype=np.int64)
     maxlen = np.ascontiguousarray(maxlen, dtype=np.int64)
     data = np.ascontiguousarray(data, dtype=np.uint8)
     length = np.ascontiguousarray(length, dtype=np.int64)
-    counts = np.zeros((maxlen.size, len(COUNTERS)), dtype=np.int64)
-    pci = data[:, 0] >> 4 if data.shape[1] else np.zeros(len(stream), np.uint8)
-    starts = int(np.count_nonzero(pci <= 1))
-    width = int(maxlen.max()) if maxlen.size else 0
-    out = np.zeros((starts, width), dtype=np.uint8)
-    first = np.zeros(starts, dtype=np.int64)
-    plen = np.zeros(starts, dtype=np.int64)
-    at = np.zeros(starts, dtype=np.int64)
-    if data.shape[1] < 6:  # every window the kernel reads exists
+    if data.shape[1] < 6:  # every byte the kernel reads exists
         data = np.concatenate([data, np.zeros((data.shape[0], 6 - data.shape[1]), np.uint8)], axis=1)
-    m = _kernel(stream, data, length, maxlen, out, first, plen, at, counts)
+    length = np.minimum(length, data.shape[1])
+    counts = np.zeros((maxlen.size, len(COUNTERS)), dtype=np.int64)
+    starts = int(np.count_nonzero(data[:, 0] >> 4 <= 1))
+    scratch = np.zeros((maxlen.size, int(maxlen.max()) if maxlen.size else 0), dtype=np.uint8)
+    flat = np.zeros(int(length.sum()), dtype=np.uint8)
+    first, plen, off = (np.zeros(starts, dtype=np.int64) for _ in range(3))
+    m = _kernel(stream, data, length, maxlen, scratch, flat, first, plen, off, counts)
     # completion order is not start order across interleaved streams: sort by first frame
     o = np.argsort(first[:m], kind="stable")
-    return first[o], out[at[o]], plen[o], counts
+    return Responses(first[o], plen[o], off[o], flat, counts)
+
+
+def service_codes(resp: Responses) -> np.ndarray:
+    """Per response ``service << 16 | identifier``: the DID of a UDS 0x62
+    response, the PID of OBD2 0x41/0x49, the rejected service of a negative
+    response 0x7F; bit 24 set when the service carries no identifier."""
+    p = resp.matrix(width=3).astype(np.int64)
+    plen = resp.length
+    svc = p[:, 0]
+    did = np.where((svc == 0x62) & (plen >= 3), p[:, 1] << 8 | p[:, 2], -1)
+    pid = np.where(np.isin(svc, (0x41, 0x49, 0x7F)) & (plen >= 2), p[:, 1], -1)
+    ident = np.where(did >= 0, did, pid)
+    return np.where(ident >= 0, svc << 16 | ident, (svc << 16) | (1 << 24))
 
 
 # ----------------------------------------------------------------------------- pairs
@@ -276,22 +302,6 @@ def pairs_for(dbcs, declared=()) -> dict[tuple[int, bool], tuple[int | None, int
         if key not in out and m is not None and int(m.length) > 8:
             out[key] = (req, int(m.length))
     return out
-
-
-def service_codes(payload: np.ndarray, plen: np.ndarray) -> np.ndarray:
-    """Per response ``service << 16 | identifier``: the DID of a UDS 0x62
-    response, the PID of OBD2 0x41/0x49, the rejected service of a negative
-    response 0x7F; bit 24 set when the service carries no identifier."""
-    if payload.shape[0] == 0:
-        return np.zeros(0, dtype=np.int64)
-    p = np.zeros((payload.shape[0], 3), dtype=np.int64)
-    w = min(3, payload.shape[1])
-    p[:, :w] = payload[:, :w]
-    svc = p[:, 0]
-    did = np.where((svc == 0x62) & (plen >= 3), p[:, 1] << 8 | p[:, 2], -1)
-    pid = np.where(np.isin(svc, (0x41, 0x49, 0x7F)) & (plen >= 2), p[:, 1], -1)
-    ident = np.where(did >= 0, did, pid)
-    return np.where(ident >= 0, svc << 16 | ident, (svc << 16) | (1 << 24))
 
 
 def service_label(code: int) -> str:
