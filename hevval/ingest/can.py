@@ -32,7 +32,9 @@ Values are in the DBC's units; the mapping converts them to SI
 multiplexer signals are ``discrete``: they hold their value when resampled.
 ``RawLog.extra`` carries ``decode_errors`` (message -> failed frames),
 ``decode_error_reasons``, ``unknown_ids`` (ID -> frames with no DBC entry),
-``units`` (source name -> DBC unit) and ``messages`` (frames per message).
+``units`` (source name -> DBC unit), ``messages`` (frames per message),
+``isotp`` (per pair: counts and DIDs seen) and ``warnings`` (one line per
+pair with broken responses).
 """
 
 from __future__ import annotations

@@ -25,6 +25,12 @@ Conventions
   source address; PDU1 groups ignore the destination address.  An optional
   source-address filter keeps only the listed senders.  Broadcast multi-packet
   messages (TP.CM BAM + TP.DT) are reassembled into virtual frames first.
+* ISO-TP diagnostic responses (UDS, OBD2) of the given response IDs are
+  reassembled into virtual frames at the response ID, one per response,
+  stamped at its first frame (:mod:`hevval.ingest.isotp`), and decoded with
+  the DBC message there from the service byte on; a payload shorter than the
+  message gives the signals that fit.
+* A message name defined at several IDs is named ``Name@0xID`` per message.
 """
 
 from __future__ import annotations
