@@ -135,6 +135,22 @@ def test_split_reassemble_and_one_lost_frame_drops_exactly_one_response(payloads
         assert got == payloads[:k] + payloads[k + 1:] and c["seq_gap"] == 1
 
 
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(st.lists(st.tuples(st.integers(0, 2), st.binary(min_size=0, max_size=64)), max_size=60),
+       st.lists(st.integers(0, 300), min_size=3, max_size=3))
+def test_garbage_frames_never_overrun(frames, maxlen):
+    """Random bytes on three streams: every response fits its stream's limit and
+    was announced by a first frame; nothing is read or written out of bounds."""
+    rows = [d for _, d in frames]
+    _, data, length = frames_of(rows)
+    stream = np.array([k for k, _ in frames], dtype=np.int64)
+    r = isotp.reassemble(stream, data, length, np.array(maxlen))
+    assert r.first.size <= sum(1 for d in rows if d and d[0] >> 4 <= 1)
+    for i, f in enumerate(r.first.tolist()):
+        assert rows[f][0] >> 4 in (0, 1) and r.length[i] <= maxlen[stream[f]]
+    assert r.offset.size == 0 or (r.offset + r.length).max() <= r.flat.size
+
+
 # ----------------------------------------------------------------------------- DBC-described payloads
 NESTED_DBC = """VERSION ""
 NS_ :
@@ -370,3 +386,14 @@ def test_inspect_shows_responses_broken_responses_and_dids_per_pair(tmp_path):
     cells = [c.strip() for c in row.split("│")[1:8]]
     assert cells[:6] == ["battery.soc", "BMS_UDS_Response_7EC.SOC_BMS", "%", "% -> 1 (source)", "24", "0.18"]
     assert float(cells[6]) == pytest.approx(15.011, abs=1e-3)  # the one long gap between polls [s]
+
+
+@pytest.mark.parametrize("section, msg", [
+    ('[can.isotp]\npairs = [0x7E4, 0x7EC]\n', r"isotp pairs must be a list of \[request ID, response ID\]"),
+    ('[can.isotp]\npair = [[0x7E4, 0x7EC]]\n', "isotp must be a table with the one key 'pairs'"),
+])
+def test_bad_isotp_section_is_one_line_naming_the_mapping(tmp_path, section, msg):
+    m = tmp_path / "m.toml"
+    m.write_text(section)
+    with pytest.raises(ingest.HevvalInputError, match=rf"m.toml: \[can\] {msg}"):
+        ingest.read_raw(EV6_LOG, mapping=m, dbc=EV6_DBC)
