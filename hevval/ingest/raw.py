@@ -65,11 +65,11 @@ def long_table(signals: dict[str, Signal]):
     import numpy as np
 
     names = list(signals)
-    t = np.concatenate([signals[n].t for n in names]) if names else np.zeros(0)
-    v = np.concatenate([signals[n].v for n in names]) if names else np.zeros(0)
-    code = np.concatenate([np.full(signals[n].t.size, i) for i, n in enumerate(names)]) if names else np.zeros(0, int)
+    t = np.concatenate([np.asarray(signals[n].t, float) for n in names] + [np.zeros(0)])
+    v = np.concatenate([np.asarray(signals[n].v, float) for n in names] + [np.zeros(0)])
+    code = np.concatenate([np.full(signals[n].t.size, i) for i, n in enumerate(names)] + [np.zeros(0, int)])
     o = np.lexsort((code, t))
-    return t[o], np.array(names, dtype=object)[code[o]] if names else np.zeros(0, object), v[o]
+    return t[o], np.array(names + [""], dtype=object)[code[o]], v[o]
 
 
 def write_long(signals: dict[str, Signal], start_time: float | None, path) -> int:
