@@ -18,12 +18,23 @@ The mapping's ``[can]`` section::
     j1939 = true                          # PGN matching for every extended-ID message
     j1939_source_address = 0x00           # or a list: keep J1939 frames from these senders only
 
+    [can.isotp]
+    pairs = [[0x7E4, 0x7EC]]              # ISO-TP request/response IDs to reassemble
+
+Diagnostic responses (UDS 0x22, OBD2 modes 01/09) that span several frames
+are reassembled (:mod:`hevval.ingest.isotp`) for the pairs the DBC marks, the
+mapping declares, and the default 0x7E0..0x7E7 -> 0x7E8..0x7EF where the DBC
+message at the response ID is longer than 8 bytes; the DBC message at the
+response ID then describes the payload from the service byte on.
+
 Values are in the DBC's units; the mapping converts them to SI
 (``unit = "rpm"`` etc.).  Signals with a value table (gears, states) and
 multiplexer signals are ``discrete``: they hold their value when resampled.
 ``RawLog.extra`` carries ``decode_errors`` (message -> failed frames),
 ``decode_error_reasons``, ``unknown_ids`` (ID -> frames with no DBC entry),
-``units`` (source name -> DBC unit) and ``messages`` (frames per message).
+``units`` (source name -> DBC unit), ``messages`` (frames per message),
+``isotp`` (per pair: counts and DIDs seen) and ``warnings`` (one line per
+pair with broken responses).
 """
 
 from __future__ import annotations
@@ -41,7 +52,7 @@ from hevval.ingest.mapping import Mapping
 from hevval.ingest.raw import RawLog
 from hevval.run import Signal
 
-CAN_KEYS = {"dbc", "buses", "j1939", "j1939_source_address"}
+CAN_KEYS = {"dbc", "buses", "j1939", "j1939_source_address", "isotp"}
 
 
 @dataclass(frozen=True)
@@ -52,6 +63,7 @@ class CanOptions:
     buses: dict | None = None  # logged bus label -> name used in source names
     j1939: bool = False
     source_addresses: tuple[int, ...] | None = None
+    isotp_pairs: tuple[tuple[int, int], ...] = ()  # [can.isotp] pairs: (request ID, response ID)
 
 
 def can_options(mapping: Mapping | None) -> CanOptions:
@@ -90,7 +102,20 @@ def can_options(mapping: Mapping | None) -> CanOptions:
         if not isinstance(sa, list) or not all(isinstance(a, int) and 0 <= a <= 255 for a in sa):
             raise bad("j1939_source_address must be an address 0..255 or a list of them")
         sa = tuple(sa)
-    return CanOptions(dbc=dbc, buses=buses, j1939=j1939, source_addresses=sa)
+    return CanOptions(dbc=dbc, buses=buses, j1939=j1939, source_addresses=sa, isotp_pairs=_isotp_pairs(sec, bad))
+
+
+def _isotp_pairs(sec: dict, bad) -> tuple[tuple[int, int], ...]:
+    tp = sec.get("isotp", {})
+    if not isinstance(tp, dict) or set(tp) - {"pairs"}:
+        raise bad("isotp must be a table with the one key 'pairs', e.g. [can.isotp] pairs = [[0x7E4, 0x7EC]]")
+    pairs = tp.get("pairs", [])
+    ok = isinstance(pairs, list) and all(
+        isinstance(p, list) and len(p) == 2 and all(isinstance(i, int) and 0 <= i < 1 << 29 for i in p)
+        for p in pairs)
+    if not ok:
+        raise bad("isotp pairs must be a list of [request ID, response ID], e.g. [[0x7E4, 0x7EC]]")
+    return tuple((int(a), int(b)) for a, b in pairs)
 
 
 def dbc_paths(path, dbc, opts: CanOptions) -> list[str]:
@@ -117,8 +142,9 @@ def split_source(source: str) -> tuple[str | None, str, str]:
 
 
 def check_mapping(mapping: Mapping | None, dbcs: DbcSet) -> set[tuple[str, str]] | None:
-    """The (message, signal) pairs the mapping needs; every one must be in the DBC."""
-    if mapping is None:
+    """The (message, signal) pairs the mapping needs; every one must be in the DBC.
+    None (decode everything) without a mapping or when it maps no channel."""
+    if mapping is None or not mapping.channels:
         return None
     wanted = set()
     for c in mapping.channels:
@@ -126,16 +152,34 @@ def check_mapping(mapping: Mapping | None, dbcs: DbcSet) -> set[tuple[str, str]]
         if not msg:
             raise HevvalInputError(mapping.path, f"channel '{c.channel}': source '{c.source}' is not a "
                                                  "CAN signal name ('Message.Signal' or 'bus:Message.Signal')")
-        m = dbcs.message(msg)
-        if m is None:
-            raise HevvalInputError(mapping.path, f"channel '{c.channel}': DBC {dbcs.label} has no message "
-                                                 f"'{msg}' (for source '{c.source}')")
-        names = [s.name for s in m.signals]
-        if sig not in names:
-            raise HevvalInputError(mapping.path, f"channel '{c.channel}': message '{msg}' in DBC {dbcs.label} "
-                                                 f"has no signal '{sig}' (it has: {', '.join(names[:12])})")
-        wanted.add((msg, sig))
+        msg = dbcs.canonical(msg)
+        for name in dbcs.aliases.get(msg, [msg]):  # a name at several IDs: whichever occurs
+            m = dbcs.message(name)
+            if m is None:
+                raise HevvalInputError(mapping.path, f"channel '{c.channel}': DBC {dbcs.label} has no message "
+                                                     f"'{msg}' (for source '{c.source}')")
+            names = [s.name for s in m.signals]
+            if sig not in names:
+                raise HevvalInputError(mapping.path, f"channel '{c.channel}': message '{name}' in DBC "
+                                                     f"{dbcs.label} has no signal '{sig}' (it has: "
+                                                     f"{', '.join(names[:12])})")
+            wanted.add((name, sig))
     return wanted
+
+
+def _one_of_aliases(path, where: str, msg: str, sig: str, dbcs: DbcSet, buses_of: dict) -> str:
+    """The ``Name@0xID`` message meant by a plain ``Name`` defined at several IDs: the one
+    that occurs in the log; several occurring is an error naming them."""
+    names = dbcs.aliases[msg]
+    seen = [n for n in names if n in buses_of]
+    if len(seen) > 1:
+        ids = ", ".join(n.partition("@")[2] for n in seen)
+        raise HevvalInputError(path, f"{where}: message '{msg}' is defined at several IDs and {ids} all occur "
+                                     f"in the log; name one in the mapping, e.g. '{seen[0]}.{sig}'")
+    if not seen:
+        ids = ", ".join(n.partition("@")[2] for n in names)
+        raise HevvalInputError(path, f"{where}: no frame of message '{msg}' (IDs {ids}) in the log")
+    return seen[0]
 
 
 def rename_buses(frames: Frames, buses: dict | None) -> tuple[Frames, int]:
@@ -173,11 +217,15 @@ def decode_log(path, frames: Frames, mapping: Mapping | None, dbc, info: dict | 
     frames, dropped = rename_buses(frames, opts.buses)
     if len(frames) == 0:
         raise HevvalInputError(path, "no CAN data frames in the log")
-    result = candecode.decode(frames, dbcs, opts.source_addresses, wanted)
+    from hevval.ingest import isotp
+
+    pairs = isotp.pairs_for(dbcs, opts.isotp_pairs)
+    result = candecode.decode(frames, dbcs, opts.source_addresses, wanted, isotp=pairs)
     if not result.messages:
         common = sorted(result.unknown_ids.items(), key=lambda kv: -kv[1])[:5]
         ids = ", ".join(f"{k} ({v})" for k, v in common)
         extra = f"; {result.filtered} J1939 frames from other source addresses" if result.filtered else ""
+        extra += "".join(f"; ISO-TP {p.label}: {_pair_summary(p)}" for p in result.isotp)
         raise HevvalInputError(path, f"no frame decodable with {dbcs.label}: none of {len(frames)} frames "
                                      f"has an ID in the DBC (most common: {ids}){extra}")
     if all(r.decoded == 0 for r in result.messages.values()):
@@ -198,12 +246,28 @@ def decode_log(path, frames: Frames, mapping: Mapping | None, dbc, info: dict | 
         facts["filtered_source_address"] = result.filtered
     if result.transport:
         facts["j1939_transport"] = result.transport
+    if result.isotp:
+        facts["isotp"] = {p.label: {**p.counts, "broken": p.broken, "dids": p.dids} for p in result.isotp}
+        warn = [f"ISO-TP {p.label}: {_pair_summary(p)}" for p in result.isotp
+                if p.broken or p.counts["stray_cf"] or p.counts["invalid"]]
+        if warn:
+            facts["warnings"] = warn
     if dropped:
         facts["ignored_bus_frames"] = dropped
     for k, v in (info or {}).items():
         if v:
             facts[k] = v
     return result, dbcs, facts
+
+
+def _pair_summary(p) -> str:
+    """``74 responses, 2 broken (seq_gap 2), 3 stray_cf, 10 flow_control`` (counts that are not 0)."""
+    from hevval.ingest.isotp import BROKEN
+
+    broken = ", ".join(f"{k} {p.counts[k]}" for k in BROKEN if p.counts[k])
+    out = [f"{p.responses} responses", f"{p.broken} broken" + (f" ({broken})" if broken else "")]
+    out += [f"{p.counts[k]} {k}" for k in ("stray_cf", "flow_control", "invalid") if p.counts[k]]
+    return ", ".join(out)
 
 
 def signals_from_result(path, result: DecodeResult, mapping: Mapping | None, dbcs: DbcSet
@@ -227,6 +291,9 @@ def signals_from_result(path, result: DecodeResult, mapping: Mapping | None, dbc
     for c in mapping.channels:
         bus, msg, sig = split_source(c.source)
         where = f"channel '{c.channel}': source '{c.source}'"
+        msg = dbcs.canonical(msg)
+        if msg in dbcs.aliases:
+            msg = _one_of_aliases(path, where, msg, sig, dbcs, buses_of)
         if bus is not None:
             r = result.messages.get((bus, msg))
             if r is None:
@@ -248,6 +315,9 @@ def signals_from_result(path, result: DecodeResult, mapping: Mapping | None, dbc
                 raise HevvalInputError(path, f"{where}: message '{msg}' is logged on buses {', '.join(seen)}; "
                                              f"name one, e.g. '{seen[0]}:{msg}.{sig}'")
             results = [result.messages[(seen[0], msg)]]
+            s = results[0].signals[sig]
+            signals[c.source] = Signal(s.t, s.v, "discrete" if s.discrete else None)
+            units[c.source] = s.unit
         r = results[0]
         if r.decoded == 0:
             why = ", ".join(f"{k} x{v}" for k, v in r.errors.items())

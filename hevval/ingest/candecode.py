@@ -25,6 +25,12 @@ Conventions
   source address; PDU1 groups ignore the destination address.  An optional
   source-address filter keeps only the listed senders.  Broadcast multi-packet
   messages (TP.CM BAM + TP.DT) are reassembled into virtual frames first.
+* ISO-TP diagnostic responses (UDS, OBD2) of the given response IDs are
+  reassembled into virtual frames at the response ID, one per response,
+  stamped at its first frame (:mod:`hevval.ingest.isotp`), and decoded with
+  the DBC message there from the service byte on; a payload shorter than the
+  message gives the signals that fit.
+* A message name defined at several IDs is named ``Name@0xID`` per message.
 """
 
 from __future__ import annotations
@@ -149,16 +155,46 @@ class DbcSet:
     by_id: dict  # (frame_id, is_extended) -> Message (non-J1939 messages)
     by_pgn: dict  # pgn -> [Message, ...] (J1939 messages)
     origin: dict  # message name -> DBC path
+    #: a name defined at several IDs -> the names its messages carry here, ``Name@0xID``
+    aliases: dict = field(default_factory=dict)
 
     @property
     def label(self) -> str:
         return ", ".join(Path(p).name for p in self.paths)
 
+    def canonical(self, name: str) -> str:
+        """``Name@0x7e8`` spelled as :meth:`load_dbcs` names it (``Name@0x7E8``); others unchanged."""
+        base, at, ident = name.partition("@")
+        if not at:
+            return name
+        try:
+            fid = int(ident, 16)
+        except ValueError:
+            return name
+        return f"{base}@{id_label(fid, fid > 0x7FF)}"
+
     def message(self, name: str):
+        name = self.canonical(name)
         return next((m for m in self.messages if m.name == name), None)
 
     def is_j1939(self, msg) -> bool:
         return any(msg in ms for ms in self.by_pgn.values())
+
+
+class _quiet:
+    """Raise a logger's level to ERROR inside a ``with`` block."""
+
+    def __init__(self, name: str):
+        import logging
+
+        self.log = logging.getLogger(name)
+
+    def __enter__(self):
+        self.level = self.log.level
+        self.log.setLevel(40)
+
+    def __exit__(self, *exc):
+        self.log.setLevel(self.level)
 
 
 def load_dbcs(paths: str | os.PathLike | Iterable[str | os.PathLike], j1939: bool = False) -> DbcSet:
@@ -167,9 +203,11 @@ def load_dbcs(paths: str | os.PathLike | Iterable[str | os.PathLike], j1939: boo
     Parameters
     ----------
     paths : path or iterable of paths
-        DBC files; messages of all are merged.  The same message name or the
-        same frame identifier in two files is an error (decoded names would
-        collide).
+        DBC files; messages of all are merged.  The same frame identifier in
+        two files is an error.  A message name defined at several IDs (vendor
+        files do this for one module on two ID ranges) is accepted: each of
+        its messages is named ``Name@0xID`` and :attr:`DbcSet.aliases` lists
+        them under the plain name.
     j1939 : bool
         Treat every extended-ID message as J1939 (PGN matching) even when the
         DBC marks none (by ``VFrameFormat "J1939PG"`` per message or the
@@ -187,7 +225,9 @@ def load_dbcs(paths: str | os.PathLike | Iterable[str | os.PathLike], j1939: boo
         if not Path(p).is_file():
             raise HevvalInputError(p, "DBC file not found")
         try:
-            db = cantools.database.load_file(p, database_format="dbc", strict=False)
+            # cantools logs a warning for a name at two IDs: accepted here (see above), not worth a line
+            with _quiet("cantools"):
+                db = cantools.database.load_file(p, database_format="dbc", strict=False)
         except Exception as e:  # cantools raises parse errors of several libraries
             msg = " ".join(str(e).split()) or type(e).__name__
             raise HevvalInputError(p, f"not a readable DBC file: {msg}") from None
@@ -197,21 +237,30 @@ def load_dbcs(paths: str | os.PathLike | Iterable[str | os.PathLike], j1939: boo
         proto = attrs.get("ProtocolType")
         whole_j1939 = j1939 or (proto is not None and str(proto.value).upper() == "J1939")
         for m in db.messages:
-            if m.name in origin:
-                raise HevvalInputError(p, f"message '{m.name}' is also defined in {origin[m.name]}")
             key = (m.frame_id, bool(m.is_extended_frame))
             if m.is_extended_frame and (m.protocol == "j1939" or whole_j1939):
                 by_pgn.setdefault(int(j1939_pgn(m.frame_id)), []).append(m)
             else:
                 if key in by_id:
                     raise HevvalInputError(p, f"frame id {id_label(*key)} of '{m.name}' is also "
-                                              f"'{by_id[key].name}' in {origin[by_id[key].name]}")
+                                              f"defined as '{by_id[key].name}' in {origin[id(by_id[key])]}")
                 by_id[key] = m
-            origin[m.name] = p
+            origin[id(m)] = p
             messages.append(m)
     if not messages:
         raise HevvalInputError(paths[0], "DBC file defines no messages")
-    return DbcSet(paths, messages, by_id, by_pgn, origin)
+    aliases: dict[str, list[str]] = {}
+    count: dict[str, int] = {}
+    for m in messages:
+        count[m.name] = count.get(m.name, 0) + 1
+    by_obj, origin = origin, {}
+    for m in messages:
+        if count[m.name] > 1:
+            new = f"{m.name}@{id_label(m.frame_id, m.is_extended_frame)}"
+            aliases.setdefault(m.name, []).append(new)
+            m.name = new
+        origin[m.name] = by_obj[id(m)]
+    return DbcSet(paths, messages, by_id, by_pgn, origin, aliases)
 
 
 # ----------------------------------------------------------------------------- results
@@ -253,6 +302,7 @@ class DecodeResult:
     filtered: int = 0  # J1939 frames dropped by the source-address filter
     transport: dict = field(default_factory=dict)  # J1939 TP statistics
     n_frames: int = 0
+    isotp: list = field(default_factory=list)  # isotp.PairStats per (bus, response ID)
 
     @property
     def decode_errors(self) -> dict[str, int]:
@@ -427,7 +477,8 @@ def _resolve(dbcs: DbcSet, frame_id: int, ext: bool):
 
 
 def decode(frames: Frames, dbcs: DbcSet, source_addresses: Iterable[int] | None = None,
-           wanted: set[tuple[str, str]] | None = None, transport: bool = True) -> DecodeResult:
+           wanted: set[tuple[str, str]] | None = None, transport: bool = True,
+           isotp: dict | None = None, truncated: bool = False) -> DecodeResult:
     """Decode all frames with the DBC set.
 
     Parameters
@@ -443,6 +494,15 @@ def decode(frames: Frames, dbcs: DbcSet, source_addresses: Iterable[int] | None 
         messages, so error counts do not depend on it).
     transport : bool
         Reassemble J1939 TP.BAM messages (when the DBC has J1939 messages).
+    isotp : dict, optional
+        ISO-TP response streams, ``(response ID, extended) -> (request ID or
+        None, byte limit)`` (:func:`hevval.ingest.isotp.pairs_for`): their
+        frames are reassembled into virtual frames at the response ID, one per
+        response, stamped at its first frame, and decoded with the DBC message
+        there (:mod:`hevval.ingest.isotp`).
+    truncated : bool
+        Frames may be shorter than their DBC message; signals beyond a frame's
+        end are absent (used for the ISO-TP payloads).
     """
     frames = frames.sorted()
     sa_ok = None if source_addresses is None else np.array(sorted(set(int(a) for a in source_addresses)))
@@ -451,11 +511,15 @@ def decode(frames: Frames, dbcs: DbcSet, source_addresses: Iterable[int] | None 
     msg_of: dict[str, object] = {}
     unknown: dict[str, int] = {}
     tp_idx: list[np.ndarray] = []
+    diag: list[tuple[tuple[int, bool], np.ndarray]] = []
     filtered = 0
     j1939 = bool(dbcs.by_pgn)
     for k, key in enumerate(uniq.tolist()):
         fid, ext = key & 0xFFFFFFFF, bool(key >> 32)
         idx = order[bounds[k]:bounds[k + 1]]
+        if isotp and (fid, ext) in isotp:
+            diag.append(((fid, ext), idx))
+            continue
         if j1939 and ext and transport and int(j1939_pgn(fid)) in (PGN_TP_CM, PGN_TP_DT):
             tp_idx.append(idx)
             continue
@@ -472,7 +536,7 @@ def decode(frames: Frames, dbcs: DbcSet, source_addresses: Iterable[int] | None 
     results: dict[tuple[str, str], MessageResult] = {}
     for name, parts in per_msg.items():
         idx = np.sort(np.concatenate(parts)) if len(parts) > 1 else parts[0]
-        for r in _decode_message(frames, idx, msg_of[name], wanted):
+        for r in _decode_message(frames, idx, msg_of[name], wanted, truncated):
             results[(r.bus, r.name)] = r
 
     tp_stats: dict = {}
@@ -486,8 +550,47 @@ def decode(frames: Frames, dbcs: DbcSet, source_addresses: Iterable[int] | None 
             for lab, k in sub.unknown_ids.items():
                 unknown[f"{lab} (TP)"] = k
             filtered += sub.filtered
+    pair_stats = []
+    if diag:
+        virtual, pair_stats = _reassemble_isotp(frames, diag, isotp, dbcs)
+        if len(virtual):
+            sub = decode(virtual, dbcs, None, wanted, transport=False, truncated=True)
+            results.update(sub.messages)
     return DecodeResult(messages=results, unknown_ids=unknown, filtered=filtered,
-                        transport=tp_stats, n_frames=len(frames))
+                        transport=tp_stats, n_frames=len(frames), isotp=pair_stats)
+
+
+def _reassemble_isotp(frames: Frames, diag, pairs, dbcs: DbcSet) -> tuple[Frames, list]:
+    """Virtual frames (one per complete response, at its first frame's time)
+    and per-stream statistics, from the frames of the ISO-TP response IDs."""
+    from hevval.ingest import isotp
+
+    keys = [k for k, _ in diag]
+    idx = np.concatenate([i for _, i in diag])
+    code = np.concatenate([np.full(i.size, j, dtype=np.int64) for j, (_, i) in enumerate(diag)])
+    o = np.argsort(idx, kind="stable")  # back to time order across IDs
+    idx, code = idx[o], code[o]
+    code = code * max(len(frames.buses), 1) + frames.bus[idx]  # one stream per (ID, bus)
+    streams, stream = np.unique(code, return_inverse=True)
+    nb = max(len(frames.buses), 1)
+    maxlen = np.array([pairs[keys[c // nb]][1] for c in streams.tolist()], dtype=np.int64)
+    resp = isotp.reassemble(stream, frames.data[idx], frames.length[idx], maxlen)
+    vstream = stream[resp.first]
+    # virtual frames only where a DBC message can decode them (else only counted)
+    known = np.array([_resolve(dbcs, *keys[c // nb]) is not None for c in streams.tolist()], dtype=bool)
+    sel = np.flatnonzero(known[vstream]) if vstream.size else np.zeros(0, np.int64)
+    rows = idx[resp.first[sel]]
+    virtual = Frames(frames.t[rows], frames.id[rows], frames.ext[rows], frames.bus[rows],
+                     resp.length[sel], resp.matrix(sel), list(frames.buses))
+    svc = isotp.service_codes(resp)
+    stats = []
+    for j, c in enumerate(streams.tolist()):
+        (rid, ext), bus = keys[c // nb], frames.buses[c % nb] if frames.buses else "can0"
+        u, k = np.unique(svc[vstream == j], return_counts=True)
+        dids = {isotp.service_label(int(a)): int(b) for a, b in zip(u.tolist(), k.tolist())}
+        stats.append(isotp.PairStats(bus, pairs[(rid, ext)][0], rid, ext,
+                                     dict(zip(isotp.COUNTERS, resp.counts[j].tolist())), dict(sorted(dids.items()))))
+    return virtual, stats
 
 
 def _merge(a: MessageResult, b: MessageResult) -> MessageResult:
@@ -523,12 +626,20 @@ def _dedup(t: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
     return t[keep], v[keep], int(t.size - keep.sum())
 
 
-def _decode_message(frames: Frames, idx: np.ndarray, msg, wanted) -> list[MessageResult]:
-    """Decode the frames ``idx`` of one DBC message; one result per bus."""
+def _decode_message(frames: Frames, idx: np.ndarray, msg, wanted, truncated: bool = False) -> list[MessageResult]:
+    """Decode the frames ``idx`` of one DBC message; one result per bus.
+
+    ``truncated``: frames shorter than the DBC length are not errors; a signal
+    is present only where it ends within the frame (cantools'
+    ``allow_truncated=True``).  For reassembled ISO-TP payloads, whose length
+    is exact and differs by DID while the DBC length is the longest.
+    """
     need = int(msg.length)
     errors: dict[str, int] = {}
     lengths = frames.length[idx]
     short = lengths < need
+    if truncated:
+        short = np.zeros(idx.size, dtype=bool)
     if short.any():
         got = np.unique(lengths[short])
         errors[f"frame shorter than DBC length {need} (got {', '.join(map(str, got[:5].tolist()))})"] = int(short.sum())
@@ -564,11 +675,13 @@ def _decode_message(frames: Frames, idx: np.ndarray, msg, wanted) -> list[Messag
         if a is not None:
             return a
         if s.multiplexer_signal is None or not s.multiplexer_ids:
-            a = np.ones(m, dtype=bool)
+            a = np.ones(m, dtype=bool) if not truncated else frames.length[ok_idx] > _span(s)[1]
         else:
             mux = by_name[s.multiplexer_signal]
             muxval = value(mux).astype(np.int64)  # cantools compares int(scaled value)
             a = present(mux) & np.isin(muxval, list(s.multiplexer_ids))
+            if truncated:
+                a &= frames.length[ok_idx] > _span(s)[1]
         active[s.name] = a
         return a
 

@@ -22,6 +22,11 @@ from hevval.run import Run, Signal, iso_time
 def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, **_) -> RawLog:
     import pandas as pd
 
+    from hevval.ingest.raw import read_long_csv
+
+    long = read_long_csv(path)  # the t,channel,value table of `hevval ingest --raw`
+    if long is not None:
+        return long
     start_line = _start_time_line(path)
     try:
         df = pd.read_csv(path, skipinitialspace=True, skiprows=1 if start_line is not None else 0)
@@ -76,11 +81,14 @@ def _start_time_line(path) -> float | None:
         return None  # pandas reports what is wrong with the file
     if not first.startswith(START_PREFIX):
         return None
+    from hevval.ingest.raw import parse_start  # the one start-time syntax: POSIX seconds or ISO 8601
+
     text = first[len(START_PREFIX):].split()[0] if first[len(START_PREFIX):].split() else ""
     try:
-        value = float(text)
+        value = parse_start(text)
     except ValueError:
-        raise HevvalInputError(path, f"first line: start_time must be POSIX seconds, got {text!r}") from None
+        raise HevvalInputError(path, f"first line: start_time must be POSIX seconds or ISO 8601, "
+                                     f"got {text[:40]!r}") from None
     if not np.isfinite(value):
         raise HevvalInputError(path, f"first line: start_time must be finite, got {text!r}")
     return value

@@ -26,18 +26,30 @@ def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, **_) -> Ra
         table = pq.read_table(path)
     except Exception as e:  # pyarrow raises several types for a broken file
         raise HevvalInputError(path, f"not a readable Parquet file: {e}") from None
+    kv = table.schema.metadata or {}
+    if kv.get(b"hevval.layout") == b"long":  # the t,channel,value table of `hevval ingest --raw`
+        from hevval.ingest.raw import START_KEY, from_long, parse_start
+
+        start = kv.get(START_KEY.encode())
+        return from_long(table["t"].to_numpy(), table["channel"].to_numpy(zero_copy_only=False),
+                         table["value"].to_numpy(), None if start is None else parse_start(start.decode()),
+                         "parquet-long")
     time_col = (mapping.time_source if mapping else None) or "t"
     if time_col not in table.column_names:
         raise HevvalInputError(path, f"no time column '{time_col}'")
     t, start = _time(path, table, time_col, mapping)
-    signals = {}
+    signals, units = {}, {}
+    for field in table.schema:  # Arrow field metadata b"unit" (as other tools write it)
+        meta = field.metadata or {}
+        if b"unit" in meta:
+            units[field.name] = meta[b"unit"].decode("utf-8", "replace")
     for name in table.column_names:
         if name != time_col:
             try:
                 signals[name] = Signal(t, table[name].to_numpy().astype(float))
             except (TypeError, ValueError):
                 raise HevvalInputError(path, f"column '{name}' is not numeric") from None
-    return RawLog(signals=signals, start_time=start, format="parquet")
+    return RawLog(signals=signals, start_time=start, format="parquet", extra={"units": units} if units else {})
 
 
 START_KEY = b"hevval.start_time"
@@ -66,7 +78,9 @@ def _time(path, table, name: str, mapping: Mapping | None) -> tuple[np.ndarray, 
     start = None
     if START_KEY in meta:
         try:
-            start = float(meta[START_KEY])
+            from hevval.ingest.raw import parse_start
+
+            start = parse_start(meta[START_KEY].decode("utf-8", "replace"))
         except ValueError:
             raise HevvalInputError(path, f"metadata {START_KEY.decode()} is not a number: {meta[START_KEY]!r}") from None
     return t, start
