@@ -1,0 +1,111 @@
+"""Traditional ECMS, eq. (29): an exhaustive search over u = [gear, T_m] at every control step.
+
+For each gear g the vehicle speed admits (input-shaft speed w_g = i_g w_out at most the
+engine's maximum speed), the driver's demand, given as ``t_dem`` [N m] on the input shaft
+in the gear ``g_ref``, is carried to gear g at the same wheel torque,
+T_dem,g = t_dem i_ref E_ref / (i_g E_g) (E = gear efficiency; the final drive cancels),
+and every candidate is priced with the Hamiltonian
+
+    H = P_fuel(w_e, T_e) + mu P_batt(T_m),   P_batt = -V_oc eta_c(I) I  [W]
+
+where I is the battery current (10) that delivers the bus power P_el(T_m, w_g) + P_aux
+(motor map (6)-(7)) and eta_c(I) I the current that moves the SOC (11): the battery term
+g of (29) is the SOC change in power units.  Candidates:
+
+* EV: T_m = T_dem,g, clutch open, the engine idling (the paper's bus keeps it running),
+  P_fuel = P_idle (the same in every gear, so EV is compared fairly with HEV);
+* HEV: T_m on a grid of ``step`` N m (multiples of the step) within the motor's limits
+  (4) and the battery's power limits (the same battery-limited limits as WL-ECMS, from
+  :func:`hevval.sim.hcu.coordination.motor_torque_within_power`), plus the ends of the
+  admissible range, T_e = T_dem,g - T_m in [0, T_e,max(w_e)] (T_m = 0 is the engine-only
+  point); the engine needs w_g >= w_idle, or gear 1, where it launches slipping at idle.
+
+A gear other than ``g_ref`` is taken only when its best H is lower than the best H of
+``g_ref`` by more than ``gear_hyst`` |H_ref| (hysteresis against shift hunting).  The
+result feeds the same mode hysteresis, dwell and gearshift phases as WL-ECMS in the loop.
+"""
+
+from __future__ import annotations
+
+import math
+
+from hevval.sim._jit import kernel
+from hevval.sim.hcu.coordination import motor_torque_within_power
+from hevval.sim.plant import fuel_rate, interp1, motor_limits, motor_power
+
+
+@kernel
+def battery_power(p_el, p_aux, voc, r_d, r_c, eta_c):
+    """The SOC-moving battery power -V_oc eta_c(I) I [W] (+ discharging) for bus load ``p_el`` [W]."""
+    p_term = -(p_el + p_aux)
+    r = r_c if p_term > 0.0 else r_d
+    i = (-voc + math.sqrt(max(voc * voc + 4.0 * r * p_term, 0.0))) / (2.0 * r)
+    if i > 0.0:
+        i *= eta_c
+    return -voc * i
+
+
+@kernel
+def t_ecms_step(t_dem, g_ref, w_out, mu, voc, r_d, r_c, eta_c, p_dis, p_chg, p_aux, w_idle, w_emax, lhv,
+                step, gear_hyst, fl_x, fl_max, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp_x, mp_y, mp_z,
+                ratios, effs):
+    """Minimise (29) over gear x motor torque.  ``t_dem`` >= 0 [N m] on the input shaft in gear
+    ``g_ref`` (1-based), ``w_out`` [rad/s] the gearbox output speed, ``mu`` [-], battery ``voc`` [V],
+    ``r_d``/``r_c`` [ohm], power limits ``p_dis``/``p_chg`` [W] >= 0, ``step`` [N m].
+
+    Returns (gear, hev, t_m, h): the gear, True for HEV (False: EV), the motor torque [N m]
+    in that gear and the Hamiltonian [W].  If no gear can deliver the demand, the gear
+    ``g_ref`` with the largest torque (HEV, motor at its limit)."""
+    n = ratios.shape[0]
+    p_idle = fuel_rate(0.0, w_idle, fm_x, fm_y, fm_z) * lhv
+    e_ref = effs[g_ref - 1] if t_dem >= 0.0 else 1.0 / effs[g_ref - 1]
+    best_h, best_g, best_hev, best_tm = 1e300, -1, False, 0.0
+    ref_h, ref_hev, ref_tm = 1e300, False, 0.0
+    for g in range(1, n + 1):
+        w = ratios[g - 1] * w_out
+        if w > w_emax:
+            continue
+        e_g = effs[g - 1] if t_dem >= 0.0 else 1.0 / effs[g - 1]
+        td = t_dem * ratios[g_ref - 1] * e_ref / (ratios[g - 1] * e_g)
+        t_lo, t_hi = motor_limits(w, ml_x, ml_max, ml_min)
+        hi_b = motor_torque_within_power(t_hi, w, p_dis - p_aux, mp_x, mp_y, mp_z)
+        lo_b = motor_torque_within_power(t_lo, w, -p_chg - p_aux, mp_x, mp_y, mp_z)
+        g_h, g_hev, g_tm = 1e300, False, 0.0
+        # EV
+        if td <= hi_b:
+            tm = max(td, lo_b)
+            g_h = p_idle + mu * battery_power(motor_power(tm, w, mp_x, mp_y, mp_z), p_aux, voc, r_d, r_c, eta_c)
+            g_tm = tm
+        # HEV
+        if w >= w_idle or g == 1:
+            w_e = max(w, w_idle)
+            te_max = interp1(fl_x, fl_max, w_e)
+            a = max(lo_b, td - te_max)
+            b = min(hi_b, td)
+            if a <= b:
+                k0 = math.ceil(a / step)
+                k1 = math.floor(b / step)
+                m = int(k1 - k0) + 1
+                for j in range(-1, m + 1):
+                    if j == -1:
+                        tm = a
+                    elif j == m:
+                        tm = b
+                    else:
+                        tm = (k0 + j) * step
+                    te = td - tm
+                    h = (fuel_rate(te, w_e, fm_x, fm_y, fm_z) * lhv
+                         + mu * battery_power(motor_power(tm, w, mp_x, mp_y, mp_z), p_aux, voc, r_d, r_c, eta_c))
+                    if h < g_h:
+                        g_h, g_hev, g_tm = h, True, tm
+        if g == g_ref:
+            ref_h, ref_hev, ref_tm = g_h, g_hev, g_tm
+        if g_h < best_h:
+            best_h, best_g, best_hev, best_tm = g_h, g, g_hev, g_tm
+    if best_g < 0:
+        w = ratios[g_ref - 1] * w_out
+        t_lo, t_hi = motor_limits(w, ml_x, ml_max, ml_min)
+        return g_ref, True, motor_torque_within_power(t_hi, w, p_dis - p_aux, mp_x, mp_y, mp_z), 1e300
+    if ref_h < 1e299 and best_g != g_ref and best_h > ref_h - gear_hyst * abs(ref_h):
+        return g_ref, ref_hev, ref_tm, ref_h
+    return best_g, best_hev, best_tm, best_h
