@@ -36,7 +36,7 @@ def _kernel(t_dem, g_ref, w_out, mu, soc, p_aux=0.0, hyst=0.0, step=STEP):
                        E.idle_speed, E.max_speed, E.fuel_lhv, step, hyst,
                        E.full_load.x, E.full_load.y, E.fuel_map.x, E.fuel_map.y, E.fuel_map.z,
                        M.max_torque.x, M.max_torque.y, M.min_torque.y, M.power_map.x, M.power_map.y,
-                       M.power_map.z, A.ratios, A.efficiencies)
+                       M.power_map.z, A.ratios, A.efficiencies, False)
 
 
 def _h_numpy(g, tm, hev, t_dem, g_ref, w_out, mu, soc, p_aux=0.0):

@@ -48,10 +48,11 @@ def battery_power(p_el, p_aux, voc, r_d, r_c, eta_c):
 @kernel
 def t_ecms_step(t_dem, g_ref, w_out, mu, voc, r_d, r_c, eta_c, p_dis, p_chg, p_aux, w_idle, w_emax, lhv,
                 step, gear_hyst, fl_x, fl_max, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp_x, mp_y, mp_z,
-                ratios, effs):
+                ratios, effs, only_ref):
     """Minimise (29) over gear x motor torque.  ``t_dem`` >= 0 [N m] on the input shaft in gear
     ``g_ref`` (1-based), ``w_out`` [rad/s] the gearbox output speed, ``mu`` [-], battery ``voc`` [V],
-    ``r_d``/``r_c`` [ohm], power limits ``p_dis``/``p_chg`` [W] >= 0, ``step`` [N m].
+    ``r_d``/``r_c`` [ohm], power limits ``p_dis``/``p_chg`` [W] >= 0, ``step`` [N m];
+    ``only_ref``: search gear ``g_ref`` alone (the split while a shift is pending).
 
     Returns (gear, hev, t_m, h): the gear, True for HEV (False: EV), the motor torque [N m]
     in that gear and the Hamiltonian [W].  If no gear can deliver the demand, the gear
@@ -63,7 +64,7 @@ def t_ecms_step(t_dem, g_ref, w_out, mu, voc, r_d, r_c, eta_c, p_dis, p_chg, p_a
     ref_h, ref_hev, ref_tm = 1e300, False, 0.0
     for g in range(1, n + 1):
         w = ratios[g - 1] * w_out
-        if w > w_emax:
+        if w > w_emax or (only_ref and g != g_ref):
             continue
         e_g = effs[g - 1] if t_dem >= 0.0 else 1.0 / effs[g - 1]
         td = t_dem * ratios[g_ref - 1] * e_ref / (ratios[g - 1] * e_g)
