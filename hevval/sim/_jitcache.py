@@ -14,14 +14,19 @@ import hashlib
 from pathlib import Path
 
 _HERE = Path(__file__).resolve().parent
-_SOURCES = ("_jit.py", "loop.py", "plant.py", "driver.py", "layout.py", "hcu/shift.py", "hcu/coordination.py",
-            "../models/maps.py")
+
+
+def _sources() -> list[Path]:
+    """Every module of the simulator package (a new strategy is covered without a list to edit)
+    and the model interpolation the loop's twins share."""
+    return sorted(_HERE.rglob("*.py")) + [_HERE.parent / "models" / "maps.py"]
 
 
 def fingerprint() -> str:
     h = hashlib.sha256()
-    for name in _SOURCES:
-        h.update((_HERE / name).read_bytes())
+    for f in _sources():
+        h.update(str(f.relative_to(_HERE.parent)).encode())
+        h.update(f.read_bytes())
     return h.hexdigest()
 
 

@@ -27,7 +27,7 @@ PARAMS = (
     # brake, driver
     "brake_max", "drv_kp", "drv_ki", "preview", "regen_pedal", "follow_err", "follow_time",
     # hcu
-    "soc_ref", "mu_kp", "mu_ki", "mu_min", "mu_max", "coast_regen", "mode_dwell", "dem_hyst",
+    "ems_strategy", "soc_ref", "mu_kp", "mu_ki", "mu_min", "mu_max", "coast_regen", "mode_dwell", "dem_hyst",
     "ramp_down", "sync_time", "ramp_up", "upshift_clutch_open", "sync_kp", "cl_rate", "cl_window", "cl_ramp", "slip_tau",
     "shift_interval", "v_standstill", "jerk_max", "accel_max",
     # driver: reference smoothing [s], soft stop below a speed [m/s] with a deceleration [m/s^2]

@@ -32,16 +32,17 @@ from hevval.sim._jit import OPTIONS, kernel
 from hevval.sim.driver import driver_force, pedals, soft_stop_brake
 from hevval.sim.hcu.coordination import (motor_torque_within_power, ramp_down, ramp_up,
                                          sync_reference)
-from hevval.sim.hcu.shift import shift_decision
+from hevval.sim.hcu.interface import EmsInput, EmsState, StrategyMaps
+from hevval.sim.hcu.modes import ENGINE_ONLY, EV, HEV, REGEN
+from hevval.sim.hcu.strategy import ems_step
 from hevval.sim.layout import *  # noqa: F403  (index constants)
 from hevval.sim.plant import (battery_ocv, battery_resistance, clutch_capacity, clutch_position_for_torque,
-                              engine_torque, fuel_rate, interp1, interp2_pair, lag, motor_limits, motor_power,
+                              engine_torque, fuel_rate, interp1, lag, motor_limits, motor_power,
                               road_load, throttle_for_torque, through_efficiency)
 
 OPEN, SLIP, LOCK = 0, 1, 2
 ENGAGED, NEUTRAL, SPEED_TEST = 0, 1, 2
 ENG_IDLE, ENG_THROTTLE, ENG_SPEED = 0, 1, 2
-EV, HEV, REGEN, ENGINE_ONLY = 0, 1, 2, 3
 SLIP_MIN = 25.0 * math.pi / 30.0  # [rad/s] slip from which a launch's slip decays to locking
 
 
@@ -105,7 +106,10 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
     i_mu = 0.0
     # HCU: energy-management mode, gearshift phases (3.2), clutch engagement phases (3.3)
     mode = EV
-    mode_t = 0.0
+    ems_st = EmsState(EV, 0.0, 0.0, 0.0)
+    sid = int(P[P_EMS_STRATEGY])
+    maps = StrategyMaps(fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp_x, mp_y, mp_z,
+                        ratios, effs, e_mu, e_w, e_tdem, e_tmh, sh_p, sh_up, sh_dn)
     shift_phase = 0
     shift_tau = 0.0
     shift_t_start = 0.0
@@ -183,44 +187,15 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         t_m_hi_b = motor_torque_within_power(t_m_hi, w_in, max(p_dis, 0.0) - P[P_P_AUX], mp_x, mp_y, mp_z)
         t_m_lo_b = motor_torque_within_power(t_m_lo, w_in, -max(p_chg, 0.0) - P[P_P_AUX], mp_x, mp_y, mp_z)
 
-        # ---------------- HCU: mode (30) with hysteresis and dwell ---------------------
-        mode_t += dt
-        # released accelerator while moving = regenerative braking; leaving it needs a clear
-        # press (3x the threshold) so that a pedal hovering at the threshold does not chatter
-        braking = accel < P[P_REGEN_PEDAL] * (3.0 if mode == REGEN else 1.0) and v > 0.3
-        w_tab = max(w_in, w_idle)
-        t_star, t_mh = interp2_pair(e_mu, e_w, e_tdem, e_tmh, mu, w_tab)
-        new_mode = mode
-        if braking:
-            new_mode = REGEN
-        elif accel <= 0.0:
-            new_mode = EV
-        else:
-            want_hev = t_dem > t_star * (1.0 + P[P_DEM_HYST]) + 5.0 or t_dem > 0.98 * t_m_hi_b
-            want_ev = t_dem < t_star * (1.0 - P[P_DEM_HYST]) and t_dem < 0.9 * t_m_hi_b
-            if mode == REGEN:
-                new_mode = HEV if want_hev else EV
-            elif mode == EV and want_hev and (mode_t >= P[P_MODE_DWELL] or t_dem > 0.98 * t_m_hi_b):
-                new_mode = HEV
-            elif (mode == HEV or mode == ENGINE_ONLY) and want_ev and mode_t >= P[P_MODE_DWELL]:
-                new_mode = EV
-        if new_mode == ENGINE_ONLY:
-            new_mode = HEV
-        if (new_mode == HEV) != (mode == HEV or mode == ENGINE_ONLY) or (new_mode == REGEN) != (mode == REGEN):
-            mode_t = 0.0
-        mode = new_mode
-
-        # energy-management set points
-        t_e_tgt = 0.0
-        t_m_tgt = 0.0
+        # ---------------- HCU: energy management (pluggable, hcu/strategy.py) ---------------
+        ems_in = EmsInput(t_dem, accel, v, w_in, gear if amt_state == ENGAGED else 0, soc, mu, t_e_max,
+                          t_m_lo_b, t_m_hi_b, p_dis, p_chg, voc, r_d, r_c, dt)
+        ems_out, ems_st = ems_step(sid, ems_in, ems_st, P, maps)
+        mode = ems_out.mode
+        t_e_tgt = ems_out.t_e
+        t_m_tgt = ems_out.t_m
         brake_wheel = 0.0
-        if mode == HEV:
-            t_m_tgt = min(max(t_mh, t_m_lo_b), t_m_hi_b)
-            t_e_tgt = min(max(t_dem - t_m_tgt, 0.0), t_e_max)
-            t_m_tgt = min(max(t_dem - t_e_tgt, t_m_lo_b), t_m_hi_b)
-        elif mode == EV:
-            t_m_tgt = min(max(t_dem, t_m_lo_b), t_m_hi_b)
-        else:  # regenerative braking: motor first within its limits, mechanical brake for the rest
+        if mode == REGEN:  # regenerative braking: motor first within its limits, mechanical brake for the rest
             i_tot = ratios[g_drv - 1] * i0
             b_dem = brake * P[P_BRAKE_MAX] + P[P_COAST_REGEN] * i_tot / (effs[g_drv - 1] * eta0)
             if amt_state == ENGAGED and (shift_phase == 0 or shift_phase == 3) and v > 1.0:
@@ -240,7 +215,7 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
             if v < P[P_V_STANDSTILL] and v_ref < P[P_V_STANDSTILL] and gear != 1:
                 g_new = 1
             elif v >= P[P_V_STANDSTILL] and amt_state == ENGAGED:
-                g_new = shift_decision(gear, w_in, accel, sh_p, sh_up, sh_dn, ratios, P[P_W_EMAX])
+                g_new = ems_out.gear
                 if cl_state == LOCK and g_new > gear and w_in * ratios[g_new - 1] / ratios[gear - 1] < 1.05 * w_idle:
                     g_new = gear
             if g_new != gear and amt_state == ENGAGED:

@@ -45,6 +45,16 @@ def _num(veh: Vehicle, sec: str, key: str, default: float, lo: float | None = No
     return float(v)
 
 
+def _strategy(veh: Vehicle) -> int:
+    """The id of ``[ems] strategy`` (default WL-ECMS), :mod:`hevval.sim.hcu.strategy`."""
+    from hevval.sim.hcu.registry import DEFAULT, strategy_id
+
+    name = _sec(veh, "ems").get("strategy", DEFAULT)
+    if not isinstance(name, str):
+        raise HevvalInputError(veh.path, f"[ems] 'strategy' must be a name, got {name!r}")
+    return strategy_id(name, veh.path)
+
+
 def _flag(veh: Vehicle, sec: str, key: str, default: bool) -> float:
     v = _sec(veh, sec).get(key, default)
     if not isinstance(v, bool):
@@ -164,7 +174,7 @@ def _build(veh: Vehicle, calibration: Vehicle | None = None) -> SimSetup:
     kiss = float(c.torque_curve.x[np.argmax(c.torque_curve.y > 0)] - 1e-9) if np.any(c.torque_curve.y > 0) else 0.0
     kiss = max(kiss - 0.03, 0.0)  # a little short of touching: no torque before phase B
     vals = dict(
-        dt=dt, soc0=soc0, mu_star=_num(veh, "ecms", "mu0", 2.6, 0.1, 20.0), mu_adapt=1.0,
+        dt=dt, soc0=soc0, ems_strategy=_strategy(veh), mu_star=_num(veh, "ecms", "mu0", 2.6, 0.1, 20.0), mu_adapt=1.0,
         mass=body.mass, wheel_radius=body.wheel_radius, wheel_inertia=body.wheel_inertia,
         rl_a=body.road_load_a, rl_b=body.road_load_b, rl_c=body.road_load_c,
         i0=body.final_drive_ratio, eta0=body.final_drive_efficiency,
@@ -439,12 +449,14 @@ def find_mu(cyc: Cycle, st: SimSetup, tol: float = SOC_TOLERANCE, lo: float | No
 
 def simulate(cycle: Cycle | str, vehicle: Vehicle | str | None = None, soc0: float = 0.6,
              mu: float | str | None = None, dt: float = 0.01, rate: float | None = None,
-             adapt: bool = True, record: bool = True) -> SimResult:
+             adapt: bool = True, record: bool = True, strategy: str | None = None) -> SimResult:
     """Simulate ``cycle`` (a :class:`Cycle` or a name/path) with ``vehicle`` (a :class:`Vehicle`,
     a directory, a :class:`SimSetup` already made by :func:`setup`, or None for the reference bus).
 
     ``mu``: a float mu*, ``"auto"`` (bisection for charge sustaining) or None (``[ecms] mu0``).
     ``rate``: output rate [Hz], default 1/dt (every step); must divide the step rate.
+    ``strategy``: the energy-management strategy by name (:data:`hevval.sim.hcu.registry.STRATEGIES`),
+    default the vehicle's ``[ems] strategy``.
     Bad input raises :class:`HevvalInputError` before anything is written.
     """
     from hevval.run import Run, RunMeta
@@ -453,6 +465,10 @@ def simulate(cycle: Cycle | str, vehicle: Vehicle | str | None = None, soc0: flo
     st = _finish(vehicle, soc0, dt) if isinstance(vehicle, SimSetup) else setup(vehicle, soc0=soc0, dt=dt)
     if not adapt:
         st = st.with_params(mu_adapt=0.0)
+    if strategy is not None:
+        from hevval.sim.hcu.registry import strategy_id
+
+        st = st.with_params(ems_strategy=strategy_id(strategy))
     rate = 1.0 / dt if rate is None else float(rate)
     decim = (1.0 / dt) / rate if rate > 0 else 0
     if not rate > 0 or abs(decim - round(decim)) > 1e-6 or round(decim) < 1:
@@ -481,7 +497,9 @@ def simulate(cycle: Cycle | str, vehicle: Vehicle | str | None = None, soc0: flo
     if record:
         t = np.arange(rec.shape[0]) * dt * decim
         data = {name: rec[:, i] for i, name in enumerate(L.RECORD)}
+        from hevval.sim.hcu.registry import strategy_name
+
         meta = RunMeta(source=None, extra={"format": "simulation", "cycle": cyc.name, "vehicle": st.name,
-                                           "dt": dt, "mu_star": mu_star, "soc0": soc0})
+                                           "strategy": strategy_name(st.P[L.P_EMS_STRATEGY]), "dt": dt, "mu_star": mu_star, "soc0": soc0})
         run = Run.from_arrays(t, data, meta=meta)
     return SimResult(run=run, summary=summary, stats=S)

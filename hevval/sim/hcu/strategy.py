@@ -1,0 +1,45 @@
+"""Pluggable energy management: the registry of strategies and the one dispatch the loop calls.
+
+The compiled loop calls :func:`ems_step` once per step with the strategy's id
+(``P[P_EMS_STRATEGY]``), an :class:`~hevval.sim.hcu.interface.EmsInput`, the
+strategy's :class:`~hevval.sim.hcu.interface.EmsState`, the parameter vector
+and the :class:`~hevval.sim.hcu.interface.StrategyMaps`; it gets back an
+:class:`~hevval.sim.hcu.interface.EmsOutput` (mode, engine and motor torque
+targets, gear request) and the new state.  A run selects its strategy by name:
+``[ems] strategy = "wl-ecms"`` in ``vehicle.toml`` or ``simulate(...,
+strategy="wl-ecms")``.
+
+Implemented: ``wl-ecms`` (:mod:`hevval.sim.hcu.wl_ecms`, eq. (30)).
+
+Adding a strategy (the loop is not touched):
+
+1. write ``hevval/sim/hcu/<name>.py`` with a ``@kernel`` function
+   ``step(inp, st, P, maps) -> (EmsOutput, EmsState)`` (it may reuse
+   :func:`hevval.sim.hcu.wl_ecms.threshold_mode` for the mode hysteresis and
+   dwell, and :func:`hevval.sim.hcu.shift.shift_decision` for the regulated gear);
+2. give it the next id in :data:`hevval.sim.hcu.registry.STRATEGIES` (plain Python, so the
+   ahead-of-time path picks a strategy without numba) and a branch in :func:`ems_step`
+   (``if sid == 1: return t_ecms.step(inp, st, P, maps)``; every branch returns the same
+   named-tuple types);
+3. new parameters: a name in :data:`hevval.sim.layout.PARAMS`, read in
+   :func:`hevval.sim.simulate._build` from ``vehicle.toml``;
+4. a test against an independent reference (a dense numpy search, say).
+
+Every ``.py`` under ``hevval/sim`` is part of the compiled loop's fingerprint, so
+the JIT and ahead-of-time caches rebuild on their own.
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+from hevval.sim._jit import OPTIONS
+from hevval.sim.hcu import wl_ecms
+from hevval.sim.hcu.registry import DEFAULT, STRATEGIES, strategy_id, strategy_name  # noqa: F401
+
+
+@njit(inline="always", **OPTIONS)
+def ems_step(sid, inp, st, P, maps):
+    """The step of strategy ``sid``: (EmsOutput, EmsState).  Inlined into the loop (numba IR),
+    so the named tuples cost nothing."""
+    return wl_ecms.step(inp, st, P, maps)
