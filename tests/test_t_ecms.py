@@ -133,9 +133,10 @@ def test_beyond_the_powertrain_falls_back_to_full_torque():
 def test_rule_step_by_hand():
     lo, hi, te_max = -900.0, 1000.0, 1100.0
     x = (2.6 - 1.0) / 4.0
-    hev, tm, t_ev = rule_step(300.0, 2.6, 1.0, 5.0, lo, hi, te_max)
-    assert t_ev == pytest.approx((1 - x) * hi) and not hev and tm == 300.0
-    hev, tm, _ = rule_step(700.0, 2.6, 1.0, 5.0, lo, hi, te_max)
-    assert hev and tm == pytest.approx(700.0 - min(700.0 + x * 900.0, te_max))
-    hev, tm, _ = rule_step(1500.0, 5.0, 1.0, 5.0, lo, hi, te_max)  # engine at full load, motor assists
-    assert hev and tm == pytest.approx(1500.0 - te_max)
+    t_ev, t_mh = rule_step(700.0, 2.6, 1.0, 5.0, lo, hi, te_max)
+    assert t_ev == pytest.approx((1 - x) * hi)
+    assert t_mh == pytest.approx(700.0 - min(700.0 + x * 900.0, te_max))  # charging: engine above demand
+    t_ev, t_mh = rule_step(1500.0, 5.0, 1.0, 5.0, lo, hi, te_max)  # engine at full load, motor assists
+    assert t_ev == 0.0 and t_mh == pytest.approx(1500.0 - te_max)
+    t_ev, _ = rule_step(100.0, 0.5, 1.0, 5.0, lo, hi, te_max)  # below the range: electric as far as it goes
+    assert t_ev == hi

@@ -20,16 +20,39 @@ following keeps the engine at higher torque and needs no SOC thresholds of its o
 from __future__ import annotations
 
 from hevval.sim._jit import kernel
+from hevval.sim.hcu.interface import EmsOutput, EmsState
+from hevval.sim.hcu.modes import EV, HEV
+from hevval.sim.hcu.shift import shift_decision
+from hevval.sim.hcu.wl_ecms import threshold_mode
+from hevval.sim.layout import P_MU_MAX, P_MU_MIN, P_W_EMAX
 
 
 @kernel
 def rule_step(t_dem, mu, mu_min, mu_max, t_m_lo_b, t_m_hi_b, t_e_max):
-    """(hev, t_m [N m], t_ev [N m]) for demand ``t_dem`` >= 0 [N m] on the input shaft;
-    ``t_m_lo_b`` <= 0 <= ``t_m_hi_b`` the battery-limited motor limits, ``t_e_max`` the engine's."""
+    """(t_ev [N m], t_m,HEV [N m]): the EV threshold and the HEV motor torque for demand
+    ``t_dem`` >= 0 [N m] on the input shaft; ``t_m_lo_b`` <= 0 <= ``t_m_hi_b`` the
+    battery-limited motor limits, ``t_e_max`` the engine's full load."""
     x = min(max((mu - mu_min) / (mu_max - mu_min), 0.0), 1.0)
-    t_ev = (1.0 - x) * t_m_hi_b
-    if t_dem < t_ev:
-        return False, t_dem, t_ev
     t_e = min(t_dem + x * (-t_m_lo_b), t_e_max)
-    t_m = min(max(t_dem - t_e, t_m_lo_b), t_m_hi_b)
-    return True, t_m, t_ev
+    return (1.0 - x) * t_m_hi_b, min(max(t_dem - t_e, t_m_lo_b), t_m_hi_b)
+
+
+@kernel
+def step(inp, st, P, maps):
+    """One rule step behind the strategy interface: the mode by the threshold t_ev with
+    WL-ECMS's hysteresis and dwell, the gear by the regulated shift map, as WL-ECMS."""
+    t_ev, t_mh = rule_step(inp.t_dem, inp.mu, P[P_MU_MIN], P[P_MU_MAX], inp.t_m_lo, inp.t_m_hi, inp.t_e_max)
+    mode, mode_t = threshold_mode(st.mode, st.mode_t, inp, t_ev, P)
+    t_e = 0.0
+    t_m = 0.0
+    if mode == HEV:
+        t_m = t_mh
+        t_e = min(max(inp.t_dem - t_m, 0.0), inp.t_e_max)
+        t_m = min(max(inp.t_dem - t_e, inp.t_m_lo), inp.t_m_hi)
+    elif mode == EV:
+        t_m = min(max(inp.t_dem, inp.t_m_lo), inp.t_m_hi)
+    gear = inp.gear
+    if gear >= 1:
+        gear = shift_decision(gear, inp.w_in, inp.accel, maps.sh_p, maps.sh_up, maps.sh_dn, maps.ratios,
+                              P[P_W_EMAX])
+    return EmsOutput(mode, t_e, t_m, gear), EmsState(mode, mode_t, st.mem0, st.mem1)

@@ -9,7 +9,8 @@ targets, gear request) and the new state.  A run selects its strategy by name:
 ``[ems] strategy = "wl-ecms"`` in ``vehicle.toml`` or ``simulate(...,
 strategy="wl-ecms")``.
 
-Implemented: ``wl-ecms`` (:mod:`hevval.sim.hcu.wl_ecms`, eq. (30)).
+Implemented: ``wl-ecms`` (:mod:`hevval.sim.hcu.wl_ecms`, eq. (30)), ``t-ecms``
+(:mod:`hevval.sim.hcu.t_ecms`, eq. (29)) and ``rule`` (:mod:`hevval.sim.hcu.rule`).
 
 Adding a strategy (the loop is not touched):
 
@@ -34,12 +35,17 @@ from __future__ import annotations
 from numba import njit
 
 from hevval.sim._jit import OPTIONS
-from hevval.sim.hcu import wl_ecms
+from hevval.sim.hcu import rule, t_ecms, wl_ecms
 from hevval.sim.hcu.registry import DEFAULT, STRATEGIES, strategy_id, strategy_name  # noqa: F401
 
 
 @njit(inline="always", **OPTIONS)
 def ems_step(sid, inp, st, P, maps):
     """The step of strategy ``sid``: (EmsOutput, EmsState).  Inlined into the loop (numba IR),
-    so the named tuples cost nothing."""
+    so the named tuples cost nothing; the strategies' own steps are separate functions, so
+    a strategy a run does not use costs the loop nothing but its compile."""
+    if sid == 1:
+        return t_ecms.step(inp, st, P, maps)
+    if sid == 2:
+        return rule.step(inp, st, P, maps)
     return wl_ecms.step(inp, st, P, maps)

@@ -31,7 +31,18 @@ import math
 
 from hevval.sim._jit import kernel
 from hevval.sim.hcu.coordination import motor_torque_within_power
+from hevval.sim.hcu.interface import EmsOutput, EmsState
+from hevval.sim.hcu.modes import EV, HEV
+from hevval.sim.hcu.wl_ecms import threshold_mode
+from hevval.sim.layout import (P_DEM_HYST, P_ETA_C, P_I0, P_LHV, P_P_AUX, P_W_EMAX, P_W_IDLE,
+                               P_WHEEL_RADIUS)
 from hevval.sim.plant import fuel_rate, interp1, motor_limits, motor_power
+
+#: motor-torque grid of the search [N m]: the fuel map's torque step (a finer grid changes
+#: the fuel of a cycle by far less than the strategies differ; the study says by how much)
+TORQUE_STEP = 10.0
+#: another gear must beat the engaged one by this fraction of |H| (against shift hunting)
+GEAR_HYSTERESIS = 0.05
 
 
 @kernel
@@ -110,3 +121,45 @@ def t_ecms_step(t_dem, g_ref, w_out, mu, voc, r_d, r_c, eta_c, p_dis, p_chg, p_a
     if ref_h < 1e299 and best_g != g_ref and best_h > ref_h - gear_hyst * abs(ref_h):
         return g_ref, ref_hev, ref_tm, ref_h
     return best_g, best_hev, best_tm, best_h
+
+
+@kernel
+def step(inp, st, P, maps):
+    """One T-ECMS step behind the strategy interface (:mod:`hevval.sim.hcu.interface`):
+    (:class:`EmsOutput`, :class:`EmsState`).
+
+    The search (:func:`t_ecms_step`) decides EV or HEV, the gear and the split; the mode
+    then passes WL-ECMS's hysteresis and dwell (:func:`hevval.sim.hcu.wl_ecms.threshold_mode`,
+    fed with a threshold of 0 when the search chose HEV and above the demand when it
+    chose EV), so T-ECMS changes mode no more often than WL-ECMS may.  While another gear
+    is asked for (the loop shifts only when it may), the split is the best of the engaged
+    gear.  In neutral (inside a shift) no search is made: the shift phases own the torques."""
+    g = inp.gear
+    want_hev = st.mode == HEV
+    t_m_c = inp.t_dem
+    if g >= 1 and inp.accel > 0.0:
+        w_out = inp.v * P[P_I0] / P[P_WHEEL_RADIUS]
+        args_p = (max(inp.p_dis, 0.0), max(inp.p_chg, 0.0), P[P_P_AUX], P[P_W_IDLE], P[P_W_EMAX], P[P_LHV])
+        g_best, want_hev, t_m_c, _h = t_ecms_step(
+            inp.t_dem, g, w_out, inp.mu, inp.voc, inp.r_dis, inp.r_chg, P[P_ETA_C], args_p[0], args_p[1],
+            args_p[2], args_p[3], args_p[4], args_p[5], TORQUE_STEP, GEAR_HYSTERESIS, maps.fl_x, maps.fl_max,
+            maps.fm_x, maps.fm_y, maps.fm_z, maps.ml_x, maps.ml_max, maps.ml_min, maps.mp_x, maps.mp_y,
+            maps.mp_z, maps.ratios, maps.effs, False)
+        if g_best != g:
+            _g, want_hev, t_m_c, _h = t_ecms_step(
+                inp.t_dem, g, w_out, inp.mu, inp.voc, inp.r_dis, inp.r_chg, P[P_ETA_C], args_p[0], args_p[1],
+                args_p[2], args_p[3], args_p[4], args_p[5], TORQUE_STEP, GEAR_HYSTERESIS, maps.fl_x,
+                maps.fl_max, maps.fm_x, maps.fm_y, maps.fm_z, maps.ml_x, maps.ml_max, maps.ml_min, maps.mp_x,
+                maps.mp_y, maps.mp_z, maps.ratios, maps.effs, True)
+        g = g_best
+    t_star = 0.0 if want_hev else inp.t_dem / (1.0 - P[P_DEM_HYST]) + 10.0
+    mode, mode_t = threshold_mode(st.mode, st.mode_t, inp, t_star, P)
+    t_e = 0.0
+    t_m = 0.0
+    if mode == HEV:
+        t_m = min(max(t_m_c, inp.t_m_lo), inp.t_m_hi)
+        t_e = min(max(inp.t_dem - t_m, 0.0), inp.t_e_max)
+        t_m = min(max(inp.t_dem - t_e, inp.t_m_lo), inp.t_m_hi)
+    elif mode == EV:
+        t_m = min(max(inp.t_dem, inp.t_m_lo), inp.t_m_hi)
+    return EmsOutput(mode, t_e, t_m, g), EmsState(mode, mode_t, st.mem0, st.mem1)
