@@ -1,0 +1,173 @@
+"""The energy-management study of issue 13: the paper's Table 4 extended with DP and a rule
+baseline, over several cycles.
+
+Per cycle:
+
+* **DP** (:mod:`hevval.ems.dp`) on the backward model, 301 SOC x all gears x 41 splits
+  (+ EV), final SOC within +-0.0005 of the start;
+* **T-ECMS** (29), **WL-ECMS** (30) and the **rule** baseline in the closed-loop simulator,
+  each with its own mu* from the middle-point search (charge sustaining within 0.5 % SOC,
+  :func:`hevval.sim.simulate.find_mu`) and the PI adaptation (31) on (``adapt=False``
+  turns it off).
+
+Fuel is compared charge-sustaining: every strategy's fuel is corrected by the change of
+chemical energy in the pack, Delta E = Delta SOC Q V_oc(SOC_0), valued at the T-ECMS
+mu* of the cycle (m_corr = m - mu_ref Delta E / LHV), the same correction for all four
+so that it cannot favour one; the uncorrected fuel is kept beside it.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hevval.models.params import Vehicle
+
+ONLINE = ("t_ecms", "wl_ecms", "rule")
+STRATEGY_NAME = {"t_ecms": "t-ecms", "wl_ecms": "wl-ecms", "rule": "rule"}
+LABEL = {"dp": "DP", "t_ecms": "T-ECMS", "wl_ecms": "WL-ECMS", "rule": "rule"}
+
+
+@dataclass
+class CycleStudy:
+    cycle: str
+    strategies: dict  # key -> dict of figures (JSON-ready)
+    dp_grid: dict
+    dp_time_s: float
+    traces: dict = field(default_factory=dict)  # key -> dict of 1 Hz arrays for the plots
+
+    def to_json(self) -> dict:
+        return {"cycle": self.cycle, "strategies": self.strategies, "dp_grid": self.dp_grid,
+                "dp_time_s": self.dp_time_s}
+
+
+def _litres(kg: float, veh: Vehicle, dist_m: float) -> float:
+    return kg / veh.engine.fuel_density * 1000.0 / max(dist_m / 1e5, 1e-12)
+
+
+def _delta_e(dsoc: float, veh: Vehicle, soc0: float) -> float:
+    """Chemical energy change of the pack [J] for a SOC change ``dsoc``."""
+    b = veh.battery
+    return dsoc * b.capacity * float(np.interp(soc0, b.soc, b.ocv))
+
+
+def study_cycle(cycle, veh: Vehicle, soc0: float = 0.6, soc_points: int = 301, n_splits: int = 41,
+                adapt: bool = True, timing: bool = True, dt: float = 0.01) -> CycleStudy:
+    """DP and the three online strategies on one cycle (see the module docstring)."""
+    from hevval.ems.dp import optimise
+    from hevval.sim import layout as L
+    from hevval.sim.cycles import Cycle, load_cycle
+    from hevval.sim.hcu.registry import strategy_id
+    from hevval.sim.simulate import find_mu, setup, simulate
+
+    cyc = cycle if isinstance(cycle, Cycle) else load_cycle(cycle)
+    dp = optimise(cyc, veh, soc0=soc0, soc_points=soc_points, n_splits=n_splits)
+    base = setup(veh, soc0=soc0, dt=dt)
+    if not adapt:
+        base = base.with_params(mu_adapt=0.0)
+    raw, traces = {}, {}
+    for key in ONLINE:
+        st = base.with_params(ems_strategy=strategy_id(STRATEGY_NAME[key]))
+        t0 = time.perf_counter()
+        mu, _ = find_mu(cyc, st)
+        t_search = time.perf_counter() - t0
+        res = simulate(cyc, st, soc0=soc0, mu=mu, dt=dt, adapt=adapt)
+        s = res.summary
+        entry = {"fuel_kg": s.fuel_kg, "distance_m": s.distance_km * 1e3, "delta_soc": s.soc_final - s.soc0,
+                 "soc_final": s.soc_final, "mu": mu, "n_shifts": s.n_shifts, "mu_search_s": t_search}
+        if timing:
+            from hevval.ems.timing import inputs_from_run, time_per_step
+
+            X = inputs_from_run(res.run, st, veh)
+            entry["time_per_step_s"] = time_per_step(int(st.P[L.P_EMS_STRATEGY]), X, st)
+            if key == "t_ecms":
+                from hevval.ems.timing import numpy_t_ecms_time
+
+                entry["numpy_vectorised_time_per_step_s"] = numpy_t_ecms_time(X, veh)
+        raw[key] = entry
+        run = res.run
+        every = max(int(round(1.0 / dt)), 1)
+        locked = (run["clutch.state"] == 2) & (run["engine.torque"] > 0)
+        traces[key] = {"t": run.t[::every], "soc": run["battery.soc"][::every],
+                       "engine_speed": run["engine.speed"][locked][::every],
+                       "engine_torque": run["engine.torque"][locked][::every],
+                       "gear": run["amt.gear"][::every], "speed": run["vehicle.speed"][::every]}
+    mu_ref = raw["t_ecms"]["mu"]
+    lhv = veh.engine.fuel_lhv
+    out = {}
+    dp_entry = {"fuel_kg": dp.fuel_kg, "distance_m": dp.distance_m, "delta_soc": dp.delta_soc,
+                "soc_final": float(dp.soc[-1]), "mu": None, "time_per_step_s": dp.time_s / dp.control.size,
+                "capped_steps": dp.capped_steps}
+    traces["dp"] = {"t": np.arange(dp.soc.size) * dp.dt, "soc": dp.soc,
+                    "engine_speed": dp.w_e[~dp.ev & (dp.t_e > 0)], "engine_torque": dp.t_e[~dp.ev & (dp.t_e > 0)],
+                    "gear": dp.gear, "speed": dp.v}
+    for key, e in (("dp", dp_entry), *raw.items()):
+        corr = -mu_ref * _delta_e(e["delta_soc"], veh, soc0) / lhv
+        e["fuel_l_per_100km_raw"] = _litres(e["fuel_kg"], veh, e["distance_m"])
+        e["fuel_l_per_100km"] = _litres(e["fuel_kg"] + corr, veh, e["distance_m"])
+        e["soc_correction_kg"] = corr
+        out[key] = e
+    ref = out["t_ecms"]["fuel_l_per_100km"]
+    for e in out.values():
+        e["relative_to_t_ecms"] = e["fuel_l_per_100km"] / ref - 1.0
+    out["dp"]["note"] = "mu: none (DP has no equivalence factor); time_per_step_s: DP time / cycle steps"
+    return CycleStudy(cyc.name, out, {"soc_points": dp.soc_points, "gears": dp.n_gears, "splits": dp.n_splits},
+                      dp.time_s, traces)
+
+
+def average(studies: list[CycleStudy]) -> dict:
+    """Per strategy: the mean over cycles of fuel, |Delta SOC|, time per step, mu; fuel relative to T-ECMS."""
+    out = {}
+    for key in ("dp",) + ONLINE:
+        rows = [s.strategies[key] for s in studies]
+        fuel = float(np.mean([r["fuel_l_per_100km"] for r in rows]))
+        out[key] = {"fuel_l_per_100km": fuel,
+                    "fuel_l_per_100km_raw": float(np.mean([r["fuel_l_per_100km_raw"] for r in rows])),
+                    "delta_soc": float(np.mean([r["delta_soc"] for r in rows])),
+                    "max_abs_delta_soc": float(np.max([abs(r["delta_soc"]) for r in rows])),
+                    "time_per_step_s": float(np.mean([r["time_per_step_s"] for r in rows if "time_per_step_s" in r]))
+                    if any("time_per_step_s" in r for r in rows) else None,
+                    "mu": None if key == "dp" else float(np.mean([r["mu"] for r in rows]))}
+    ref = out["t_ecms"]["fuel_l_per_100km"]
+    for e in out.values():
+        e["relative_to_t_ecms"] = e["fuel_l_per_100km"] / ref - 1.0
+    if out["t_ecms"]["time_per_step_s"] and out["wl_ecms"]["time_per_step_s"]:
+        out["wl_ecms"]["time_relative_to_t_ecms"] = out["wl_ecms"]["time_per_step_s"] / out["t_ecms"]["time_per_step_s"]
+    return out
+
+
+def run_study(cycles, vehicle=None, soc0: float = 0.6, adapt: bool = True, timing: bool = True,
+              progress=None) -> tuple[list[CycleStudy], dict]:
+    """The study over ``cycles`` (names or :class:`~hevval.sim.cycles.Cycle`): (per cycle, JSON document)."""
+    from hevval.models.params import default_vehicle_dir, load_vehicle
+
+    veh = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle or default_vehicle_dir())
+    studies = []
+    for c in cycles:
+        studies.append(study_cycle(c, veh, soc0=soc0, adapt=adapt, timing=timing))
+        if progress:
+            progress(studies[-1])
+    doc = {"cycles": [s.to_json() for s in studies], "average": average(studies),
+           "soc_correction": "fuel_l_per_100km is charge-sustaining: fuel - mu_ref dSOC Q V_oc(SOC0) / LHV with "
+                             "mu_ref the cycle's T-ECMS mu*, the same for all strategies; fuel_l_per_100km_raw without",
+           "time_per_step": "thread CPU time of one strategy step replayed over a recorded run's inputs"}
+    return studies, doc
+
+
+def table_lines(doc: dict) -> list[str]:
+    """Table 4 as text: fuel (charge-sustaining) per cycle and strategy, relative to T-ECMS, time per step."""
+    keys = ("dp",) + ONLINE
+    head = f"{'cycle':<16}" + "".join(f"{LABEL[k]:>12}" for k in keys)
+    lines = ["fuel L/100 km (SOC-corrected; final SOC change in brackets)", head]
+    for c in doc["cycles"] + [{"cycle": "average", "strategies": doc["average"]}]:
+        s = c["strategies"]
+        lines.append(f"{c['cycle']:<16}" + "".join(f"{s[k]['fuel_l_per_100km']:>12.2f}" for k in keys))
+        if c["cycle"] != "average":
+            lines.append(f"{'':<16}" + "".join(f"{'(' + format(s[k]['delta_soc'], '+.4f') + ')':>12}" for k in keys))
+    a = doc["average"]
+    lines.append(f"{'vs T-ECMS':<16}" + "".join(f"{100 * a[k]['relative_to_t_ecms']:>11.1f}%" for k in keys))
+    if a["t_ecms"]["time_per_step_s"] is not None:
+        lines.append(f"{'us per step':<16}{'':>12}" + "".join(f"{1e6 * a[k]['time_per_step_s']:>12.3f}" for k in ONLINE))
+    return lines
