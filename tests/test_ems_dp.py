@@ -115,3 +115,19 @@ def test_backward_demand_by_hand():
     assert tab.fuel[k, c] == pytest.approx(float(fm([[w, t_e]])[0]) * 1.0, rel=1e-9)
     # EV of the same step: motor gives all, engine idles
     assert tab.t_m[k, c - 3] == pytest.approx(t_req, rel=1e-12)
+
+
+def test_demand_beyond_the_powertrain_is_capped():
+    """3 m/s^2 at 40 km/h is beyond engine + motor in every gear: the step is capped at the
+    strongest gear's full torque (engine at full load, motor at its limit), and the DP still solves."""
+    cyc = Cycle("steep", np.arange(5.0), np.array([10.0, 13.0, 13.0, 12.0, 10.0]))
+    tab = control_table(cyc, VEH, n_splits=5)
+    assert tab.capped_steps == 1
+    feas = np.flatnonzero(np.isfinite(tab.fuel[0]))
+    assert feas.size >= 1
+    c = feas[0]
+    w_e = tab.w_e[0, c]
+    assert tab.t_e[0, c] == pytest.approx(float(VEH.engine.full_load(w_e)), rel=1e-6)
+    assert tab.t_m[0, c] == pytest.approx(float(VEH.motor.max_torque(tab.w_in[0, c])), rel=1e-9)
+    res = solve(tab, VEH, soc0=SOC0, soc_points=301, final_tol=2e-3)
+    assert abs(res.soc[-1] - SOC0) <= 2e-3 + 1e-9

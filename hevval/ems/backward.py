@@ -123,18 +123,19 @@ def control_table(cyc: Cycle, veh: Vehicle, n_splits: int = 41, gears=None) -> C
         w_all.append((w, lo, hi, we, t_inertia_e, t_emax))
         ok_all.append(ok)
         tmax_all.append(np.where(ok, t_emax + hi - t_inertia_e, -np.inf))
-    # where no gear can give the demand, cap it at what the strongest gear gives (force at the wheel)
-    f_cap = np.max([tm * (am.ratios[g] * b.final_drive_ratio / b.wheel_radius)
-                    * am.efficiencies[g] * b.final_drive_efficiency for g, tm in enumerate(tmax_all)], axis=0)
-    too_much = np.all([(t_req_all[g] > tmax_all[g]) for g in range(ng)], axis=0)
+    # where no gear can give the demand, cap the wheel force at what the strongest gear gives
+    j_sh = am.input_inertia + m.inertia
+    kks = am.ratios * b.final_drive_ratio / b.wheel_radius
+    etas = am.efficiencies * b.final_drive_efficiency
+    f_cap = np.max([(tmax_all[g] - j_sh * kks[g] * a) * kks[g] * etas[g] for g in range(ng)], axis=0)
+    too_much = np.all([(t_req_all[g] > tmax_all[g]) for g in range(ng)], axis=0) & (f_w > 0)
     capped = int(np.sum(too_much & moving))
     for gi in range(ng):
         kk = am.ratios[gi] * b.final_drive_ratio / b.wheel_radius
         eta = am.efficiencies[gi] * b.final_drive_efficiency
         w, lo, hi, we, t_in_e, t_emax = w_all[gi]
         t_req = t_req_all[gi]
-        t_req = np.where(too_much, np.minimum(t_req, f_cap / (kk * eta) + (am.input_inertia + m.inertia) * kk * a),
-                         t_req)
+        t_req = np.where(too_much, f_cap / (kk * eta) + j_sh * kk * a, t_req)
         ok = ok_all[gi] & moving
         c0 = gi * ncs
         driving = t_req > 0.0
@@ -148,7 +149,7 @@ def control_table(cyc: Cycle, veh: Vehicle, n_splits: int = 41, gears=None) -> C
             tm = np.where(fj >= 0, fj * hi, -fj * lo)
             if driving.any():
                 te = t_req - tm + t_in_e
-                hev_ok = ok & driving & (te >= -1e-9) & (te <= t_emax + 1e-9)
+                hev_ok = ok & driving & (te >= -1e-9) & (te <= t_emax + 1e-6)
             else:
                 te = np.zeros(n)
                 hev_ok = np.zeros(n, bool)
