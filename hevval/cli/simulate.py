@@ -21,6 +21,9 @@ def register(app: typer.Typer) -> None:
         dt: float = typer.Option(0.01, "--dt", help="Fixed step, seconds."),
         rate: float = typer.Option(100.0, "--rate", help="Output rate, Hz; must divide 1/dt."),
         summary: bool = typer.Option(False, "--summary", help="Print fuel, SOC, shifts, tracking error."),
+        ems: Optional[str] = typer.Option(None, "--ems", help="Energy management: t-ecms, wl-ecms or rule "
+                                                              "(default: the vehicle's [ems] strategy)."),
+        mu_pi: bool = typer.Option(True, "--mu-pi/--no-mu-pi", help="Online PI adaptation (31) of mu* on/off."),
     ) -> None:
         """Simulate the vehicle over a cycle and write every canonical channel."""
         from pathlib import Path
@@ -38,7 +41,7 @@ def register(app: typer.Typer) -> None:
         if importlib.util.find_spec(WRITERS[out.suffix.lower()]) is None:
             raise HevvalInputError(out, f"no writer for '{out.suffix}' in this installation")
         announce_simulator_build()
-        res = simulate(cycle, vehicle=vehicle, soc0=soc0, mu=mu, dt=dt, rate=rate)
+        res = simulate(cycle, vehicle=vehicle, soc0=soc0, mu=mu, dt=dt, rate=rate, strategy=ems, adapt=mu_pi)
         write(res.run, out)
         if summary:
             for line in res.summary.lines():
