@@ -131,3 +131,19 @@ def test_demand_beyond_the_powertrain_is_capped():
     assert tab.t_m[0, c] == pytest.approx(float(VEH.motor.max_torque(tab.w_in[0, c])), rel=1e-9)
     res = solve(tab, VEH, soc0=SOC0, soc_points=301, final_tol=2e-3)
     assert abs(res.soc[-1] - SOC0) <= 2e-3 + 1e-9
+
+
+def test_t_ecms_on_the_backward_model_is_near_the_dp():
+    """On one model, ECMS with a constant mu* is within about 1 % of DP (the literature the paper
+    cites); here within 1 % with both ending inside the DP's final band."""
+    from hevval.ems.backward_ecms import t_ecms_backward
+    from hevval.sim.cycles import load_cycle
+
+    tab = control_table(load_cycle("ece15"), VEH)
+    dp = solve(tab, VEH, soc0=SOC0, soc_points=301, final_tol=TOL)
+    fuel, soc_end, mu = t_ecms_backward(tab, VEH, soc0=SOC0, tol=TOL)
+    assert abs(soc_end - SOC0) <= TOL and 1.0 < mu < 5.0
+    # the SOC difference valued at mu* keeps the comparison charge-sustaining
+    b = VEH.battery
+    d_kg = mu * (soc_end - dp.soc[-1]) * b.capacity * float(np.interp(SOC0, b.soc, b.ocv)) / VEH.engine.fuel_lhv
+    assert dp.fuel_kg - 2e-3 * dp.fuel_kg <= fuel - d_kg <= dp.fuel_kg * 1.01

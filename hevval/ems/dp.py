@@ -213,6 +213,7 @@ class DPResult:
     w_e: np.ndarray  # [rad/s]
     w_in: np.ndarray  # [rad/s]
     v: np.ndarray  # mean step speed [m/s]
+    fuel_step: np.ndarray  # fuel of each step [kg]
     dt: float
     soc_points: int
     n_gears: int
@@ -270,7 +271,7 @@ def solve(table: ControlTable, veh: Vehicle, soc0: float = 0.6, soc_points: int 
         cycle=cycle_name, fuel_kg=fuel_kg, fuel_l_per_100km=litres / max(table.distance_m / 1e5, 1e-12),
         distance_m=table.distance_m, soc=soc, control=ctrl, gear=table.gear_of(ctrl), ev=table.is_ev(ctrl),
         t_m=table.t_m[rows, ctrl], t_e=table.t_e[rows, ctrl], w_e=table.w_e[rows, ctrl],
-        w_in=table.w_in[rows, ctrl], v=table.v, dt=table.dt, soc_points=soc_points, n_gears=table.n_gears,
+        w_in=table.w_in[rows, ctrl], v=table.v, fuel_step=fuel[rows, ctrl], dt=table.dt, soc_points=soc_points, n_gears=table.n_gears,
         n_splits=table.n_splits, final_band=(f_lo, f_hi), time_s=elapsed, capped_steps=table.capped_steps)
 
 

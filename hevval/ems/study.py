@@ -37,10 +37,11 @@ class CycleStudy:
     dp_grid: dict
     dp_time_s: float
     traces: dict = field(default_factory=dict)  # key -> dict of 1 Hz arrays for the plots
+    backward_t_ecms: dict = field(default_factory=dict)  # T-ECMS on the DP's backward model
 
     def to_json(self) -> dict:
         return {"cycle": self.cycle, "strategies": self.strategies, "dp_grid": self.dp_grid,
-                "dp_time_s": self.dp_time_s}
+                "dp_time_s": self.dp_time_s, "backward_t_ecms": self.backward_t_ecms}
 
 
 def _litres(kg: float, veh: Vehicle, dist_m: float) -> float:
@@ -53,17 +54,50 @@ def _delta_e(dsoc: float, veh: Vehicle, soc0: float) -> float:
     return dsoc * b.capacity * float(np.interp(soc0, b.soc, b.ocv))
 
 
+def closed_loop_energy(res, veh: Vehicle) -> dict:
+    """Where a closed-loop run's fuel went [MJ]: fuel, engine shaft work, fuel burnt with the
+    clutch not locked (idling, engagements, shifts), the motor's regenerated mechanical energy,
+    the brake's, and the mean engine efficiency (shaft / fuel)."""
+    run, en = res.run, res.summary.energy
+    dt = float(np.median(np.diff(run.t)))
+    mf = run["engine.fuel_rate"] * veh.engine.fuel_lhv
+    p_m = run["motor.torque"] * run["motor.speed"]
+    shaft = en["fuel_chemical"] - en["engine_loss"]
+    return {"fuel": en["fuel_chemical"] / 1e6, "engine_shaft": shaft / 1e6,
+            "fuel_clutch_not_locked": float(np.sum(mf[run["clutch.state"] != 2]) * dt / 1e6),
+            "regenerated": float(-np.sum(np.minimum(p_m, 0.0)) * dt / 1e6), "brake": en["brake"] / 1e6,
+            "engine_efficiency": shaft / max(en["fuel_chemical"], 1e-9)}
+
+
+def dp_energy(dp, veh: Vehicle) -> dict:
+    """The same quantities as :func:`closed_loop_energy` for the DP trajectory (clutch not locked:
+    EV steps and launch slip below idle speed)."""
+    lhv = veh.engine.fuel_lhv
+    fuel_j = np.asarray(dp.fuel_step) * lhv
+    shaft = float(np.sum(dp.t_e * dp.w_e) * dp.dt)
+    open_ = dp.ev | (dp.w_in < veh.engine.idle_speed)
+    p_m = dp.t_m * dp.w_in
+    return {"fuel": float(fuel_j.sum()) / 1e6, "engine_shaft": shaft / 1e6,
+            "fuel_clutch_not_locked": float(fuel_j[open_].sum()) / 1e6,
+            "regenerated": float(-np.sum(np.minimum(p_m, 0.0)) * dp.dt) / 1e6, "brake": None,
+            "engine_efficiency": shaft / max(float(fuel_j.sum()), 1e-9)}
+
+
 def study_cycle(cycle, veh: Vehicle, soc0: float = 0.6, soc_points: int = 301, n_splits: int = 41,
                 adapt: bool = True, timing: bool = True, dt: float = 0.01) -> CycleStudy:
     """DP and the three online strategies on one cycle (see the module docstring)."""
-    from hevval.ems.dp import optimise
+    from hevval.ems.backward import control_table
+    from hevval.ems.backward_ecms import t_ecms_backward
+    from hevval.ems.dp import solve
     from hevval.sim import layout as L
     from hevval.sim.cycles import Cycle, load_cycle
     from hevval.sim.hcu.registry import strategy_id
     from hevval.sim.simulate import find_mu, setup, simulate
 
     cyc = cycle if isinstance(cycle, Cycle) else load_cycle(cycle)
-    dp = optimise(cyc, veh, soc0=soc0, soc_points=soc_points, n_splits=n_splits)
+    table = control_table(cyc, veh, n_splits=n_splits)
+    dp = solve(table, veh, soc0=soc0, soc_points=soc_points, cycle_name=cyc.name)
+    bw_fuel, bw_soc, bw_mu = t_ecms_backward(table, veh, soc0=soc0)
     base = setup(veh, soc0=soc0, dt=dt)
     if not adapt:
         base = base.with_params(mu_adapt=0.0)
@@ -76,16 +110,19 @@ def study_cycle(cycle, veh: Vehicle, soc0: float = 0.6, soc_points: int = 301, n
         res = simulate(cyc, st, soc0=soc0, mu=mu, dt=dt, adapt=adapt)
         s = res.summary
         entry = {"fuel_kg": s.fuel_kg, "distance_m": s.distance_km * 1e3, "delta_soc": s.soc_final - s.soc0,
-                 "soc_final": s.soc_final, "mu": mu, "n_shifts": s.n_shifts, "mu_search_s": t_search}
+                 "soc_final": s.soc_final, "mu": mu, "n_shifts": s.n_shifts, "n_engagements": s.n_engagements,
+                 "mu_search_s": t_search, "energy_MJ": closed_loop_energy(res, veh)}
         if timing:
             from hevval.ems.timing import inputs_from_run, time_per_step
 
             X = inputs_from_run(res.run, st, veh)
             entry["time_per_step_s"] = time_per_step(int(st.P[L.P_EMS_STRATEGY]), X, st)
             if key == "t_ecms":
-                from hevval.ems.timing import numpy_t_ecms_time
+                from hevval.ems.timing import numpy_t_ecms_time, search_time
 
                 entry["numpy_vectorised_time_per_step_s"] = numpy_t_ecms_time(X, veh)
+                entry["search_time_per_propelling_step_s"] = {str(g): search_time(X, veh, g)
+                                                              for g in (10.0, 2.5, 1.0)}
         raw[key] = entry
         run = res.run
         every = max(int(round(1.0 / dt)), 1)
@@ -99,11 +136,12 @@ def study_cycle(cycle, veh: Vehicle, soc0: float = 0.6, soc_points: int = 301, n
     out = {}
     dp_entry = {"fuel_kg": dp.fuel_kg, "distance_m": dp.distance_m, "delta_soc": dp.delta_soc,
                 "soc_final": float(dp.soc[-1]), "mu": None, "time_per_step_s": dp.time_s / dp.control.size,
-                "capped_steps": dp.capped_steps}
+                "capped_steps": dp.capped_steps, "energy_MJ": dp_energy(dp, veh)}
     traces["dp"] = {"t": np.arange(dp.soc.size) * dp.dt, "soc": dp.soc,
                     "engine_speed": dp.w_e[~dp.ev & (dp.t_e > 0)], "engine_torque": dp.t_e[~dp.ev & (dp.t_e > 0)],
                     "gear": dp.gear, "speed": dp.v}
-    for key, e in (("dp", dp_entry), *raw.items()):
+    bw = {"fuel_kg": bw_fuel, "distance_m": dp.distance_m, "delta_soc": bw_soc - soc0, "mu": bw_mu}
+    for key, e in (("dp", dp_entry), *raw.items(), ("backward_t_ecms", bw)):
         corr = -mu_ref * _delta_e(e["delta_soc"], veh, soc0) / lhv
         e["fuel_l_per_100km_raw"] = _litres(e["fuel_kg"], veh, e["distance_m"])
         e["fuel_l_per_100km"] = _litres(e["fuel_kg"] + corr, veh, e["distance_m"])
@@ -112,9 +150,11 @@ def study_cycle(cycle, veh: Vehicle, soc0: float = 0.6, soc_points: int = 301, n
     ref = out["t_ecms"]["fuel_l_per_100km"]
     for e in out.values():
         e["relative_to_t_ecms"] = e["fuel_l_per_100km"] / ref - 1.0
+    backward = out.pop("backward_t_ecms")
+    backward["relative_to_dp"] = backward["fuel_l_per_100km"] / out["dp"]["fuel_l_per_100km"] - 1.0
     out["dp"]["note"] = "mu: none (DP has no equivalence factor); time_per_step_s: DP time / cycle steps"
     return CycleStudy(cyc.name, out, {"soc_points": dp.soc_points, "gears": dp.n_gears, "splits": dp.n_splits},
-                      dp.time_s, traces)
+                      dp.time_s, traces, backward)
 
 
 def average(studies: list[CycleStudy]) -> dict:
@@ -133,6 +173,13 @@ def average(studies: list[CycleStudy]) -> dict:
     ref = out["t_ecms"]["fuel_l_per_100km"]
     for e in out.values():
         e["relative_to_t_ecms"] = e["fuel_l_per_100km"] / ref - 1.0
+    out["dp"]["relative_to_dp"] = 0.0
+    out["t_ecms"]["relative_to_dp"] = out["t_ecms"]["fuel_l_per_100km"] / out["dp"]["fuel_l_per_100km"] - 1.0
+    bws = [s.backward_t_ecms for s in studies if s.backward_t_ecms]
+    if bws:
+        out["backward_t_ecms"] = {"fuel_l_per_100km": float(np.mean([b["fuel_l_per_100km"] for b in bws])),
+                                  "relative_to_dp": float(np.mean([b["fuel_l_per_100km"] for b in bws]))
+                                  / out["dp"]["fuel_l_per_100km"] - 1.0}
     if out["t_ecms"]["time_per_step_s"] and out["wl_ecms"]["time_per_step_s"]:
         out["wl_ecms"]["time_relative_to_t_ecms"] = out["wl_ecms"]["time_per_step_s"] / out["t_ecms"]["time_per_step_s"]
     return out
@@ -168,6 +215,11 @@ def table_lines(doc: dict) -> list[str]:
             lines.append(f"{'':<16}" + "".join(f"{'(' + format(s[k]['delta_soc'], '+.4f') + ')':>12}" for k in keys))
     a = doc["average"]
     lines.append(f"{'vs T-ECMS':<16}" + "".join(f"{100 * a[k]['relative_to_t_ecms']:>11.1f}%" for k in keys))
+    if "backward_t_ecms" in a:
+        lines.append("T-ECMS on the DP's backward model (own mu*): " + ", ".join(
+            f"{c['cycle']} {c['backward_t_ecms']['fuel_l_per_100km']:.2f} ({100 * c['backward_t_ecms']['relative_to_dp']:+.2f} % vs DP)"
+            for c in doc["cycles"]) + f"; average {100 * a['backward_t_ecms']['relative_to_dp']:+.2f} %")
+        lines.append(f"closed-loop T-ECMS vs DP: {100 * a['t_ecms']['relative_to_dp']:+.1f} % on average")
     if a["t_ecms"]["time_per_step_s"] is not None:
         lines.append(f"{'us per step':<16}{'':>12}" + "".join(f"{1e6 * a[k]['time_per_step_s']:>12.3f}" for k in ONLINE))
     return lines

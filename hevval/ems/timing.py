@@ -19,6 +19,7 @@ from numba import njit
 
 from hevval.sim.hcu.interface import EmsInput, EmsState, StrategyMaps
 from hevval.sim.hcu.strategy import ems_step
+from hevval.sim.hcu.t_ecms import t_ecms_step
 
 
 @njit(cache=True)
@@ -112,3 +113,37 @@ def numpy_t_ecms_time(X: np.ndarray, veh, step: float = 10.0, n: int = 300) -> f
         ok[:, -1] = (td >= lo) & (td <= hi) & (w <= e.max_speed)
         np.argmin(np.where(ok, h, np.inf))
     return (time.thread_time() - t0) / max(rows.shape[0], 1)
+
+
+@njit(cache=True)
+def _search(X, step, hyst, P_scalars, fl_x, fl_max, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp_x, mp_y, mp_z,
+            ratios, effs):
+    eta_c, p_aux, w_idle, w_emax, lhv, k_out = P_scalars
+    acc = 0.0
+    for k in range(X.shape[0]):
+        g, hev, tm, h = t_ecms_step(X[k, 0], int(X[k, 4]), X[k, 2] * k_out, X[k, 6], X[k, 12], X[k, 13], X[k, 14],
+                                    eta_c, max(X[k, 10], 0.0), max(X[k, 11], 0.0), p_aux, w_idle, w_emax, lhv,
+                                    step, hyst, fl_x, fl_max, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp_x, mp_y,
+                                    mp_z, ratios, effs, False)
+        acc += tm
+    return acc
+
+
+def search_time(X: np.ndarray, veh, step: float, repeat: int = 3) -> float:
+    """Thread CPU time [s] of the T-ECMS search (:func:`hevval.sim.hcu.t_ecms.t_ecms_step`) per
+    propelling step of ``X`` (accelerator pressed, a gear engaged) on a ``step`` N m grid."""
+    e, m, a, b = veh.engine, veh.motor, veh.amt, veh.body
+    rows = np.ascontiguousarray(X[(X[:, 1] > 0) & (X[:, 4] >= 1)])
+    f = lambda x: np.ascontiguousarray(x, dtype=np.float64)  # noqa: E731
+    args = (np.array([veh.battery.coulombic_efficiency, veh.battery.aux_power, e.idle_speed, e.max_speed,
+                      e.fuel_lhv, b.final_drive_ratio / b.wheel_radius]),
+            f(e.full_load.x), f(e.full_load.y), f(e.fuel_map.x), f(e.fuel_map.y), f(e.fuel_map.z),
+            f(m.max_torque.x), f(m.max_torque.y), f(m.min_torque.y), f(m.power_map.x), f(m.power_map.y),
+            f(m.power_map.z), f(a.ratios), f(a.efficiencies))
+    _search(rows[:5], step, 0.05, *args)
+    runs = []
+    for _ in range(repeat):
+        t0 = time.thread_time()
+        _search(rows, step, 0.05, *args)
+        runs.append((time.thread_time() - t0) / max(rows.shape[0], 1))
+    return statistics.median(runs)
