@@ -96,7 +96,6 @@ def sensitivity() -> int:
     m_g = 15230.0 * 9.81
     variants = [("reference bus", {}, 1.0),
                 ("2 kW electrical auxiliaries", {"aux_power_W": 2000.0}, 1.0),
-                ("4 kW electrical auxiliaries", {"aux_power_W": 4000.0}, 1.0),
                 ("rolling resistance 0.0090", {"road_load_A_N": round(m_g * 0.009, 1)}, 1.0),
                 ("fuel map +5 %", {}, 1.05), ("fuel map +10 %", {}, 1.10)]
     t0 = time.perf_counter()
