@@ -39,10 +39,15 @@ def main(argv=None) -> int:
     def progress(s):
         print(f"  {s.cycle}: done at {time.perf_counter() - t0:.0f} s", flush=True)
 
-    studies, doc = run_study(args.cycles.split(","), adapt=not args.no_mu_pi, progress=progress)
+    studies, doc = run_study(args.cycles.split(","), adapt=not args.no_mu_pi, progress=progress,
+                             extra=("t_ecms_map",))
     wall = time.perf_counter() - t0
     print("\n".join(table_lines(doc)))
     a = doc["average"]
+    tm = a["t_ecms_map"]
+    print(f"T-ECMS on the regulated shift map (gears as WL-ECMS): {tm['fuel_l_per_100km']:.2f} L/100 km, "
+          f"{100 * tm['relative_to_t_ecms']:+.1f} % vs T-ECMS; per cycle "
+          + ", ".join(f"{c['cycle']} {c['strategies']['t_ecms_map']['fuel_l_per_100km']:.2f}" for c in doc["cycles"]))
     print(f"WL-ECMS time per step / T-ECMS's: {100 * a['wl_ecms']['time_relative_to_t_ecms']:.2f} %")
     vec = [c["strategies"]["t_ecms"]["numpy_vectorised_time_per_step_s"] for c in doc["cycles"]]
     print(f"vectorised numpy T-ECMS: {1e6 * sum(vec) / len(vec):.1f} us per propelling step "

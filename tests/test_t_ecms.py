@@ -140,3 +140,30 @@ def test_rule_step_by_hand():
     assert t_ev == 0.0 and t_mh == pytest.approx(1500.0 - te_max)
     t_ev, _ = rule_step(100.0, 0.5, 1.0, 5.0, lo, hi, te_max)  # below the range: electric as far as it goes
     assert t_ev == hi
+
+
+def test_regulated_variant_takes_the_shift_map_gear_and_searches_the_split_in_it():
+    """``t-ecms-map``: gear from the regulated map (as WL-ECMS), split by the search in that gear."""
+    from hevval.ems.timing import strategy_maps
+    from hevval.sim.hcu import t_ecms
+    from hevval.sim.hcu.interface import EmsInput, EmsState
+    from hevval.sim.hcu.modes import HEV
+    from hevval.sim.hcu.shift import shift_decision
+    from hevval.sim.simulate import setup
+
+    st = setup()
+    maps = strategy_maps(st)
+    kmh, g, t_dem, mu, soc = 50.0, 4, 600.0, 2.6, 0.6
+    w_out = kmh / 3.6 * I0 / VEH.body.wheel_radius
+    w_in = A.ratios[g - 1] * w_out
+    voc, rd, rc, pd, pc = _battery(soc)
+    lo, hi = (float(x) for x in mot.torque_limits(w_in, M))
+    inp = EmsInput(t_dem, 0.6, kmh / 3.6, w_in, g, soc, mu, float(E.full_load(w_in)), lo, hi, pd, pc, voc, rd, rc, 0.01)
+    out, _ = t_ecms._step.py_func(inp, EmsState(HEV, 5.0, 0.0, 0.0), st.P, maps, True)
+    assert out.gear == shift_decision(g, w_in, 0.6, maps.sh_p, maps.sh_up, maps.sh_dn, maps.ratios, E.max_speed)
+    only = t_ecms_step(t_dem, g, w_out, mu, voc, rd, rc, B.coulombic_efficiency, pd, pc, 0.0, E.idle_speed,
+                       E.max_speed, E.fuel_lhv, STEP, 0.05, E.full_load.x, E.full_load.y, E.fuel_map.x,
+                       E.fuel_map.y, E.fuel_map.z, M.max_torque.x, M.max_torque.y, M.min_torque.y,
+                       M.power_map.x, M.power_map.y, M.power_map.z, A.ratios, A.efficiencies, True)
+    assert only[0] == g and out.mode == HEV
+    assert out.t_m == pytest.approx(min(max(only[2], lo), hi))

@@ -26,8 +26,8 @@ import numpy as np
 from hevval.models.params import Vehicle
 
 ONLINE = ("t_ecms", "wl_ecms", "rule")
-STRATEGY_NAME = {"t_ecms": "t-ecms", "wl_ecms": "wl-ecms", "rule": "rule"}
-LABEL = {"dp": "DP", "t_ecms": "T-ECMS", "wl_ecms": "WL-ECMS", "rule": "rule"}
+STRATEGY_NAME = {"t_ecms": "t-ecms", "wl_ecms": "wl-ecms", "rule": "rule", "t_ecms_map": "t-ecms-map"}
+LABEL = {"dp": "DP", "t_ecms": "T-ECMS", "wl_ecms": "WL-ECMS", "rule": "rule", "t_ecms_map": "T-ECMS map"}
 
 
 @dataclass
@@ -84,8 +84,9 @@ def dp_energy(dp, veh: Vehicle) -> dict:
 
 
 def study_cycle(cycle, veh: Vehicle, soc0: float = 0.6, soc_points: int = 301, n_splits: int = 41,
-                adapt: bool = True, timing: bool = True, dt: float = 0.01) -> CycleStudy:
-    """DP and the three online strategies on one cycle (see the module docstring)."""
+                adapt: bool = True, timing: bool = True, dt: float = 0.01, extra: tuple = ()) -> CycleStudy:
+    """DP and the three online strategies on one cycle (see the module docstring); ``extra``:
+    more online strategies by key (``"t_ecms_map"``: T-ECMS on the regulated shift map)."""
     from hevval.ems.backward import control_table
     from hevval.ems.backward_ecms import t_ecms_backward
     from hevval.ems.dp import solve
@@ -102,7 +103,7 @@ def study_cycle(cycle, veh: Vehicle, soc0: float = 0.6, soc_points: int = 301, n
     if not adapt:
         base = base.with_params(mu_adapt=0.0)
     raw, traces = {}, {}
-    for key in ONLINE:
+    for key in ONLINE + tuple(extra):
         st = base.with_params(ems_strategy=strategy_id(STRATEGY_NAME[key]))
         t0 = time.perf_counter()
         mu, _ = find_mu(cyc, st)
@@ -160,7 +161,7 @@ def study_cycle(cycle, veh: Vehicle, soc0: float = 0.6, soc_points: int = 301, n
 def average(studies: list[CycleStudy]) -> dict:
     """Per strategy: the mean over cycles of fuel, |Delta SOC|, time per step, mu; fuel relative to T-ECMS."""
     out = {}
-    for key in ("dp",) + ONLINE:
+    for key in ("dp",) + ONLINE + tuple(k for k in studies[0].strategies if k not in ONLINE + ("dp",)):
         rows = [s.strategies[key] for s in studies]
         fuel = float(np.mean([r["fuel_l_per_100km"] for r in rows]))
         out[key] = {"fuel_l_per_100km": fuel,
@@ -186,14 +187,14 @@ def average(studies: list[CycleStudy]) -> dict:
 
 
 def run_study(cycles, vehicle=None, soc0: float = 0.6, adapt: bool = True, timing: bool = True,
-              progress=None) -> tuple[list[CycleStudy], dict]:
+              progress=None, extra: tuple = ()) -> tuple[list[CycleStudy], dict]:
     """The study over ``cycles`` (names or :class:`~hevval.sim.cycles.Cycle`): (per cycle, JSON document)."""
     from hevval.models.params import default_vehicle_dir, load_vehicle
 
     veh = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle or default_vehicle_dir())
     studies = []
     for c in cycles:
-        studies.append(study_cycle(c, veh, soc0=soc0, adapt=adapt, timing=timing))
+        studies.append(study_cycle(c, veh, soc0=soc0, adapt=adapt, timing=timing, extra=extra))
         if progress:
             progress(studies[-1])
     doc = {"cycles": [s.to_json() for s in studies], "average": average(studies),

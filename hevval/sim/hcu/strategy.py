@@ -10,7 +10,8 @@ targets, gear request) and the new state.  A run selects its strategy by name:
 strategy="wl-ecms")``.
 
 Implemented: ``wl-ecms`` (:mod:`hevval.sim.hcu.wl_ecms`, eq. (30)), ``t-ecms``
-(:mod:`hevval.sim.hcu.t_ecms`, eq. (29)) and ``rule`` (:mod:`hevval.sim.hcu.rule`).
+(:mod:`hevval.sim.hcu.t_ecms`, eq. (29)), ``t-ecms-map`` (T-ECMS on the regulated shift map)
+and ``rule`` (:mod:`hevval.sim.hcu.rule`).
 
 Adding a strategy (the loop is not touched):
 
@@ -48,4 +49,6 @@ def ems_step(sid, inp, st, P, maps):
         return t_ecms.step(inp, st, P, maps)
     if sid == 2:
         return rule.step(inp, st, P, maps)
+    if sid == 3:
+        return t_ecms.step_regulated(inp, st, P, maps)
     return wl_ecms.step(inp, st, P, maps)

@@ -33,6 +33,7 @@ from hevval.sim._jit import kernel
 from hevval.sim.hcu.coordination import motor_torque_within_power
 from hevval.sim.hcu.interface import EmsOutput, EmsState
 from hevval.sim.hcu.modes import EV, HEV
+from hevval.sim.hcu.shift import shift_decision
 from hevval.sim.hcu.wl_ecms import threshold_mode
 from hevval.sim.layout import (P_DEM_HYST, P_ETA_C, P_I0, P_LHV, P_P_AUX, P_W_EMAX, P_W_IDLE,
                                P_WHEEL_RADIUS)
@@ -124,33 +125,29 @@ def t_ecms_step(t_dem, g_ref, w_out, mu, voc, r_d, r_c, eta_c, p_dis, p_chg, p_a
 
 
 @kernel
-def step(inp, st, P, maps):
-    """One T-ECMS step behind the strategy interface (:mod:`hevval.sim.hcu.interface`):
-    (:class:`EmsOutput`, :class:`EmsState`).
-
-    The search (:func:`t_ecms_step`) decides EV or HEV, the gear and the split; the mode
-    then passes WL-ECMS's hysteresis and dwell (:func:`hevval.sim.hcu.wl_ecms.threshold_mode`,
-    fed with a threshold of 0 when the search chose HEV and above the demand when it
-    chose EV), so T-ECMS changes mode no more often than WL-ECMS may.  While another gear
-    is asked for (the loop shifts only when it may), the split is the best of the engaged
-    gear.  In neutral (inside a shift) no search is made: the shift phases own the torques."""
+def _step(inp, st, P, maps, regulated):
     g = inp.gear
     want_hev = st.mode == HEV
     t_m_c = inp.t_dem
     if g >= 1 and inp.accel > 0.0:
         w_out = inp.v * P[P_I0] / P[P_WHEEL_RADIUS]
-        args_p = (max(inp.p_dis, 0.0), max(inp.p_chg, 0.0), P[P_P_AUX], P[P_W_IDLE], P[P_W_EMAX], P[P_LHV])
-        g_best, want_hev, t_m_c, _h = t_ecms_step(
-            inp.t_dem, g, w_out, inp.mu, inp.voc, inp.r_dis, inp.r_chg, P[P_ETA_C], args_p[0], args_p[1],
-            args_p[2], args_p[3], args_p[4], args_p[5], TORQUE_STEP, GEAR_HYSTERESIS, maps.fl_x, maps.fl_max,
-            maps.fm_x, maps.fm_y, maps.fm_z, maps.ml_x, maps.ml_max, maps.ml_min, maps.mp_x, maps.mp_y,
-            maps.mp_z, maps.ratios, maps.effs, False)
-        if g_best != g:
+        p_dis, p_chg = max(inp.p_dis, 0.0), max(inp.p_chg, 0.0)
+        g_best = g
+        if regulated:
+            g_best = shift_decision(g, inp.w_in, inp.accel, maps.sh_p, maps.sh_up, maps.sh_dn, maps.ratios,
+                                    P[P_W_EMAX])
+        else:
+            g_best, want_hev, t_m_c, _h = t_ecms_step(
+                inp.t_dem, g, w_out, inp.mu, inp.voc, inp.r_dis, inp.r_chg, P[P_ETA_C], p_dis, p_chg, P[P_P_AUX],
+                P[P_W_IDLE], P[P_W_EMAX], P[P_LHV], TORQUE_STEP, GEAR_HYSTERESIS, maps.fl_x, maps.fl_max,
+                maps.fm_x, maps.fm_y, maps.fm_z, maps.ml_x, maps.ml_max, maps.ml_min, maps.mp_x, maps.mp_y,
+                maps.mp_z, maps.ratios, maps.effs, False)
+        if regulated or g_best != g:
             _g, want_hev, t_m_c, _h = t_ecms_step(
-                inp.t_dem, g, w_out, inp.mu, inp.voc, inp.r_dis, inp.r_chg, P[P_ETA_C], args_p[0], args_p[1],
-                args_p[2], args_p[3], args_p[4], args_p[5], TORQUE_STEP, GEAR_HYSTERESIS, maps.fl_x,
-                maps.fl_max, maps.fm_x, maps.fm_y, maps.fm_z, maps.ml_x, maps.ml_max, maps.ml_min, maps.mp_x,
-                maps.mp_y, maps.mp_z, maps.ratios, maps.effs, True)
+                inp.t_dem, g, w_out, inp.mu, inp.voc, inp.r_dis, inp.r_chg, P[P_ETA_C], p_dis, p_chg, P[P_P_AUX],
+                P[P_W_IDLE], P[P_W_EMAX], P[P_LHV], TORQUE_STEP, GEAR_HYSTERESIS, maps.fl_x, maps.fl_max,
+                maps.fm_x, maps.fm_y, maps.fm_z, maps.ml_x, maps.ml_max, maps.ml_min, maps.mp_x, maps.mp_y,
+                maps.mp_z, maps.ratios, maps.effs, True)
         g = g_best
     t_star = 0.0 if want_hev else inp.t_dem / (1.0 - P[P_DEM_HYST]) + 10.0
     mode, mode_t = threshold_mode(st.mode, st.mode_t, inp, t_star, P)
@@ -163,3 +160,25 @@ def step(inp, st, P, maps):
     elif mode == EV:
         t_m = min(max(inp.t_dem, inp.t_m_lo), inp.t_m_hi)
     return EmsOutput(mode, t_e, t_m, g), EmsState(mode, mode_t, st.mem0, st.mem1)
+
+
+@kernel
+def step(inp, st, P, maps):
+    """One T-ECMS step behind the strategy interface (:mod:`hevval.sim.hcu.interface`):
+    (:class:`EmsOutput`, :class:`EmsState`).
+
+    The search (:func:`t_ecms_step`) decides EV or HEV, the gear and the split; the mode
+    then passes WL-ECMS's hysteresis and dwell (:func:`hevval.sim.hcu.wl_ecms.threshold_mode`,
+    fed with a threshold of 0 when the search chose HEV and above the demand when it
+    chose EV), so T-ECMS changes mode no more often than WL-ECMS may.  While another gear
+    is asked for (the loop shifts only when it may), the split is the best of the engaged
+    gear.  In neutral (inside a shift) no search is made: the shift phases own the torques."""
+    return _step(inp, st, P, maps, False)
+
+
+@kernel
+def step_regulated(inp, st, P, maps):
+    """T-ECMS held to the regulated shift map (``t-ecms-map``): the gear as WL-ECMS chooses it
+    (:func:`hevval.sim.hcu.shift.shift_decision`), mode and split by the search in that gear.
+    Against :func:`step` it separates what T-ECMS gains by its gears from what by its split."""
+    return _step(inp, st, P, maps, True)
