@@ -140,6 +140,7 @@ def test_same_seed_same_bytes(tmp_path):
     for k in range(2):
         log = emulate(CYCLE, seed=5)
         d = tmp_path / str(k)
+        d.mkdir()  # writers create no folders
         files.append([p.read_bytes() for name in ("b.mcap", "b.csv.gz", "b.log.gz", "b.mf4")
                       for p in write(log, d / name)])
     assert files[0] == files[1]

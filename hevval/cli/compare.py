@@ -7,7 +7,7 @@ from typing import Optional
 
 import typer
 
-from hevval.cli._common import guarded
+from hevval.cli._common import guarded, output_option
 
 
 def register(app: typer.Typer) -> None:
@@ -24,9 +24,9 @@ def compare(
     channel: Optional[list[str]] = typer.Option(None, "--channel", "-c", help="Also fit this channel (repeatable)."),
     rate: float = typer.Option(20.0, "--rate", help="Common time base [Hz]."),
     fuel_density: float = typer.Option(835.0, "--fuel-density", help="Fuel density [kg/m^3] (diesel 835)."),
-    json_out: Optional[Path] = typer.Option(None, "--json", help="Write the comparison as JSON."),
-    html: Optional[Path] = typer.Option(None, "--html", help="Write a self-contained HTML report (opens offline)."),
-    rrd: Optional[Path] = typer.Option(None, "--rrd", help="Write a Rerun recording (.rrd; open with `rerun FILE`)."),
+    json_out: Optional[Path] = output_option("--json", help="Write the comparison as JSON."),
+    html: Optional[Path] = output_option("--html", help="Write a self-contained HTML report (opens offline)."),
+    rrd: Optional[Path] = output_option("--rrd", help="Write a Rerun recording (.rrd; open with `rerun FILE`)."),
 ) -> None:
     """Compare two runs of the same cycle: energies (Table 5) and control signals (Fig. 14)."""
     import json

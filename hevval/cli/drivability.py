@@ -7,7 +7,7 @@ from typing import Optional
 
 import typer
 
-from hevval.cli._common import EXIT_OK, guarded
+from hevval.cli._common import EXIT_OK, guarded, output_option
 
 
 def register(app: typer.Typer) -> None:
@@ -24,7 +24,7 @@ def drivability(
     order: int = typer.Option(4, "--order", help="Butterworth order (of the single pass)."),
     accel_limit: float = typer.Option(1.5, "--accel-limit", help="Comfort limit on |acceleration| [m/s^2]."),
     jerk_limit: float = typer.Option(1.5, "--jerk-limit", help="Comfort limit on |jerk| [m/s^3]."),
-    json_out: Optional[Path] = typer.Option(None, "--json", help="Write the summary and events as JSON."),
+    json_out: Optional[Path] = output_option("--json", help="Write the summary and events as JSON."),
     events: int = typer.Option(10, "--events", help="How many of the strongest events to list."),
 ) -> None:
     """Filtered acceleration and jerk of a run, their percentiles and the events beyond the comfort limits."""

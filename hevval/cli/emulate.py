@@ -7,7 +7,7 @@ from typing import Optional
 
 import typer
 
-from hevval.cli._common import announce_simulator_build, guarded
+from hevval.cli._common import announce_simulator_build, guarded, output_option
 
 EFFECTS = ("perturb", "rc_battery", "hysteresis", "compliance", "ripple", "noise", "quantisation", "offsets",
            "fuel_meter_lag", "jitter", "drops", "clock_offset")
@@ -20,8 +20,8 @@ def register(app: typer.Typer) -> None:
 @guarded
 def emulate(
     cycle: str = typer.Option(..., "--cycle", help="Shipped cycle name or a cycle CSV."),
-    output: list[Path] = typer.Option(..., "-o", "--output",
-                                      help="Output file(s): .mcap, .csv, .parquet, .log (+ .dbc, .toml), .mf4; "
+    output: list[Path] = output_option("-o", "--output",
+                                      default=..., help="Output file(s): .mcap, .csv, .parquet, .log (+ .dbc, .toml), .mf4; "
                                            "repeatable; .gz compresses."),
     seed: int = typer.Option(7, "--seed", help="Seed of parameter spread and measurement noise."),
     vehicle: Optional[Path] = typer.Option(None, "--vehicle", help="Nominal vehicle directory."),

@@ -7,7 +7,7 @@ from typing import List, Optional
 
 import typer
 
-from hevval.cli._common import guarded
+from hevval.cli._common import guarded, output_option
 
 
 def register(app: typer.Typer) -> None:
@@ -15,7 +15,7 @@ def register(app: typer.Typer) -> None:
     @guarded
     def ingest_cmd(
         log: Path = typer.Argument(..., help="Log file: .log/.asc/.blf/.trc, .mf4, .csv, .mcap, .parquet"),
-        output: Path = typer.Option(..., "-o", "--output", help="Output run: .mcap, .csv or .parquet"),
+        output: Path = output_option("-o", "--output", default=..., help="Output run: .mcap, .csv or .parquet"),
         dbc: Optional[List[Path]] = typer.Option(None, "--dbc", help="DBC file for raw CAN frames (repeatable)."),
         mapping: Optional[Path] = typer.Option(None, "--mapping", help="Mapping TOML: source names -> channels."),
         rate: float = typer.Option(20.0, "--rate", help="Rate of the canonical run's time base [Hz]."),

@@ -6,7 +6,7 @@ from typing import Optional
 
 import typer
 
-from hevval.cli._common import announce_simulator_build, guarded
+from hevval.cli._common import announce_simulator_build, guarded, output_option
 
 
 def register(app: typer.Typer) -> None:
@@ -14,7 +14,7 @@ def register(app: typer.Typer) -> None:
     @guarded
     def simulate_cmd(
         cycle: str = typer.Option(..., "--cycle", help="Shipped cycle name (see `hevval cycles`) or a CSV path."),
-        output: str = typer.Option(..., "-o", "--output", help="Output run (.csv, .mcap or .parquet)."),
+        output: str = output_option("-o", "--output", default=..., help="Output run (.csv, .mcap or .parquet)."),
         vehicle: Optional[str] = typer.Option(None, "--vehicle", help="Vehicle directory (default: reference bus)."),
         soc0: float = typer.Option(0.6, "--soc0", help="Initial state of charge, 0..1."),
         mu: Optional[str] = typer.Option(None, "--mu", help="Equivalence factor mu*: a number or 'auto'."),

@@ -7,7 +7,7 @@ from typing import Optional
 
 import typer
 
-from hevval.cli._common import EXIT_GATE_FAILED, EXIT_OK, guarded
+from hevval.cli._common import EXIT_GATE_FAILED, EXIT_OK, guarded, output_option
 
 
 def register(app: typer.Typer) -> None:
@@ -22,11 +22,11 @@ def validate(
     vehicle: Optional[Path] = typer.Option(None, "--vehicle", help="Vehicle directory (default: the reference bus)."),
     gates: Optional[Path] = typer.Option(None, "--gates", help="Gate TOML (default: datasets/gates/default.toml)."),
     rate: float = typer.Option(20.0, "--rate", help="Common time base [Hz]."),
-    json_out: Optional[Path] = typer.Option(None, "--json", help="Write all metrics and verdicts as JSON."),
-    traces: Optional[Path] = typer.Option(None, "--traces", help="Write aligned series (.csv or .parquet)."),
-    html: Optional[Path] = typer.Option(None, "--html", help="Write a self-contained HTML report (opens offline)."),
-    rrd: Optional[Path] = typer.Option(None, "--rrd", help="Write a Rerun recording (.rrd; open with `rerun FILE`)."),
-    junit: Optional[Path] = typer.Option(None, "--junit", help="Write JUnit XML: one test case per check and gate."),
+    json_out: Optional[Path] = output_option("--json", help="Write all metrics and verdicts as JSON."),
+    traces: Optional[Path] = output_option("--traces", help="Write aligned series (.csv or .parquet)."),
+    html: Optional[Path] = output_option("--html", help="Write a self-contained HTML report (opens offline)."),
+    rrd: Optional[Path] = output_option("--rrd", help="Write a Rerun recording (.rrd; open with `rerun FILE`)."),
+    junit: Optional[Path] = output_option("--junit", help="Write JUnit XML: one test case per check and gate."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No table on the terminal."),
     verbose: bool = typer.Option(False, "--verbose", "-v", help="Also list each check's inputs and equations."),
 ) -> None:
