@@ -3,8 +3,17 @@ simulation and a bench run) on one time base, their lag, the paper's Table 5
 energy statistics with errors, and fits of the control signals (Fig. 14).
 
 Run A is the one under test (the simulation), run B the reference (the
-bench): errors are (A − B)/B and fits take B as experiment X and A as
+bench): every Table-5 row carries the difference A − B in its own unit; the
+relative error (A − B)/B is given for the totals (fuel, energies, distance),
+not for a signed balance such as the SOC change, whose reference is close to
+zero by design (the paper: "SOC is balanced for both simulation and
+experiment") so that a relative error of it says nothing (-113 % for a
+balance of -0.0008 against +0.007).  Fits take B as experiment X and A as
 simulation Y, as in ``validate``.
+
+Two runs of "the same cycle" that differ in duration or distance by more than
+:data:`MISMATCH` are compared anyway, with a warning: their totals are not
+comparable.
 """
 
 from __future__ import annotations
@@ -26,6 +35,10 @@ from hevval.units import DIESEL_DENSITY
 CONTROL_SIGNALS = ("amt.gear_cmd", "engine.throttle", "motor.torque_cmd")
 #: the channel the lag between two runs is estimated on, in order of preference
 LAG_CHANNELS = ("vehicle.speed", "cycle.speed_ref", "engine.speed")
+#: Table-5 quantities that are signed balances around zero: A − B only, no relative error
+BALANCES = frozenset({"delta_soc"})
+#: relative difference in duration or distance above which two runs are not the same cycle
+MISMATCH = 0.05
 
 
 @dataclass(frozen=True)
@@ -35,7 +48,8 @@ class EnergyRow:
     description: str
     a: float
     b: float
-    error_percent: float
+    error_percent: float  # (A − B)/B in %; NaN for a balance (BALANCES) or B = 0
+    difference: float = math.nan  # A − B in ``unit``
 
 
 @dataclass(frozen=True)
@@ -66,6 +80,7 @@ class CompareResult:
     run_a: Run
     run_b: Run
     extras: dict = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
 
     def row(self, quantity: str) -> EnergyRow:
         return next(r for r in self.energy if r.quantity == quantity)
@@ -103,7 +118,8 @@ def compare(a: Run, b: Run, channels: tuple[str, ...] = (), fuel_density: float 
 
     ea = energy_stats(a.t, a.data, fuel_density)
     eb = energy_stats(b.t, b.data, fuel_density)
-    rows = [EnergyRow(q, unit, desc, ea[q], eb[q], relative_error(ea[q], eb[q])) for q, unit, desc in QUANTITIES]
+    rows = [EnergyRow(q, unit, desc, ea[q], eb[q], math.nan if q in BALANCES else relative_error(ea[q], eb[q]),
+                      ea[q] - eb[q]) for q, unit, desc in QUANTITIES]
 
     from hevval.channels import unit_of
 
@@ -120,7 +136,18 @@ def compare(a: Run, b: Run, channels: tuple[str, ...] = (), fuel_density: float 
         hevval_version=__version__, created=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         rate=a.rate, lag_s=k * dt if align else lag, lag_channel=lag_ch, t=t, energy=rows, fits=fits,
         energy_a=ea, energy_b=eb, run_a=Run.from_arrays(t, da, a.meta, a.kinds),
-        run_b=Run.from_arrays(t, db, b.meta, b.kinds))
+        run_b=Run.from_arrays(t, db, b.meta, b.kinds), warnings=_mismatch(a, b, ea, eb))
+
+
+def _mismatch(a: Run, b: Run, ea: EnergyStats, eb: EnergyStats) -> tuple[str, ...]:
+    """Warnings when A and B differ by more than :data:`MISMATCH` in duration or distance."""
+    out = []
+    for what, unit, va, vb in (("duration", "s", a.duration, b.duration),
+                               ("distance", "km", ea["distance"], eb["distance"])):
+        if math.isfinite(va) and math.isfinite(vb) and vb > 0 and abs(va - vb) > MISMATCH * vb:
+            out.append(f"the runs differ in {what} by {100 * (va - vb) / vb:+.1f} % (A {va:.4g} {unit}, "
+                       f"B {vb:.4g} {unit}): are they the same cycle? Their totals are not comparable")
+    return tuple(out)
 
 
 def compare_files(path_a, path_b, mapping_a=None, mapping_b=None, dbc=None, channels: tuple[str, ...] = (),
@@ -143,7 +170,9 @@ def to_dict(r: CompareResult) -> dict:
         "lag_s": r.lag_s, "lag_channel": r.lag_channel,
         "fuel_density_kg_per_m3": r.energy_a.fuel_density,
         "energy": [{"quantity": e.quantity, "unit": e.unit, "description": e.description,
-                    "a": clean(e.a), "b": clean(e.b), "error_percent": clean(e.error_percent)} for e in r.energy],
+                    "a": clean(e.a), "b": clean(e.b), "difference": clean(e.difference),
+                    "error_percent": clean(e.error_percent)} for e in r.energy],
+        "warnings": list(r.warnings),
         "fits": [{"channel": f.channel, "unit": f.unit,
                   "metrics": {k: clean(v) for k, v in f.metrics.as_dict().items()}} for f in r.fits],
     }

@@ -92,3 +92,50 @@ def test_nominal_simulation_against_the_shipped_bench_run(sample_run):
     assert abs(r.row("fuel_per_100km").error_percent) < 2.0
     for f in r.fits:  # the control signals of Fig. 14 follow the bench's
         assert f.metrics.r2 > 0.8, f.channel
+
+
+def _bus_run(soc_end, n=2001, scale=1.0):
+    t = np.linspace(0, 100, n)
+    return Run.from_arrays(t, {
+        "vehicle.speed": np.full(n, 10.0 * scale), "engine.fuel_rate": np.full(n, 0.00167 * scale),
+        "battery.voltage": np.full(n, 300.0), "battery.current": np.where(t < 50, -20.0, 10.0 * scale),
+        "battery.soc": np.linspace(0.6, soc_end, n)})
+
+
+def test_table5_soc_change_is_a_balance_shown_as_a_difference():
+    """Issue 10 item 8: SOC change -0.0008 (A) against +0.007 (B) is not a -111 % error;
+    every row carries A - B in its unit, totals keep (A - B)/B."""
+    r = compare(_bus_run(0.6 - 0.0008, scale=1.1), _bus_run(0.607))
+    soc = r.row("delta_soc")
+    assert math.isnan(soc.error_percent)
+    assert soc.difference == pytest.approx(-0.0078)
+    for e in r.energy:
+        assert e.difference == pytest.approx(e.a - e.b, nan_ok=True)
+        if e.quantity != "delta_soc" and math.isfinite(e.b) and e.b != 0:
+            assert e.error_percent == pytest.approx(100 * (e.a - e.b) / e.b)
+    assert r.row("distance").error_percent == pytest.approx(10.0)
+    from io import StringIO
+
+    from rich.console import Console
+
+    from hevval.report import compare_terminal
+
+    buf = StringIO()
+    compare_terminal.render(r, console=Console(file=buf, width=200))
+    line = next(ln for ln in buf.getvalue().splitlines() if "SOC change" in ln)
+    assert "-0.0078" in line and "%" not in line.split("-0.0078")[1]
+    assert "A − B" in buf.getvalue()
+
+
+def test_compare_warns_when_the_runs_are_not_the_same_cycle():
+    same = compare(_bus_run(0.6), _bus_run(0.6))
+    assert same.warnings == ()
+    longer = compare(_bus_run(0.6, scale=1.06), _bus_run(0.6))  # 6 % farther
+    assert len(longer.warnings) == 1 and "distance by +6.0 %" in longer.warnings[0]
+    within = compare(_bus_run(0.6, scale=1.04), _bus_run(0.6))  # 4 %: the same cycle driven a bit differently
+    assert within.warnings == ()
+    t = np.linspace(0, 100, 2001)
+    short = Run.from_arrays(t[:1800], {"vehicle.speed": np.full(1800, 10.0)})
+    full = Run.from_arrays(t, {"vehicle.speed": np.full(2001, 10.0)})
+    w = compare(short, full).warnings
+    assert any("duration by -10.0 %" in x for x in w)

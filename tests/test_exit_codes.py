@@ -133,18 +133,43 @@ def test_usage_errors_are_exit_2(cli):
     assert cli("no-such-command")[0] == 2
 
 
-def _hevval(*args, env=None, **kw):
-    return subprocess.run([sys.executable, "-m", "hevval", *map(str, args)], capture_output=True, text=True,
-                          env={**os.environ, **(env or {})}, **kw)
+_FAULTY_MAIN = """
+import sys
+from hevval.cli import main
+
+def tracer(frame, event, arg):
+    if event == "call" and frame.f_globals.get("__name__", "").startswith("hevval.ingest"):
+        sys.settrace(None)
+        raise RuntimeError("injected fault")
+
+sys.settrace(tracer)
+main(sys.argv[1:])
+"""
 
 
-def test_entry_point_debug_anywhere_and_env(tmp_path):
-    """The console entry point: ``--debug`` after the command and ``HEVVAL_DEBUG=1`` both show
-    the traceback of an internal error (a vehicle file the simulator's cache cannot pickle
-    would be contrived; a gate file that is a FIFO opened by nobody is not: use a bug we
-    provoke through the environment instead -- an unwritable cache is not a bug, so this
-    checks the plain exit-2 path and the flag parsing)."""
-    res = _hevval("validate", tmp_path / "missing.mcap", "--debug")
-    assert res.returncode == 2 and res.stderr.count("\n") == 1 and "Traceback" not in res.stderr
-    res = _hevval("--version")
-    assert res.returncode == 0 and res.stdout.startswith("hevval ")
+@pytest.mark.parametrize("how", ["plain", "--debug after the command", "--debug before", "HEVVAL_DEBUG=1"])
+def test_entry_point_debug_anywhere_or_from_the_environment(how, tmp_path):
+    """The console entry point (``main``): ``--debug`` before or after the command, or
+    ``HEVVAL_DEBUG=1``, adds the traceback; without them the bug is one line."""
+    args = ["ingest", str(BENCH / "ece15_bench.mcap"), "-o", str(tmp_path / "o.csv")]
+    if how == "--debug after the command":
+        args.append("--debug")
+    elif how == "--debug before":
+        args.insert(0, "--debug")
+    env = {**os.environ, "HEVVAL_DEBUG": "1" if how == "HEVVAL_DEBUG=1" else ""}
+    res = subprocess.run([sys.executable, "-c", _FAULTY_MAIN, *args], capture_output=True, text=True, env=env)
+    assert res.returncode == 3, res.stderr
+    last = res.stderr.strip().splitlines()[-1]
+    assert last.startswith("hevval hit a bug: RuntimeError: injected fault - please report")
+    if how == "plain":
+        assert res.stderr.strip() == last
+    else:
+        assert "Traceback (most recent call last)" in res.stderr
+    assert not (tmp_path / "o.csv").exists()
+
+
+def test_version():
+    res = subprocess.run([sys.executable, "-m", "hevval", "--version"], capture_output=True, text=True)
+    from hevval import __version__
+
+    assert res.returncode == 0 and res.stdout == f"hevval {__version__}\n"

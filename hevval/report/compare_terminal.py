@@ -11,6 +11,7 @@ def _f(x, digits=4):
 
 def render(result, console=None) -> None:
     from rich.console import Console
+    from rich.markup import escape
     from rich.table import Table
 
     if console is None:
@@ -21,11 +22,15 @@ def render(result, console=None) -> None:
                   f"lag of B behind A: {result.lag_s:+.3f} s (on {result.lag_channel or 'no common speed channel'}); "
                   f"{result.rate:g} Hz, fuel density {result.energy_a.fuel_density:g} kg/m³")
     t = Table(title="Energy statistics (Table 5)", title_justify="left")
-    for col in ("quantity", "unit", "A", "B (reference)", "error %"):
+    for col in ("quantity", "unit", "A", "B (reference)", "A − B", "error %"):
         t.add_column(col, justify="left" if col in ("quantity", "unit") else "right")
     for r in result.energy:
-        t.add_row(r.description, r.unit, _f(r.a), _f(r.b), _f(r.error_percent, 3))
+        diff = "-" if math.isnan(r.difference) else f"{r.difference:+.4g}"
+        t.add_row(r.description, r.unit, _f(r.a), _f(r.b), diff, _f(r.error_percent, 3))
     console.print(t)
+    console.print("error % = (A − B) / B; none for a signed balance (SOC change), whose reference is near zero")
+    for w in result.warnings:
+        console.print(f"[yellow]warning[/]: {escape(w)}")
     if result.fits:
         f = Table(title="Control signals (Fig. 14): A against B", title_justify="left")
         for col in ("channel", "slope a", "offset b", "R²", "SDFE", "RMSE", "lag s"):

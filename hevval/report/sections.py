@@ -95,9 +95,11 @@ def compare_sections(r) -> tuple[str, list[tuple[str, str]], list[Section]]:
                   ("time base", f"{r.rate:g} Hz, {dur:.1f} s after alignment, {len(r.t)} samples"),
                   ("lag of B behind A", f"{r.lag_s:+.3f} s (on {r.lag_channel or 'no common speed channel'})"),
                   ("fuel density", f"{r.energy_a.fuel_density:g} kg/m³")]
-    energy = Table("Energy statistics (as Table 5)", ("quantity", "unit", "A", "B (reference)", "error %"),
-                   tuple((e.description, e.unit, e.a, e.b, e.error_percent) for e in r.energy),
-                   note="error = (A − B) / B; totals over each whole run, before alignment")
+    energy = Table("Energy statistics (as Table 5)", ("quantity", "unit", "A", "B (reference)", "A − B", "error %"),
+                   tuple((e.description, e.unit, e.a, e.b, e.difference, e.error_percent) for e in r.energy),
+                   note="error = (A − B) / B, none for a signed balance (SOC change) whose reference is near "
+                        "zero; totals over each whole run, before alignment"
+                        + "".join(f". Warning: {w}" for w in r.warnings))
     fits = Table("Control signals: A against B", ("channel", "unit", "n", "slope a", "offset b", "R²", "SDFE",
                                                   "RMSE", "FIT %", "lag s"),
                  tuple((f.channel, f.unit or "-", f.metrics.n, f.metrics.slope, f.metrics.offset, f.metrics.r2,
