@@ -37,3 +37,16 @@ def read_toml(path: str | os.PathLike, what: str) -> dict:
         raise HevvalInputError(path, f"{what} is a directory, not a file") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise HevvalInputError(path, f"not a valid TOML {what}: {e}") from None
+
+
+def require_extra(module: str, extra: str, what: str, path: str | os.PathLike | None = None) -> None:
+    """Bad input (exit 2), not a crash, when an optional dependency is not installed:
+    ``what`` needs ``module``, which ``pip install hevval[extra]`` brings."""
+    import importlib.util
+
+    try:
+        found = importlib.util.find_spec(module) is not None
+    except (ImportError, ValueError):
+        found = False
+    if not found:
+        raise HevvalInputError(path, f"{what} needs the optional package '{module}': install hevval[{extra}]")

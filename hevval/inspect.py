@@ -107,6 +107,28 @@ def _frame_report(path: Path, fmt: str, frames, info: dict) -> LogReport:
     return rep
 
 
+def _inspect_gzipped(path: Path, dbc, mapping) -> LogReport:
+    """A gzip-compressed frame log: the same report as for the plain file, under its own name."""
+    import gzip
+    import shutil
+    import tempfile
+    import zlib
+
+    with tempfile.TemporaryDirectory(prefix="hevval-") as d:
+        inner = Path(d) / path.stem
+        try:
+            with gzip.open(path, "rb") as src, open(inner, "wb") as dst:
+                shutil.copyfileobj(src, dst, 1 << 20)
+        except (OSError, EOFError, zlib.error) as e:
+            raise HevvalInputError(path, f"not a readable gzip file: {e}") from None
+        try:
+            rep = inspect_log(inner, dbc=dbc, mapping=mapping)
+        except HevvalInputError as e:
+            raise HevvalInputError(path if e.path == str(inner) else e.path, e.what) from None
+    rep.path = str(path)
+    return rep
+
+
 def inspect_log(path: str | os.PathLike, dbc=None, mapping=None) -> LogReport:
     """Inspect a log.
 
@@ -130,6 +152,8 @@ def inspect_log(path: str | os.PathLike, dbc=None, mapping=None) -> LogReport:
         raise HevvalInputError(path, "no such file")
     if path.stat().st_size == 0:
         raise HevvalInputError(path, "empty file")
+    if path.suffix.lower() == ".gz" and Path(path.stem).suffix.lower() in CAN_SUFFIXES | MDF_SUFFIXES:
+        return _inspect_gzipped(path, dbc, mapping)
     if isinstance(mapping, (str, os.PathLike)):
         mapping = _mapping.load(mapping)
     suffix = path.suffix.lower()

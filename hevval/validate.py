@@ -12,13 +12,14 @@ import numpy as np
 from hevval import __version__
 from hevval.channels import unit_of
 from hevval.checks import CHECKS, Check, Inputs
+from hevval import resources
 from hevval.metrics import gates as _gates
 from hevval.metrics.fit import fit_metrics
 from hevval.models.params import Vehicle, default_vehicle_dir, load_vehicle
 from hevval.result import OK, SKIPPED, CheckResult, ValidationResult
 from hevval.run import DEFAULT_RATE, Run
 
-DEFAULT_GATES = Path(__file__).resolve().parents[1] / "datasets" / "gates" / "default.toml"
+DEFAULT_GATES = resources.default_gates()
 
 
 def run_check(check: Check, run: Run, vehicle: Vehicle) -> CheckResult:

@@ -280,17 +280,6 @@ def tidy_app(app: typer.Typer) -> None:
             tidy_app(group.typer_instance)
 
 
-def require_extra(module: str, extra: str, what: str) -> None:
-    """Bad input (exit 2) when an optional dependency is not installed: ``what`` needs
-    ``pip install hevval[extra]``."""
-    import importlib.util
-
-    from hevval.errors import HevvalInputError
-
-    if importlib.util.find_spec(module) is None:
-        raise HevvalInputError(None, f"{what} needs the optional package {module}: install hevval[{extra}]")
-
-
 def announce_simulator_build() -> None:
     """One line on stderr when this run will first compile the simulator for the machine."""
     from hevval.sim import aot

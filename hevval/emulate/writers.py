@@ -80,6 +80,10 @@ def check_path(path) -> None:
     kind = _kind(path)
     if kind not in FORMATS or (path.suffix.lower() == ".gz" and kind not in (".csv", ".log")):
         raise HevvalInputError(path, "emulate writes .mcap, .csv[.gz], .parquet, .log[.gz] (candump + .dbc) or .mf4")
+    if kind == ".mf4":
+        from hevval.errors import require_extra
+
+        require_extra("asammdf", "mdf", "writing MDF4", path)
 
 
 def write(log: BenchLog, path) -> list[Path]:

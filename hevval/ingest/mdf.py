@@ -32,6 +32,9 @@ FRAME = "CAN_DataFrame"
 
 
 def _open(path):
+    from hevval.errors import require_extra
+
+    require_extra("asammdf", "mdf", "reading MDF4", path)
     from asammdf import MDF
 
     try:

@@ -331,5 +331,6 @@ def load_vehicle(directory: str | os.PathLike) -> Vehicle:
 
 def default_vehicle_dir() -> Path:
     """The shipped reference bus (``datasets/vehicles/reference_bus``)."""
-    here = Path(__file__).resolve().parents[2] / "datasets" / "vehicles" / "reference_bus"
-    return here
+    from hevval.resources import reference_vehicle_dir
+
+    return reference_vehicle_dir()

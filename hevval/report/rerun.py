@@ -238,6 +238,9 @@ def check_path(path: str | os.PathLike) -> None:
 
     if Path(path).suffix.lower() != ".rrd":
         raise HevvalInputError(path, "the Rerun recording must be written as .rrd")
+    from hevval.errors import require_extra
+
+    require_extra("rerun", "rerun", "a Rerun recording (--rrd)", path)
 
 
 def write(result: ValidationResult | None, path: str | os.PathLike, sections=(), *,

@@ -34,7 +34,9 @@ _TIME_COLS = ("time_s", "t", "time", "t_s")
 
 
 def cycles_dir() -> Path:
-    return Path(__file__).resolve().parents[2] / "datasets" / "cycles"
+    from hevval.resources import cycles_dir as shipped
+
+    return shipped()
 
 
 @dataclass(frozen=True)
