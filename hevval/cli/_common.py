@@ -28,6 +28,8 @@ import sys
 import typer
 
 EXIT_OK, EXIT_GATE_FAILED, EXIT_BAD_INPUT, EXIT_BUG, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+#: the simulator's first build, as measured (README quotes the same figure)
+FIRST_BUILD = "about 17 s of CPU time"
 
 _debug = False
 
@@ -285,5 +287,5 @@ def announce_simulator_build() -> None:
     from hevval.sim import aot
 
     if aot.pending():
-        print(f"compiling the simulator for this machine once (about 15 s; kept in {aot.build_dir().parent})",
+        print(f"compiling the simulator for this machine once ({FIRST_BUILD}; kept in {aot.build_dir().parent})",
               file=sys.stderr)
