@@ -89,13 +89,13 @@ def _identity(path: str | os.PathLike) -> tuple[int, int] | None:
     return st.st_dev, st.st_ino
 
 
-def _in_place(real: str) -> bool:
+def _in_place(path: str) -> bool:
     """Targets written in place: anything that exists and is not a regular file, and the
     kernel's pseudo files (``/dev/stdout`` resolves to ``/proc/self/fd/1``)."""
-    if real.startswith(("/dev/", "/proc/")):
+    if os.path.abspath(path).startswith(("/dev/", "/proc/")):
         return True
     try:
-        return not stat.S_ISREG(os.stat(real).st_mode)
+        return not stat.S_ISREG(os.stat(path).st_mode)
     except FileNotFoundError:
         return False
 
@@ -133,7 +133,7 @@ def check_outputs(outputs: dict[str, list], inputs: list) -> None:
                     if same or inside:
                         what = "is the input" if same else "is inside the input folder"
                         raise HevvalInputError(p, f"{flag}: {what} {src}; refusing to overwrite an input")
-                if _in_place(real) and not os.path.isfile(real):
+                if (_in_place(p) or _in_place(real)) and not os.path.isfile(real):
                     continue  # /dev/null twice is harmless: devices are not "lost"
                 key = f"{ident}" if ident is not None else real
             if key in seen:
@@ -173,7 +173,7 @@ def atomic_path(path: str | os.PathLike, *, replaces_input: bool = False):
                 out.flush()
             return
         real = os.path.realpath(p)  # a symlink: replace its target, keep the link
-        if _in_place(real):
+        if _in_place(p) or _in_place(real):
             yield Path(p)
             return
         if os.path.isdir(real):

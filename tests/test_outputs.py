@@ -65,18 +65,33 @@ def test_json_to_an_existing_directory_is_exit_2(cli, run, tmp_path):
 
 
 @as_root
-@pytest.mark.parametrize("device", ["/dev/null", "/dev/full"])
-def test_a_device_is_written_in_place_never_replaced(cli, run, device):
-    before = os.stat(device)
-    code, _, err = cli("validate", run, "-q", "--json", device)
-    after = os.stat(device)
+@pytest.mark.parametrize("device, minor", [("null", 3), ("full", 7)])
+def test_a_device_is_written_in_place_never_replaced(cli, run, tmp_path, device, minor):
+    """``--json /dev/null`` and ``--json /dev/full`` as root (the CI case).  The test writes
+    to its own nodes of the same devices (char 1,3 and 1,7): a regression must not replace
+    the machine's /dev/null while the suite runs."""
+    node = tmp_path / device
+    os.mknod(node, 0o666 | stat.S_IFCHR, os.makedev(1, minor))
+    before = os.stat(node)
+    code, _, err = cli("validate", run, "-q", "--json", node)
+    after = os.stat(node)
     assert stat.S_ISCHR(after.st_mode) and (after.st_ino, after.st_rdev) == (before.st_ino, before.st_rdev)
-    if device == "/dev/null":
+    if device == "null":
         assert code == 0, err
     else:  # the write itself fails: the user's disk is full, not hevval broken
         assert code == 2
-        _one_error_line(err, "/dev/full", "No space left on device")
-    assert not [p for p in os.listdir("/dev") if p.endswith(".tmp")]
+        _one_error_line(err, str(node), "No space left on device")
+    assert sorted(os.listdir(tmp_path)) == sorted([device, "run.mcap"])  # no temporary left beside it
+
+
+def test_dev_paths_are_written_in_place():
+    """The real /dev/null, /dev/full and /dev/stdout (a link to /proc/self/fd/1, which may be a
+    regular file when stdout is redirected) are never renamed onto: checked on the decision,
+    not by writing to them."""
+    from hevval.atomic import _in_place
+
+    for p in ("/dev/null", "/dev/full", "/dev/stdout", "/proc/self/fd/1"):
+        assert _in_place(p)
 
 
 def test_the_same_output_twice_is_refused_before_anything_is_written(cli, run, tmp_path):
@@ -149,12 +164,17 @@ def test_a_symlinked_output_replaces_its_target_and_keeps_the_link(cli, run, tmp
 def test_a_fifo_is_written_in_place(run, tmp_path):
     fifo = tmp_path / "pipe"
     os.mkfifo(fifo)
-    proc = subprocess.Popen([sys.executable, "-m", "hevval", "validate", str(run), "-q", "--json", str(fifo)],
-                            stderr=subprocess.PIPE, text=True)
-    with open(fifo) as f:
-        doc = json.loads(f.read())
-    assert proc.wait(timeout=120) == 0, proc.stderr.read()
-    assert stat.S_ISFIFO(os.stat(fifo).st_mode) and doc["input"]["path"] == str(run)
+    reader = subprocess.Popen(["cat", str(fifo)], stdout=subprocess.PIPE, text=True)
+    res = subprocess.run([sys.executable, "-m", "hevval", "validate", str(run), "-q", "--json", str(fifo)],
+                         capture_output=True, text=True, timeout=300)
+    try:  # a FIFO replaced by a rename would leave the reader waiting forever
+        text, _ = reader.communicate(timeout=10)
+    except subprocess.TimeoutExpired:
+        reader.kill()
+        reader.wait()
+        pytest.fail("nothing was written into the FIFO")
+    assert res.returncode == 0, res.stderr
+    assert stat.S_ISFIFO(os.stat(fifo).st_mode) and json.loads(text)["input"]["path"] == str(run)
 
 
 def test_dash_is_stdout_and_the_table_moves_to_stderr(cli, run):
