@@ -37,9 +37,7 @@ LAYERS = {
 
 def _invocations(tmp: Path) -> dict[str, tuple[list[str], tuple[str, ...]]]:
     """command -> (arguments, the layers it runs through)."""
-    vehicle = tmp / "vehicle"
-    if not vehicle.exists():
-        shutil.copytree(ROOT / "datasets" / "vehicles" / "reference_bus", vehicle)
+    vehicle = tmp / "vehicle"  # copied by _prepare: ecms-tables writes into it
     return {
         "validate": (["validate", BENCH / "ece15_bench.mcap", "-q", "--json", tmp / "v.json"],
                      ("reader", "model", "metric", "reporter", "writer")),
@@ -54,6 +52,10 @@ def _invocations(tmp: Path) -> dict[str, tuple[list[str], tuple[str, ...]]]:
         "inspect": (["inspect", BENCH / "ece15_bench.mcap"], ("reader",)),
         "simulate": (["simulate", "--cycle", "ece15", "-o", tmp / "s.csv"], ("model", "simulator", "reader", "writer")),
     }
+
+
+def _prepare(tmp: Path) -> None:
+    shutil.copytree(ROOT / "datasets" / "vehicles" / "reference_bus", tmp / "vehicle")
 
 
 def _commands(typer_app, prefix=()) -> set[str]:
@@ -98,8 +100,9 @@ def test_every_layer_is_exercised(tmp_path):
     assert used == set(LAYERS)
 
 
-@pytest.mark.parametrize("command", sorted(_invocations(Path("/nonexistent"))))
+@pytest.mark.parametrize("command", sorted(_invocations(Path("unused"))))
 def test_a_fault_in_any_layer_is_exit_3_in_one_line(command, tmp_path):
+    _prepare(tmp_path)
     args, layers = _invocations(tmp_path)[command]
     for layer in layers:
         res, fired = _run_with_fault(args, layer)
@@ -173,3 +176,24 @@ def test_version():
     from hevval import __version__
 
     assert res.returncode == 0 and res.stdout == f"hevval {__version__}\n"
+
+
+def test_a_command_module_that_fails_to_load_is_exit_3_and_the_others_work():
+    import typer
+
+    from hevval.cli import _broken_module
+    from hevval.cli._common import tidy_app
+
+    sub = typer.Typer()
+    sub.command("broken")(_broken_module("broken", ImportError("No module named 'missing_dep'")))
+
+    @sub.command("fine")
+    def fine() -> None:
+        print("ok")
+
+    tidy_app(sub)
+    res = CliRunner().invoke(sub, ["broken"])
+    assert res.exit_code == 3 and len(res.stderr.strip().splitlines()) == 1
+    assert "hevval.cli.broken failed to load: ImportError: No module named 'missing_dep'" in res.stderr
+    res = CliRunner().invoke(sub, ["fine"])
+    assert res.exit_code == 0 and res.stdout == "ok\n"
