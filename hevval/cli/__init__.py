@@ -69,8 +69,7 @@ def _root(
     debug: bool = typer.Option(False, "--debug", metavar="",
                                help="Show the traceback of an internal error (also HEVVAL_DEBUG=1)."),
 ) -> None:
-    if debug:
-        set_debug()
+    set_debug(debug)  # per invocation: an in-process caller's next command starts without it
 
 
 _register_commands()
@@ -81,9 +80,8 @@ def main(argv: list[str] | None = None) -> None:
     that escapes a command (typer itself, the root callback) is exit 3 too."""
     args = list(sys.argv[1:] if argv is None else argv)
     end = args.index("--") if "--" in args else len(args)
-    if "--debug" in args[:end]:
-        set_debug()
-        args = [a for a in args[:end] if a != "--debug"] + args[end:]
+    if "--debug" in args[:end]:  # after the command too: moved to where the root option reads it
+        args = ["--debug"] + [a for a in args[:end] if a != "--debug"] + args[end:]
     try:
         app(args=args, prog_name="hevval")
     except SystemExit:
