@@ -12,10 +12,13 @@ import stat
 import subprocess
 import sys
 from pathlib import Path
+from typing import Annotated, Optional  # noqa: F401 - annotations of the commands made in a test
 
 import pytest
 
 from conftest import ROOT
+
+from hevval.cli._common import output_option
 
 BENCH = ROOT / "datasets" / "bench"
 RUN = BENCH / "ece15_bench.mcap"
@@ -194,3 +197,32 @@ def test_an_interrupted_write_leaves_the_old_file_and_no_temporary(tmp_path):
             tmp.write_text("half")
             raise RuntimeError("killed midway")
     assert out.read_text() == "old" and os.listdir(tmp_path) == ["out.txt"]
+
+
+def test_a_new_command_gets_the_output_checks_by_construction(tmp_path):
+    """A command registered later (either declaration style) is checked like the shipped ones."""
+    import typer
+    from typer.testing import CliRunner
+
+    from hevval.atomic import write_text
+    from hevval.cli._common import tidy_app
+
+    sub = typer.Typer()
+
+    @sub.command("plain")
+    def plain(src: Path = typer.Argument(...), out: Optional[Path] = output_option("--out", help="Output.")):
+        write_text(out, "new")
+
+    @sub.command("annotated")
+    def annotated(src: Path, out: Annotated[Optional[Path], output_option("--out", help="Output.", annotated=True)] = None):
+        write_text(out, "new")
+
+    tidy_app(sub)
+    src = tmp_path / "in.txt"
+    src.write_text("input")
+    for name in ("plain", "annotated"):
+        res = CliRunner().invoke(sub, [name, str(src), "--out", str(src)])
+        assert res.exit_code == 2 and "refusing to overwrite an input" in res.stderr, res.output
+        assert src.read_text() == "input"
+        res = CliRunner().invoke(sub, [name, str(src), "--out", str(tmp_path / "o.txt")])
+        assert res.exit_code == 0 and (tmp_path / "o.txt").read_text() == "new"

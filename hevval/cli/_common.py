@@ -43,12 +43,15 @@ def debugging() -> bool:
     return _debug or os.environ.get("HEVVAL_DEBUG", "") not in ("", "0")
 
 
-def output_option(*flags: str, help: str, default=None):
+def output_option(*flags: str, help: str, default=None, annotated: bool = False):
     """A ``typer.Option`` naming a file the command writes (``-`` = standard output).
 
     Declaring an output this way is what makes :func:`guarded` check it against the
-    inputs and the other outputs before the command runs."""
-    info = typer.Option(default, *flags, help=help)
+    inputs and the other outputs before the command runs; every other path-like value
+    the command is given counts as an input.  Use it as the default
+    (``out: Path = output_option("-o", help=...)``) or, with ``annotated=True``, inside
+    ``Annotated`` (the default then in the signature)."""
+    info = typer.Option(*flags, help=help) if annotated else typer.Option(default, *flags, help=help)
     info.hevval_output = True
     return info
 
@@ -84,11 +87,29 @@ def _control_flow() -> tuple[type[BaseException], ...]:
     return tuple(classes)
 
 
+def _infos(fn):
+    """(name, typer parameter info, annotation) of a command's parameters, declared either as
+    ``x: T = typer.Option(...)`` or as ``x: Annotated[T, typer.Option(...)]``."""
+    import typing
+
+    try:
+        hints = typing.get_type_hints(fn, include_extras=True)
+    except Exception:  # noqa: BLE001 - unresolvable annotations: no metavars, no roles from them
+        hints = {}
+    for name, prm in inspect.signature(fn).parameters.items():
+        hint = hints.get(name, str)
+        info = prm.default
+        if typing.get_origin(hint) is typing.Annotated:
+            hint, *meta = typing.get_args(hint)
+            info = next((m for m in meta if hasattr(m, "param_decls")), info)
+        if hasattr(info, "param_decls"):
+            yield name, info, hint
+
+
 def _roles(fn) -> dict[str, str]:
     """Parameter name -> option flag, for the parameters declared with :func:`output_option`."""
     outs = {}
-    for name, prm in inspect.signature(fn).parameters.items():
-        info = prm.default
+    for name, info, _ in _infos(fn):
         if getattr(info, "hevval_output", False):
             decls = [d for d in (info.param_decls or ()) if d.startswith("--")] or list(info.param_decls or [name])
             outs[name] = decls[0]
@@ -208,26 +229,13 @@ def _metavar(annotation, is_argument: bool, name: str) -> str:
 
 def _tidy_callback(fn):
     """Metavars and escaped help texts on a command's parameters (in place on their infos)."""
-    hints = typing_hints(fn)
-    for name, prm in inspect.signature(fn).parameters.items():
-        info = prm.default
-        if not hasattr(info, "param_decls"):
-            continue
+    for name, info, hint in _infos(fn):
         info.help = _escape_markup(info.help)
         if info.metavar is None:
             is_argument = type(info).__name__ == "ArgumentInfo"
-            info.metavar = _metavar(hints.get(name, str), is_argument, name)
+            info.metavar = _metavar(hint, is_argument, name)
             if getattr(info, "hevval_output", False) and info.metavar == "PATH":
                 info.metavar = "FILE"
-
-
-def typing_hints(fn) -> dict:
-    import typing
-
-    try:
-        return typing.get_type_hints(fn)
-    except Exception:  # noqa: BLE001 - unresolvable annotations: keep typer's metavars
-        return {}
 
 
 def _plain_params(command, ctx):
