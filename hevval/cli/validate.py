@@ -7,7 +7,7 @@ from typing import Optional
 
 import typer
 
-from hevval.cli._common import EXIT_GATE_FAILED, EXIT_OK, guarded
+from hevval.cli._common import EXIT_GATE_FAILED, EXIT_OK, guarded, output_option
 
 
 def register(app: typer.Typer) -> None:
@@ -26,11 +26,11 @@ def validate(
                                          "(e.g. battery_voltage,soc); the gates of the others are not evaluated."),
     soc0: Optional[str] = typer.Option(None, "--soc0", help="Initial SOC when the log has none: a value in "
                                        "[0, 1], or 'ocv' to invert the OCV table at the first voltage (eq. 8)."),
-    json_out: Optional[Path] = typer.Option(None, "--json", help="Write all metrics and verdicts as JSON."),
-    traces: Optional[Path] = typer.Option(None, "--traces", help="Write aligned series (.csv or .parquet)."),
-    html: Optional[Path] = typer.Option(None, "--html", help="Write a self-contained HTML report (opens offline)."),
-    rrd: Optional[Path] = typer.Option(None, "--rrd", help="Write a Rerun recording (.rrd; open with `rerun FILE`)."),
-    junit: Optional[Path] = typer.Option(None, "--junit", help="Write JUnit XML: one test case per check and gate."),
+    json_out: Optional[Path] = output_option("--json", help="Write all metrics and verdicts as JSON."),
+    traces: Optional[Path] = output_option("--traces", help="Write aligned series (.csv or .parquet)."),
+    html: Optional[Path] = output_option("--html", help="Write a self-contained HTML report (opens offline)."),
+    rrd: Optional[Path] = output_option("--rrd", help="Write a Rerun recording (.rrd; open with `rerun FILE`)."),
+    junit: Optional[Path] = output_option("--junit", help="Write JUnit XML: one test case per check and gate."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No table on the terminal."),
     verbose: bool = typer.Option(False, "--verbose", "-v", help="Also list each check's inputs and equations."),
 ) -> None:
