@@ -27,3 +27,10 @@ def interrupts_parent_on_third(path, settings):
     if Path(path).stem == "r2":
         os.kill(os.getppid(), signal.SIGINT)
     return rows
+
+
+def buggy_on_marked_runs(path, settings):
+    """An internal error (not bad input) while validating runs named '*bug*'."""
+    if "bug" in Path(path).name:
+        raise ZeroDivisionError("injected")
+    return validate_job(path, settings)

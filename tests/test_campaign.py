@@ -327,3 +327,20 @@ def test_real_bev_logs_with_checks_and_soc0_equal_validate_file(tmp_path, cli):
     assert code == (0 if df["run_passed"].all() else 1)
     code, out, err = cli("campaign", "validate", str(bev / "*.csv.gz"), "-o", tmp_path / "res2", "--soc0", "full")
     assert code == 2 and "--soc0" in err and not (tmp_path / "res2").exists()
+
+
+def test_a_bug_in_a_task_is_recorded_and_the_campaign_goes_on_then_exits_3(tmp_path, monkeypatch, cli):
+    import _campaign_jobs
+
+    from hevval.campaign import orchestrate
+
+    runs = _runs(tmp_path / "runs", 1)
+    shutil.copy(ECE, runs / "bug.mcap")
+
+    orig = orchestrate.validate_campaign
+    monkeypatch.setattr(orchestrate, "validate_campaign",
+                        lambda *a, **k: orig(*a, **{**k, "job": _campaign_jobs.buggy_on_marked_runs}))
+    code, out, err = cli("campaign", "validate", str(runs / "*.mcap"), "-o", tmp_path / "res", "--workers", "1")
+    assert code == 3
+    assert "1 passed" in out
+    assert err.strip().startswith("hevval hit a bug on 1 run(s), first: hevval hit a bug on") and "ZeroDivisionError" in err

@@ -51,11 +51,29 @@ def _invocations(tmp: Path) -> dict[str, tuple[list[str], tuple[str, ...]]]:
         "ingest": (["ingest", BENCH / "ece15_bench.mcap", "-o", tmp / "i.csv"], ("reader", "writer")),
         "inspect": (["inspect", BENCH / "ece15_bench.mcap"], ("reader",)),
         "simulate": (["simulate", "--cycle", "ece15", "-o", tmp / "s.csv"], ("model", "simulator", "reader", "writer")),
+        # campaign tasks run in worker processes, where a bug is the run's row (tests/test_campaign.py);
+        # these are the layers the campaign itself runs in-process
+        "campaign validate": (["campaign", "validate", BENCH / "ece15_bench.mcap", "-o", tmp / "camp", "--workers", "1",
+                               "--html", tmp / "camp.html"], ("model", "writer", "reporter")),
+        "campaign simulate": (["campaign", "simulate", "--sweep", tmp / "sweep.toml", "-o", tmp / "sweep", "--workers",
+                               "1"], ("model", "simulator", "writer")),
+        "campaign report": (["campaign", "report", tmp / "results", "--html", tmp / "trend.html"], ("reporter", "writer")),
+        "ems dp": (["ems", "dp", "--cycle", "ece15", "--soc-points", "21", "--splits", "5", "--json", tmp / "dp.json"],
+                   ("model", "simulator", "writer")),
+        "ems compare": (["ems", "compare", "--cycles", "ece15"], ("model", "simulator")),
+        "ems maps": (["ems", "maps", "--html", tmp / "maps.html"], ("model", "simulator", "writer")),
     }
 
 
 def _prepare(tmp: Path) -> None:
     shutil.copytree(ROOT / "datasets" / "vehicles" / "reference_bus", tmp / "vehicle")
+    (tmp / "sweep.toml").write_text('cycles = ["ece15"]\nmu = 2.6\n[grid]\n"body.mass_kg" = [15000]\n')
+    from hevval.campaign import job, results
+
+    folder = results.open_for_writing(tmp / "results", "validate")  # a results folder of one row
+    w = results.PartWriter(folder, results.new_campaign_id(), job.COLUMNS)
+    w.add([{**job.error_row("r.mcap", None, "error: r.mcap: unreadable", job.ValidateSettings()), "check": "soc"}])
+    w.flush()
 
 
 def _commands(typer_app, prefix=()) -> set[str]:

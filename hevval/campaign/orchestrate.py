@@ -23,12 +23,13 @@ class CampaignSummary:
     passed: list[str] = field(default_factory=list)
     failed: list[str] = field(default_factory=list)  # a gate failed (or nothing was validated)
     unreadable: list[tuple[str, str]] = field(default_factory=list)  # (run, message)
+    bugs: list[tuple[str, str]] = field(default_factory=list)  # (run, message): an internal error in its task
     wall_s: float = 0.0
     interrupted: bool = False
 
     @property
     def ok(self) -> bool:
-        return not self.failed and not self.unreadable
+        return not self.failed and not self.unreadable and not self.bugs
 
 
 def _sort_by_run(rows: list[dict]) -> dict[str, list[dict]]:
@@ -71,7 +72,9 @@ def validate_campaign(patterns: list[str], settings: ValidateSettings, folder, w
     def on_done(item: str, rows: list[dict]) -> None:
         writer.add(rows)
         status = {r["status"] for r in rows}
-        if _job.ERROR in status:
+        if _job.ERROR in status and str(rows[0]["reason"]).startswith(runner.BUG):
+            summary.bugs.append((item, rows[0]["reason"]))
+        elif _job.ERROR in status:
             summary.unreadable.append((item, rows[0]["reason"]))
         elif rows and rows[0]["run_passed"]:
             summary.passed.append(item)
@@ -108,11 +111,12 @@ class SweepSummary:
     skipped: int = 0
     done: int = 0
     refused: list[tuple[str, str]] = field(default_factory=list)  # (task, reason)
+    bugs: list[tuple[str, str]] = field(default_factory=list)  # (task, message): an internal error in its task
     wall_s: float = 0.0
 
     @property
     def ok(self) -> bool:
-        return not self.refused
+        return not self.refused and not self.bugs
 
 
 def simulate_campaign(sweep_path, folder, vehicle=None, workers: int | None = None, scheduler: str | None = None,
@@ -147,7 +151,8 @@ def simulate_campaign(sweep_path, folder, vehicle=None, workers: int | None = No
         summary.done += 1
         for r in rows:
             if r["status"] != _sweep.OK:
-                summary.refused.append((f"variant {r['variant']} on {r['cycle']}", r["reason"]))
+                what = f"variant {r['variant']} on {r['cycle']}"
+                (summary.bugs if str(r["reason"]).startswith(runner.BUG) else summary.refused).append((what, r["reason"]))
         if summary.done % FLUSH_RUNS == 0:
             writer.flush()
         if progress is not None:

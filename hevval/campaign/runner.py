@@ -24,6 +24,8 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Callable
 
+BUG = "hevval hit a bug"  # how a failure row caused by an internal error starts
+
 Job = Callable[[str, object], list[dict]]
 Failed = Callable[[str, str], list[dict]]  # (item, message) -> rows recording the failure
 
@@ -69,7 +71,7 @@ def run_local(items: list[str], job: Job, settings, on_done, failed: Failed, wor
                     rows = failed(item, f"error: {item}: the worker process died while validating it "
                                         f"({attempts[item]} attempts)")
                 except Exception as e:  # a bug in a task is that task's failure, not the campaign's
-                    rows = failed(item, f"hevval hit a bug on {item}: {type(e).__name__}: {e}")
+                    rows = failed(item, f"{BUG} on {item}: {type(e).__name__}: {e}")
                 on_done(item, rows)
     finally:
         for ex in slots:
@@ -115,7 +117,7 @@ def run_dask(items: list[str], job: Job, settings, on_done, failed: Failed, sche
                 except Exception as e:  # KilledWorker after the allowed failures, or a bug in the task
                     name = type(e).__name__
                     rows = failed(item, f"error: {item}: the worker process died while validating it"
-                                  if name == "KilledWorker" else f"hevval hit a bug on {item}: {name}: {e}")
+                                  if name == "KilledWorker" else f"{BUG} on {item}: {name}: {e}")
                 on_done(item, rows)
         finally:
             client.close()

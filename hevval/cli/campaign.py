@@ -8,7 +8,7 @@ from typing import Optional
 
 import typer
 
-from hevval.cli._common import EXIT_BAD_INPUT, EXIT_GATE_FAILED, EXIT_OK, guarded
+from hevval.cli._common import EXIT_BUG, EXIT_GATE_FAILED, EXIT_OK, guarded, output_option
 
 campaign_app = typer.Typer(help="Validate many runs (or simulate a parameter sweep) into one results table.",
                            no_args_is_help=True)
@@ -61,10 +61,10 @@ def validate_cmd(
     workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Worker processes (default: one per core)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler",
                                             help="Dask scheduler address (tcp://host:8786) or 'local'."),
-    html: Optional[Path] = typer.Option(None, "--html", help="Write the campaign report (HTML)."),
+    html: Optional[Path] = output_option("--html", help="Write the campaign report (HTML)."),
     reports: Optional[Path] = typer.Option(None, "--reports",
                                            help="Folder for the worst runs' own HTML reports, linked from --html."),
-    junit: Optional[Path] = typer.Option(None, "--junit", help="Write JUnit XML: a suite per run, a case per gate."),
+    junit: Optional[Path] = output_option("--junit", help="Write JUnit XML: a suite per run, a case per gate."),
     force: bool = typer.Option(False, "--force", help="Redo runs already in the folder; accept another version's folder."),
 ) -> None:
     """Validate every run into one results table; exit 1 if any gate failed or any run could not be read."""
@@ -100,6 +100,10 @@ def validate_cmd(
         print(f"  failed: {run}")
     for run, msg in s.unreadable[:20]:
         print(f"  unreadable: {msg}")
+    if s.bugs:
+        # the campaign went on, but a bug in hevval is exit 3 whatever the gates say
+        print(f"hevval hit a bug on {len(s.bugs)} run(s), first: {s.bugs[0][1]} - please report", file=sys.stderr)
+        raise typer.Exit(EXIT_BUG)
     raise typer.Exit(EXIT_OK if s.ok else EXIT_GATE_FAILED)
 
 
@@ -150,6 +154,9 @@ def simulate_cmd(
           f"{len(s.refused)} refused ({s.wall_s:.1f} s) -> {output}")
     for what, why in s.refused[:20]:
         print(f"  refused: {what}: {why}")
+    if s.bugs:
+        print(f"hevval hit a bug on {len(s.bugs)} simulation(s), first: {s.bugs[0][1]} - please report", file=sys.stderr)
+        raise typer.Exit(EXIT_BUG)
     raise typer.Exit(EXIT_OK if s.ok else EXIT_GATE_FAILED)
 
 
@@ -157,8 +164,8 @@ def simulate_cmd(
 @guarded
 def report_cmd(
     folder: Path = typer.Argument(..., help="Results folder written by `hevval campaign validate`."),
-    html: Optional[Path] = typer.Option(None, "--html", help="Write the trend report (HTML)."),
-    junit: Optional[Path] = typer.Option(None, "--junit", help="Write JUnit XML."),
+    html: Optional[Path] = output_option("--html", help="Write the trend report (HTML)."),
+    junit: Optional[Path] = output_option("--junit", help="Write JUnit XML."),
     since: Optional[str] = typer.Option(None, "--since", help="Only runs that started on or after this ISO date."),
     group_by: Optional[str] = typer.Option(None, "--group-by", help="Columns to colour trends by, e.g. vehicle,cycle."),
 ) -> None:
