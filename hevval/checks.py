@@ -66,7 +66,7 @@ def _battery_voltage(x: Inputs, v: Vehicle) -> np.ndarray:
 
     i = x["battery.current"]
     soc = battery.soc_from_current(x.t, i, x.initial("battery.soc"), v.battery)
-    return battery.terminal_voltage(i, soc, v.battery)
+    return battery.model_voltage(x.t, i, soc, v)  # eq. (8), or the RC model [battery] model selects
 
 
 def _battery_current(x: Inputs, v: Vehicle) -> np.ndarray:

@@ -37,6 +37,9 @@ def register(app: typer.Typer) -> None:
 
         if importlib.util.find_spec(WRITERS[out.suffix.lower()]) is None:
             raise HevvalInputError(out, f"no writer for '{out.suffix}' in this installation")
+        from hevval.models.battery import require_rint
+
+        require_rint(vehicle)
         announce_simulator_build()
         res = simulate(cycle, vehicle=vehicle, soc0=soc0, mu=mu, dt=dt, rate=rate)
         write(res.run, out)

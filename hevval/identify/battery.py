@@ -1,0 +1,476 @@
+r"""Battery identification: V_oc(SOC), R_0(SOC, sign I) and the RC branches from
+measured pack current and voltage.
+
+Model (current + charging, eqs. (8), (9) for ``rint``; RC branches for ``rc1``/``rc2``)::
+
+    V_b = V_oc(SOC) + R_0(SOC, sign I) I + sum_k v_k,   tau_k dv_k/dt = R_k(SOC, sign I) I - v_k
+
+Every table is piecewise linear in SOC, so for fixed time constants V_b is
+*linear* in the knot values: V_oc knots (every :data:`OCV_STEP` of SOC),
+R_0 and R_k knots (every :data:`R_STEP`, charge and discharge apart).  The
+branch columns are the knot-weighted current filtered by the exact
+first-order-hold discretisation (:func:`hevval.models.battery.rc_filter`).
+The time constants enter nonlinearly: ``scipy.optimize.least_squares`` varies
+log tau_k and every residual evaluation solves the linear sub-problem
+(variable projection), started from a small grid of time constants.
+
+Regularisation: knots only over the SOC range the runs cover, plus a Tikhonov
+penalty on neighbouring-knot differences (prior spread: 10 % of the mean
+voltage per OCV step, the mean resistance per R step) that pins knots the
+data barely touch to their neighbours; such knots are reported as not
+measured.  Intervals: :func:`hevval.identify.lsq.sandwich_covariance` on the
+full Jacobian (knots and log tau).
+
+SOC: from the log's ``battery.soc`` when every run has it (capacity from
+SOC against charge throughput, eq. (11)); otherwise charge throughput with a
+given capacity.  Then the SOC axis has no absolute anchor: the first run
+starts at ``soc_anchor`` and the others where the identified V_oc equals their
+first resting voltage -- only V_oc per ampere-hour is identified.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hevval.errors import HevvalInputError
+from hevval.identify import lsq
+from hevval.identify.params import Estimate, Identified
+from hevval.models.battery import MODELS, n_branches, rc_filter, uniform_step
+
+OCV_STEP = 0.05  # SOC between V_oc knots
+R_STEP = 0.10  # SOC between resistance knots
+MIN_DURATION = 60.0  # [s] a run shorter than this cannot separate V_oc from R I
+MIN_CURRENT_C = 0.10  # excitation: peak |I| at least 10 % of the 1 C rate
+MIN_SOC_SWING = 0.005  # SOC change a run needs for the capacity fit
+#: starting time constants [s] of the variable-projection search
+TAU_GRID = {1: [(1.0,), (5.0,), (20.0,), (80.0,)],
+            2: [(1.0, 30.0), (2.0, 60.0), (5.0, 120.0), (0.5, 15.0)]}
+
+
+@dataclass
+class BatteryRun:
+    """One run's battery channels on a uniform grid: t [s], current [A, + charging], voltage [V]."""
+
+    name: str
+    t: np.ndarray
+    current: np.ndarray
+    voltage: np.ndarray
+    soc: np.ndarray | None = None  # measured SOC 0..1, if logged
+
+    @classmethod
+    def from_run(cls, run, name: str | None = None) -> "BatteryRun":
+        name = name or (run.meta.source or "run")
+        missing = run.missing(("battery.current", "battery.voltage"))
+        if missing:
+            raise HevvalInputError(name, "battery identification needs " + " and ".join(missing))
+        soc = run["battery.soc"] if "battery.soc" in run else None
+        return cls(name, np.asarray(run.t, float), np.asarray(run["battery.current"], float),
+                   np.asarray(run["battery.voltage"], float), None if soc is None else np.asarray(soc, float))
+
+
+@dataclass
+class BatteryFit:
+    """Identified pack; tables on their knot axes, SI units (capacity [A s])."""
+
+    model: str
+    capacity: float
+    capacity_identified: bool
+    coulombic_efficiency: float
+    ocv_soc: np.ndarray
+    ocv: np.ndarray
+    r_soc: np.ndarray
+    r0_charge: np.ndarray
+    r0_discharge: np.ndarray
+    r_charge: list = field(default_factory=list)  # per branch
+    r_discharge: list = field(default_factory=list)
+    tau: list = field(default_factory=list)
+    soc0: dict = field(default_factory=dict)  # run -> initial SOC used
+    soc_from_log: bool = True
+    identified: Identified | None = None
+    prediction: dict = field(default_factory=dict)  # run -> fitted voltage [V]
+
+
+def charge_throughput(t, current, eta: float) -> np.ndarray:
+    """Charge [A s] from the start, eq. (11)'s integral by the trapezoidal rule (eta on charging)."""
+    i = np.asarray(current, float)
+    ie = np.where(i > 0, eta * i, i)
+    return np.concatenate([[0.0], np.cumsum(0.5 * (ie[1:] + ie[:-1]) * np.diff(t))])
+
+
+def _check_runs(runs: list[BatteryRun], c_rate: float | None) -> None:
+    for r in runs:
+        dur = r.t[-1] - r.t[0] if r.t.size else 0.0
+        if dur < MIN_DURATION:
+            raise HevvalInputError(r.name, f"too short for battery identification ({dur:.0f} s; needs "
+                                           f"at least {MIN_DURATION:.0f} s)")
+        if c_rate is not None and np.max(np.abs(r.current)) < MIN_CURRENT_C * c_rate:
+            raise HevvalInputError(r.name, f"too flat for battery identification: no current above 10 % of "
+                                           f"the 1 C rate ({MIN_CURRENT_C * c_rate:.1f} A); resistances not identifiable")
+        if np.ptp(r.voltage) <= 0:
+            raise HevvalInputError(r.name, "battery voltage is constant: nothing to identify")
+
+
+def _capacity_from_soc(runs, q) -> tuple[float, float, list[float]]:
+    """Capacity [A s] and its sigma from SOC = s0_r + q/Q (least squares over all runs)."""
+    n_runs = len(runs)
+    rows = [np.column_stack([np.eye(n_runs)[np.full(qr.size, k)], qr]) for k, qr in enumerate(q)]
+    x = np.vstack(rows)
+    y = np.concatenate([r.soc for r in runs])
+    beta = lsq.solve(x, y)
+    e = y - x @ beta
+    groups = np.concatenate([np.full(qr.size, k) for k, qr in enumerate(q)])
+    cov = lsq.sandwich_covariance(x, e, groups=groups).cov
+    inv_q, s_inv = beta[-1], math.sqrt(cov[-1, -1])
+    if inv_q <= 0:
+        raise HevvalInputError(runs[0].name, "logged SOC does not rise with charge: capacity not identifiable")
+    return 1.0 / inv_q, s_inv / inv_q ** 2, list(beta[:-1])
+
+
+def _first_resting(r: BatteryRun, c_rate: float) -> int:
+    rest = np.nonzero(np.abs(r.current) < 0.01 * c_rate)[0]
+    return int(rest[0]) if rest.size else 0
+
+
+def _static_columns(runs, socs, k_ocv, k_r):
+    """Columns that do not depend on the time constants: OCV knots, R0 charge, R0 discharge."""
+    out = []
+    for r, s in zip(runs, socs):
+        i = r.current
+        hr = lsq.hat_basis(s, k_r)
+        out.append(np.hstack([lsq.hat_basis(s, k_ocv), hr * np.where(i > 0, i, 0.0)[:, None],
+                              hr * np.where(i > 0, 0.0, i)[:, None]]))
+    return np.vstack(out)
+
+
+def _branch_columns(runs, socs, taus, k_r):
+    """Per branch the charge and discharge knot columns of the filtered current, runs stacked
+    (each run's branches start at rest)."""
+    if not taus:
+        return np.zeros((sum(r.t.size for r in runs), 0))
+    out = []
+    for r, s in zip(runs, socs):
+        i = r.current
+        hr = lsq.hat_basis(s, k_r)
+        u = np.hstack([hr * np.where(i > 0, i, 0.0)[:, None], hr * np.where(i > 0, 0.0, i)[:, None]])
+        dt = uniform_step(r.t)
+        out.append(np.hstack([rc_filter(u, dt, tau) for tau in taus]))
+    return np.vstack(out)
+
+
+def _design(runs, socs, taus, k_ocv, k_r):
+    """Linear design matrix of all runs stacked (columns: OCV knots, R0 charge, R0 discharge,
+    then per branch charge, discharge knots)."""
+    return np.hstack([_static_columns(runs, socs, k_ocv, k_r), _branch_columns(runs, socs, taus, k_r)])
+
+
+def _blocks(n_ocv, n_r, n_branch):
+    out = [slice(0, n_ocv)]
+    start = n_ocv
+    for _ in range(2 + 2 * n_branch):
+        out.append(slice(start, start + n_r))
+        start += n_r
+    return out
+
+
+class _Problem:
+    """The penalised linear sub-problem for given time constants, solved by its normal
+    equations on unit-norm columns (the static columns' Gram matrix is formed once)."""
+
+    def __init__(self, runs, socs, k_ocv, k_r, n_branch, y):
+        self.runs, self.socs, self.k_ocv, self.k_r, self.n_branch, self.y = runs, socs, k_ocv, k_r, n_branch, y
+        self.blocks = _blocks(k_ocv.size, k_r.size, n_branch)
+        self.n = self.blocks[-1].stop
+        self.penalty = None
+        self.xs = _static_columns(runs, socs, k_ocv, k_r)
+        self.gs, self.ys = self.xs.T @ self.xs, self.xs.T @ y
+
+    def set_penalty(self, sigma_e: float, v_mean: float, r_mean: float) -> None:
+        rows = [lsq.difference_rows(self.n, self.blocks[0], sigma_e / (0.1 * v_mean))]
+        rows += [lsq.difference_rows(self.n, b, sigma_e / max(r_mean, 1e-6)) for b in self.blocks[1:]]
+        self.penalty = np.vstack(rows)
+
+    def fit(self, taus):
+        """Knot values (and the full design matrix) for time constants ``taus`` [s]."""
+        xb = _branch_columns(self.runs, self.socs, list(taus), self.k_r)
+        g = np.block([[self.gs, self.xs.T @ xb], [xb.T @ self.xs, xb.T @ xb]])
+        rhs = np.concatenate([self.ys, xb.T @ self.y])
+        if self.penalty is not None:
+            g = g + self.penalty.T @ self.penalty
+        scale = np.sqrt(np.diag(g))
+        scale[scale == 0] = 1.0
+        beta = np.linalg.lstsq(g / np.outer(scale, scale), rhs / scale, rcond=1e-12)[0] / scale
+        return beta, np.hstack([self.xs, xb])
+
+
+def fit_battery(runs: list[BatteryRun], model: str = "rc1", capacity_ah: float | None = None,
+                coulombic_efficiency: float = 1.0, soc_anchor: float = 0.5) -> BatteryFit:
+    """Identify a battery model from ``runs`` (see the module text); bad input raises
+    :class:`~hevval.errors.HevvalInputError` naming the run."""
+    if model not in MODELS:
+        raise HevvalInputError("--model", f"unknown battery model {model!r} (expected {', '.join(MODELS)})")
+    if not runs:
+        raise HevvalInputError("identify", "no training runs")
+    nb = n_branches(model)
+    eta = coulombic_efficiency
+    q = [charge_throughput(r.t, r.current, eta) for r in runs]
+    notes: list[str] = []
+    soc_from_log = all(r.soc is not None for r in runs)
+    estimates: list[Estimate] = []
+    cap_est = None
+    if soc_from_log and (capacity_ah is None):
+        flat = [r.name for r in runs if np.ptp(r.soc) < MIN_SOC_SWING]
+        if len(flat) == len(runs):
+            raise HevvalInputError(flat[0], f"SOC moves less than {MIN_SOC_SWING:.1%}: capacity not identifiable "
+                                            "(give --capacity-ah)")
+        cap, s_cap, s0 = _capacity_from_soc(runs, q)
+        cap_est = Estimate("capacity", cap / 3600, "Ah", (cap - lsq.Z95 * s_cap) / 3600,
+                           (cap + lsq.Z95 * s_cap) / 3600, note="SOC against charge throughput, eq. (11)")
+        socs = [s + qr / cap for s, qr in zip(s0, q)]
+    elif soc_from_log:
+        cap = capacity_ah * 3600
+        socs = [r.soc[0] + qr / cap for r, qr in zip(runs, q)]
+        notes.append(f"capacity {capacity_ah:g} Ah given, not identified")
+    else:
+        if capacity_ah is None:
+            missing = next(r.name for r in runs if r.soc is None)
+            raise HevvalInputError(missing, "no battery.soc channel: give the capacity with --capacity-ah")
+        cap = capacity_ah * 3600
+        socs = None
+        notes.append(f"no SOC channel: SOC from charge throughput with the given {capacity_ah:g} Ah, starting "
+                     f"at {soc_anchor:g} on {runs[0].name}; only the OCV per ampere-hour is identifiable, "
+                     "not V_oc against an absolute SOC")
+    c_rate = cap / 3600.0
+    _check_runs(runs, c_rate)
+    charging = sum(int(np.sum(r.current > MIN_CURRENT_C * c_rate)) for r in runs)
+    discharging = sum(int(np.sum(r.current < -MIN_CURRENT_C * c_rate)) for r in runs)
+    rate = 1.0 / uniform_step(runs[0].t)
+    for what, count in (("charging", charging), ("discharging", discharging)):
+        if count < rate:  # less than a second of it
+            raise HevvalInputError(", ".join(r.name for r in runs),
+                                   f"no {what} current above 10 % of the 1 C rate ({MIN_CURRENT_C * c_rate:.1f} A) "
+                                   f"for a second: {what} resistance not identifiable")
+
+    y = np.concatenate([r.voltage for r in runs])
+    groups = np.concatenate([np.full(r.t.size, k) for k, r in enumerate(runs)])
+    iterations = 1 if socs is not None else (3 if len(runs) > 1 else 1)
+    soc0 = [soc_anchor + 0.0 * k for k in range(len(runs))]
+    for it in range(iterations):
+        if socs is None or (it > 0 and not soc_from_log):
+            if it > 0:  # later runs start where the identified V_oc equals their first resting voltage
+                for k in range(1, len(runs)):
+                    j = _first_resting(runs[k], c_rate)
+                    soc0[k] = _invert_ocv(fit, runs[k].voltage[j], q[k][j] / cap)
+            socs = [s + qr / cap for s, qr in zip(soc0, q)]
+        fit = _fit_on(runs, socs, y, groups, nb, model)
+    fit.capacity, fit.capacity_identified, fit.coulombic_efficiency = cap, cap_est is not None, eta
+    fit.soc0 = {r.name: float(s[0]) for r, s in zip(runs, socs)}
+    fit.soc_from_log = soc_from_log
+    est = ([cap_est] if cap_est else []) + fit.identified.estimates
+    fit.identified = Identified("battery", [r.name for r in runs], est, notes + fit.identified.notes,
+                                train_metrics=fit.identified.train_metrics, extra=fit.identified.extra)
+    return fit
+
+
+def _invert_ocv(fit: BatteryFit, v_rest: float, dsoc: float) -> float:
+    """SOC at which the identified V_oc (linearly extrapolated) equals ``v_rest``, less ``dsoc``."""
+    s, v = fit.ocv_soc, fit.ocv
+    if v_rest <= v[0] or v_rest >= v[-1]:
+        k = 0 if v_rest <= v[0] else -2
+        slope = (v[k + 1] - v[k]) / (s[k + 1] - s[k])
+        return float(s[k] + (v_rest - v[k]) / slope) - dsoc if slope > 0 else float(s[k]) - dsoc
+    return float(np.interp(v_rest, v, s)) - dsoc
+
+
+def _fit_on(runs, socs, y, groups, nb, model) -> BatteryFit:
+    from scipy.optimize import least_squares
+
+    s_all = np.concatenate(socs)
+    k_ocv = lsq.knot_axis(s_all.min(), s_all.max(), OCV_STEP)
+    k_r = lsq.knot_axis(s_all.min(), s_all.max(), R_STEP)
+    prob = _Problem(runs, socs, k_ocv, k_r, nb, y)
+    # a first rint pass for the residual level and the mean resistance of the penalty weights
+    first = _Problem(runs, socs, k_ocv, k_r, 0, y)
+    b0, x0 = first.fit(())
+    e0 = y - x0 @ b0
+    r_mean = float(np.mean(np.abs(b0[k_ocv.size:]))) or 1e-3
+    prob.set_penalty(float(np.std(e0)), float(np.mean(y)), r_mean)
+
+    taus: tuple = ()
+    if nb:
+        def resid(theta):
+            beta, x = prob.fit(_taus_of(theta))
+            return x @ beta - y
+
+        best = min(TAU_GRID[nb], key=lambda g: float(np.sum(resid(_theta_of(g)) ** 2)))
+        lo = [math.log(uniform_step(runs[0].t))] + [math.log(1.2)] * (nb - 1)
+        sol = least_squares(resid, _theta_of(best), bounds=(lo, [math.log(1e4)] * nb), x_scale=1.0,
+                            diff_step=1e-3, xtol=1e-6, ftol=1e-9)
+        theta = sol.x
+        taus = _taus_of(theta)
+    beta, x = prob.fit(taus)
+    pred = x @ beta
+    e = y - pred
+    jac = x
+    if nb:  # d prediction / d theta at fixed knots, for the time-constant intervals
+        cols = []
+        for k in range(nb):
+            th = np.array(theta, float)
+            h = 1e-4
+            th[k] += h
+            xp = _design(runs, socs, list(_taus_of(th)), k_ocv, k_r)
+            cols.append((xp @ beta - pred) / h)
+        jac = np.hstack([x, np.column_stack(cols)])
+    pen = prob.penalty
+    if nb:
+        pen = np.hstack([pen, np.zeros((pen.shape[0], nb))])
+    cov = lsq.sandwich_covariance(jac, e, pen, groups)
+    sig = cov.sigma
+    return _assemble(model, runs, socs, k_ocv, k_r, nb, beta, sig, taus, theta if nb else (), pred, cov, x)
+
+
+def _taus_of(theta) -> tuple:
+    """theta = (log tau1, log tau2/tau1, ...): time constants kept ordered."""
+    return tuple(float(v) for v in np.exp(np.cumsum(theta)))
+
+
+def _theta_of(taus) -> np.ndarray:
+    lt = np.log(np.asarray(taus, float))
+    return np.concatenate([lt[:1], np.diff(lt)])
+
+
+def _assemble(model, runs, socs, k_ocv, k_r, nb, beta, sig, taus, theta, pred, cov, x) -> BatteryFit:
+    blocks = _blocks(k_ocv.size, k_r.size, nb)
+    # a knot is measured when the data put weight on its column: a second's worth of samples
+    # (OCV) or of current at 10 % of the peak (resistances)
+    seconds = np.abs(x).sum(axis=0)
+    peak = max(float(np.max(np.abs(np.concatenate([r.current for r in runs])))), 1e-9)
+    tables = [beta[b] for b in blocks]
+    est: list[Estimate] = []
+    names = ["ocv", "r0_charge", "r0_discharge"] + [f"r{k}_{s}" for k in range(1, nb + 1)
+                                                    for s in ("charge", "discharge")]
+    units = ["V"] + ["ohm"] * (len(names) - 1)
+    rate = 1.0 / uniform_step(runs[0].t)
+    for name, unit, b in zip(names, units, blocks):
+        axis = k_ocv if name == "ocv" else k_r
+        for j, idx in enumerate(range(b.start, b.stop)):
+            ref = rate if name == "ocv" else rate * MIN_CURRENT_C * peak
+            measured = bool(seconds[idx] >= ref)
+            est.append(Estimate(f"{name}@{axis[j]:.3f}", float(beta[idx]), unit,
+                                float(beta[idx] - lsq.Z95 * sig[idx]), float(beta[idx] + lsq.Z95 * sig[idx]),
+                                measured=measured,
+                                note="" if measured else "not measured: set by the smoothness penalty"))
+    n_lin = blocks[-1].stop
+    for k in range(nb):
+        # tau_k = exp(theta_0 + ... + theta_k): its log's sigma from the covariance of the partial sum
+        c = np.zeros(cov.cov.shape[0])
+        c[n_lin:n_lin + k + 1] = 1.0
+        s_log = math.sqrt(max(c @ cov.cov @ c, 0.0))
+        est.append(Estimate(f"tau{k + 1}", taus[k], "s", taus[k] * math.exp(-lsq.Z95 * s_log),
+                            taus[k] * math.exp(lsq.Z95 * s_log)))
+    from hevval.metrics.fit import fit_metrics
+
+    pred_runs, start, metrics = {}, 0, {}
+    for r in runs:
+        p = pred[start:start + r.t.size]
+        start += r.t.size
+        pred_runs[r.name] = p
+        metrics[r.name] = fit_metrics(r.voltage, p, dt=uniform_step(r.t))
+    notes = [f"residual correlation: batches of {cov.batch} samples ({cov.n_batches} batches) for the intervals"]
+    ident = Identified("battery", [r.name for r in runs], est, notes, train_metrics=metrics,
+                       extra={"batch": cov.batch})
+    r_tables = tables[3:]
+    return BatteryFit(model=model, capacity=0.0, capacity_identified=False, coulombic_efficiency=1.0,
+                      ocv_soc=k_ocv, ocv=tables[0], r_soc=k_r, r0_charge=tables[1], r0_discharge=tables[2],
+                      r_charge=[r_tables[2 * k] for k in range(nb)],
+                      r_discharge=[r_tables[2 * k + 1] for k in range(nb)], tau=list(taus),
+                      identified=ident, prediction=pred_runs)
+
+
+# -- as a vehicle-directory section ---------------------------------------------------
+
+TABLE_FILE = "identified_battery.csv"
+RC_FILE = "identified_battery_rc.csv"
+
+
+def _full_range(axis, values, linear: bool, notes: list[str] | None = None):
+    """The table on SOC 0..1: identified knots plus end knots, extrapolated linearly with the
+    end segments' slope (OCV, so a run starting outside the trained range can still be
+    placed on it) or held (resistances).  An OCV extrapolation that would not stay positive
+    and rising is held instead, and said."""
+    s, v = [float(x) for x in axis], [float(x) for x in values]
+    lo_slope = (v[1] - v[0]) / (s[1] - s[0])
+    hi_slope = (v[-1] - v[-2]) / (s[-1] - s[-2])
+    if s[0] > 1e-9:
+        first = v[0] - lo_slope * s[0] if linear else v[0]
+        if linear and not (0 < first < v[0]):
+            first = v[0]
+            if notes is not None:
+                notes.append("OCV below the trained SOC range held at its end value (the end slope does not "
+                             "extrapolate to a positive, rising table)")
+        v.insert(0, first)
+        s.insert(0, 0.0)
+    if s[-1] < 1 - 1e-9:
+        last = v[-1] + hi_slope * (1 - s[-1]) if linear else v[-1]
+        if linear and not last > v[-1]:
+            last = v[-1]
+            if notes is not None:
+                notes.append("OCV above the trained SOC range held at its end value")
+        v.append(last)
+        s.append(1.0)
+    return np.asarray(s), np.asarray(v)
+
+
+def _positive(values, name: str, notes: list[str], floor: float = 0.0) -> np.ndarray:
+    """Resistances the noise drove to or below ``floor`` are written as their smallest
+    positive neighbour and said so (a vehicle file needs them positive)."""
+    v = np.asarray(values, float).copy()
+    bad = v <= floor
+    if bad.any() and (~bad).any():
+        v[bad] = np.min(v[~bad])
+        notes.append(f"{name}: {int(bad.sum())} knot(s) identified <= {floor:g} ohm, written as {v[bad][0]:.4g} ohm")
+    elif bad.all():
+        raise HevvalInputError(name, "every knot identified <= 0 ohm: not identifiable from these runs")
+    return v
+
+
+def battery_output(fit: BatteryFit, runs: list[BatteryRun]) -> tuple[dict, dict]:
+    """(sections, files) of the identified battery for :func:`hevval.identify.writer.write_vehicle_dir`."""
+    notes = fit.identified.notes
+    s_o, ocv = _full_range(fit.ocv_soc, fit.ocv, True, notes)
+    tabs = {}
+    for key, vals in (("r_charge_ohm", fit.r0_charge), ("r_discharge_ohm", fit.r0_discharge)):
+        tabs[key] = _full_range(fit.r_soc, _positive(vals, f"R0 {key[2:-4]}", notes, 0.0), False)[1]
+    s_r = _full_range(fit.r_soc, fit.r0_charge, False)[0]
+    # one SOC axis for the main table: the OCV knots (resistances interpolated onto them)
+    lines = ["soc,ocv_V,r_discharge_ohm,r_charge_ohm"]
+    for s, v in zip(s_o, ocv):
+        lines.append(f"{s:.4f},{v:.6f},{np.interp(s, s_r, tabs['r_discharge_ohm']):.6g},"
+                     f"{np.interp(s, s_r, tabs['r_charge_ohm']):.6g}")
+    files = {TABLE_FILE: "\n".join(lines) + "\n"}
+    v_all = np.concatenate([r.voltage for r in runs])
+    keys = {"model": fit.model, "table": TABLE_FILE, "capacity_Ah": fit.capacity / 3600.0,
+            "coulombic_efficiency": fit.coulombic_efficiency,
+            # operating limits are not identified: the range the runs covered stands in for them
+            "soc_min": float(max(fit.ocv_soc[0], 0.0)), "soc_max": float(min(fit.ocv_soc[-1], 1.0)),
+            "voltage_min_V": float(v_all.min()), "voltage_max_V": float(v_all.max())}
+    if fit.tau:
+        head = ["soc"] + [f"r{k}_{s}_ohm" for k in range(1, len(fit.tau) + 1) for s in ("charge", "discharge")]
+        cols = []
+        for k in range(len(fit.tau)):
+            for s, vals in (("charge", fit.r_charge[k]), ("discharge", fit.r_discharge[k])):
+                v = np.asarray(vals, float).copy()
+                if np.any(v < 0):
+                    notes.append(f"R{k + 1} {s}: {int(np.sum(v < 0))} knot(s) identified < 0 ohm, written as 0")
+                    v = np.maximum(v, 0.0)
+                cols.append(_full_range(fit.r_soc, v, False)[1])
+        rows = [",".join([f"{s:.4f}"] + [f"{c[j]:.6g}" for c in cols]) for j, s in enumerate(s_r)]
+        files[RC_FILE] = ",".join(head) + "\n" + "\n".join(rows) + "\n"
+        keys["rc_table"] = RC_FILE
+        for k, tau in enumerate(fit.tau):
+            keys[f"tau{k + 1}_s"] = float(tau)
+    notes.append("operating limits soc_min/soc_max and voltage_min_V/voltage_max_V are the range the runs "
+                 "covered, not a rating")
+    return {"battery": keys}, files

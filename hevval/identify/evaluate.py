@@ -1,0 +1,62 @@
+"""Train and test figures of an identified vehicle: the matching check of
+``hevval validate`` run on every run, so the table is what a separate
+``hevval validate RUN --vehicle OUT --checks CHECK --soc0 ocv`` prints."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+#: the validate check that scores each identifier's result
+CHECK_OF = {"battery": "battery_voltage", "roadload": "vehicle_speed", "fuel_meter": "fuel_rate"}
+
+
+@dataclass(frozen=True)
+class Row:
+    run: str
+    role: str  # "train" or "test"
+    check: str
+    status: str
+    n: int
+    a: float
+    b: float
+    r2: float
+    sdfe: float
+    rmse: float
+    unit: str
+    reason: str = ""
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+def given_initial(check, run, vehicle) -> dict:
+    """Initial values a run without the measured channel gets, as ``validate --soc0 ocv`` does."""
+    if "battery.soc" in check.initial and "battery.soc" not in run:
+        from hevval.initial import OCV, resolve_soc0
+
+        iv = resolve_soc0(OCV, run, vehicle)
+        return {} if iv is None else {iv.channel: iv.value}
+    return {}
+
+
+def score(kind: str, vehicle_dir, runs: list[tuple[str, object, str]]) -> list[Row]:
+    """One row per (name, Run, role) with the check's fit metrics (Table 3) on ``vehicle_dir``."""
+    import math
+
+    from hevval.checks import BY_NAME
+    from hevval.models.params import load_vehicle
+    from hevval.validate import run_check
+
+    vehicle = load_vehicle(vehicle_dir)
+    check = BY_NAME[CHECK_OF[kind]]
+    rows = []
+    for name, run, role in runs:
+        given = given_initial(check, run, vehicle)
+        res = run_check(check, run, vehicle, given) if given else run_check(check, run, vehicle)
+        m = res.metrics
+        nan = math.nan
+        rows.append(Row(name, role, check.name, res.status, 0 if m is None else m.n,
+                        nan if m is None else m.slope, nan if m is None else m.offset,
+                        nan if m is None else m.r2, nan if m is None else m.sdfe,
+                        nan if m is None else m.rmse, res.unit, res.reason or ""))
+    return rows
