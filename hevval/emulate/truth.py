@@ -139,3 +139,41 @@ def true_plant(cycle, seed: int, imperfections: Imperfections = Imperfections(),
     new["amt.ratio_eff"] = amt_model.output_torque(np.ones(t.size), run["amt.gear"], truth.amt)
     run = run.with_channels(new, kinds={"engine.crank_angle": "continuous", "amt.ratio_eff": "continuous"})
     return TruePlant(run=run, vehicle=truth, factors=factors, mu_star=mu_star, summary=sim.summary)
+
+
+def true_parameters(seed: int, imperfections: Imperfections = Imperfections(), vehicle=None) -> dict:
+    """The emulated bench's true plant parameters for ``seed``, without running it (SI units).
+
+    What an identifier run on a bench log of that seed should find: the
+    perturbed battery as RC branches (R_0 = r0_share R, R_1 = (1 - r0_share) R,
+    R_2 = r2_share R of the drawn R(SOC, sign I) table, eq. (9)), capacity [A s],
+    hysteresis [V], road load A [N], B [N/(m/s)], C [N/(m/s)^2], mass [kg], the
+    fuel-map factor and the fuel meter's lag [s] and clock offset [s].  The
+    bench runs in ``datasets/bench`` are seed 7 (scripts/make_bench_runs.py).
+    """
+    from hevval.emulate.sensors import DAQ_CLOCK_OFFSET, STREAMS
+    from hevval.models.params import default_vehicle_dir, load_vehicle
+
+    nominal = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle or default_vehicle_dir())
+    rng = np.random.default_rng([seed, 0])
+    truth, factors = (perturb_vehicle(nominal, rng, imperfections.tolerances) if imperfections.perturb
+                      else (nominal, {}))
+    b, rc, body = truth.battery, imperfections.battery, truth.body
+    lag = next(s.lag for st in STREAMS for s in st.sensors if s.channel == "engine.fuel_rate")
+    fuel_logger = next(st.logger for st in STREAMS for s in st.sensors if s.channel == "engine.fuel_rate")
+    return {
+        "factors": dict(factors),
+        "battery": {"soc": b.soc.copy(), "capacity": b.capacity, "coulombic_efficiency": b.coulombic_efficiency,
+                    "ocv": b.ocv.copy(),
+                    "r0_charge": rc.r0_share * b.r_charge, "r0_discharge": rc.r0_share * b.r_discharge,
+                    "r1_charge": rc.r1_share * b.r_charge, "r1_discharge": rc.r1_share * b.r_discharge,
+                    "r2_charge": rc.r2_share * b.r_charge, "r2_discharge": rc.r2_share * b.r_discharge,
+                    "tau1": rc.tau1, "tau2": rc.tau2,
+                    "hysteresis_v": rc.hysteresis_v if imperfections.hysteresis else 0.0,
+                    "rc": imperfections.rc_battery},
+        "body": {"mass": body.mass, "road_load_a": body.road_load_a, "road_load_b": body.road_load_b,
+                 "road_load_c": body.road_load_c},
+        "fuel": {"map_factor": factors.get("fuel_map", 1.0),
+                 "meter_lag": lag if imperfections.fuel_meter_lag else 0.0,
+                 "clock_offset": DAQ_CLOCK_OFFSET if (imperfections.clock_offset and fuel_logger == "daq") else 0.0},
+    }

@@ -214,6 +214,7 @@ def fit_battery(runs: list[BatteryRun], model: str = "rc1", capacity_ah: float |
     if not runs:
         raise HevvalInputError("identify", "no training runs")
     nb = n_branches(model)
+    _check_runs(runs, None)  # length and voltage first: they need no capacity
     eta = coulombic_efficiency
     q = [charge_throughput(r.t, r.current, eta) for r in runs]
     notes: list[str] = []
@@ -361,7 +362,8 @@ def _assemble(model, runs, socs, k_ocv, k_r, nb, beta, sig, taus, theta, pred, c
             est.append(Estimate(f"{name}@{axis[j]:.3f}", float(beta[idx]), unit,
                                 float(beta[idx] - lsq.Z95 * sig[idx]), float(beta[idx] + lsq.Z95 * sig[idx]),
                                 measured=measured,
-                                note="" if measured else "not measured: set by the smoothness penalty"))
+                                note="" if measured else "not measured: set by the smoothness penalty",
+                                at=float(axis[j])))
     n_lin = blocks[-1].stop
     for k in range(nb):
         # tau_k = exp(theta_0 + ... + theta_k): its log's sigma from the covariance of the partial sum

@@ -17,14 +17,15 @@ class Estimate:
     hi: float
     measured: bool = True  # False: outside what the runs cover (set by the smoothness penalty or extrapolated)
     note: str = ""
+    at: float | None = None  # the table axis value of a knot (e.g. its SOC), None for a scalar
 
     @property
     def wide(self) -> bool:
         """The interval is wider than the parameter itself (|hi - lo| > |value|): not identified."""
-        return self.measured and (not math.isfinite(self.hi - self.lo) or (self.hi - self.lo) > abs(self.value))
+        return bool(self.measured) and bool(not math.isfinite(self.hi - self.lo) or (self.hi - self.lo) > abs(self.value))
 
     def as_dict(self) -> dict:
-        return {**asdict(self), "wide": self.wide}
+        return {**asdict(self), "measured": bool(self.measured), "wide": bool(self.wide)}
 
 
 @dataclass
