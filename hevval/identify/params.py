@@ -25,7 +25,8 @@ class Estimate:
         return bool(self.measured) and bool(not math.isfinite(self.hi - self.lo) or (self.hi - self.lo) > abs(self.value))
 
     def as_dict(self) -> dict:
-        return {**asdict(self), "measured": bool(self.measured), "wide": bool(self.wide)}
+        d = {k: v for k, v in asdict(self).items() if v is not None}
+        return {**d, "measured": bool(self.measured), "wide": bool(self.wide)}
 
 
 @dataclass
