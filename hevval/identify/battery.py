@@ -208,7 +208,21 @@ class _Problem:
 def fit_battery(runs: list[BatteryRun], model: str = "rc1", capacity_ah: float | None = None,
                 coulombic_efficiency: float = 1.0, soc_anchor: float = 0.5) -> BatteryFit:
     """Identify a battery model from ``runs`` (see the module text); bad input raises
-    :class:`~hevval.errors.HevvalInputError` naming the run."""
+    :class:`~hevval.errors.HevvalInputError` naming the run.
+
+    ``capacity_ah`` [Ah] is required when a run has no ``battery.soc``; ``coulombic_efficiency``
+    applies to charging current (eq. (11)); ``soc_anchor`` is the SOC given to the first run's
+    start when there is no SOC channel.
+    """
+    from threadpoolctl import threadpool_limits
+
+    # The products here are tall and thin (72 000 x 40 for an hour): one BLAS thread does them
+    # as fast, and a threaded BLAS on a loaded machine spins (measured 40 s instead of 3 s).
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _fit_battery(runs, model, capacity_ah, coulombic_efficiency, soc_anchor)
+
+
+def _fit_battery(runs, model, capacity_ah, coulombic_efficiency, soc_anchor) -> BatteryFit:
     if model not in MODELS:
         raise HevvalInputError("--model", f"unknown battery model {model!r} (expected {', '.join(MODELS)})")
     if not runs:
