@@ -97,7 +97,13 @@ def _fuel_rate(x: Inputs, v: Vehicle) -> np.ndarray:
     from hevval.models import engine
 
     w = x["engine.speed"]
-    return engine.fuel_rate(engine.torque(x["engine.throttle"], w, v.engine), w, v.engine)
+    rate = engine.fuel_rate(engine.torque(x["engine.throttle"], w, v.engine), w, v.engine)
+    tau = (v.raw.get("fuel_meter") or {}).get("time_constant_s")
+    if tau:  # an identified meter lag (hevval identify fuel-meter): compare through the meter
+        from hevval.models.dynamics import first_order_lag
+
+        rate = first_order_lag(rate, 1.0 / x.rate, float(tau), initial=float(rate[0]))
+    return rate
 
 
 def _amt_torque(x: Inputs, v: Vehicle) -> np.ndarray:
