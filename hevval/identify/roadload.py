@@ -34,6 +34,8 @@ MIN_SPEED = 1.0  # [m/s] below it, tyre and dyno-roll friction are not eq. (25)'
 MIN_SEGMENT = 3.0  # [s] shortest coast-down segment used
 MIN_SPEED_SPAN = 5.0  # [m/s] speed range needed to separate A, B and C
 ACCEL_CUTOFF = 1.0  # [Hz]
+EDGE = 1.0  # [s] trimmed from each end of a coast-down segment: the filtered dV/dt still
+# carries the drive phase's acceleration there
 
 
 def coastdown_mask(run, rate: float) -> np.ndarray:
@@ -48,12 +50,13 @@ def coastdown_mask(run, rate: float) -> np.ndarray:
         open_ |= run["clutch.state"] == 0
     brake_off = run["vehicle.brake_torque"] < 1.0 if "vehicle.brake_torque" in run else np.ones(v.size, bool)
     m = open_ & brake_off & (derivative(v, rate, ACCEL_CUTOFF) < 0) & (v > MIN_SPEED)
-    # keep runs of at least MIN_SEGMENT
+    # keep segments of at least MIN_SEGMENT after trimming EDGE from both ends
     out = np.zeros_like(m)
     edges = np.flatnonzero(np.diff(np.concatenate([[0], m.astype(int), [0]])))
     for a, b in zip(edges[::2], edges[1::2]):
-        if b - a >= MIN_SEGMENT * rate:
-            out[a:b] = True
+        e = int(round(EDGE * rate))
+        if b - a - 2 * e >= MIN_SEGMENT * rate:
+            out[a + e:b - e] = True
     return out
 
 
