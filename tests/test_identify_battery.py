@@ -147,3 +147,19 @@ def test_wide_interval_is_flagged():
     fit = fit_battery([run], "rc1")
     assert fit.identified.flagged()
     assert all((e.hi - e.lo) > abs(e.value) for e in fit.identified.flagged())
+
+
+def test_intervals_hold_with_correlated_residuals():
+    """A slow error (AR(1), 3 s correlation) on top of white noise: OLS intervals would be several
+    times too narrow; the batch-means sandwich keeps the truth inside."""
+    run = synthetic_run("rc1", seed=11, noise=0.02)
+    rng = np.random.default_rng(12)
+    phi = np.exp(-1 / (3.0 * 20))
+    w = rng.normal(0, 0.1 * np.sqrt(1 - phi ** 2), run.t.size)
+    from scipy.signal import lfilter
+
+    run.voltage = run.voltage + lfilter([1.0], [1.0, -phi], w)
+    fit = fit_battery([run], "rc1")
+    est = [e for e in fit.identified.estimates if e.measured and e.name != "capacity"]
+    inside = [e.lo <= true_value(e) <= e.hi for e in est]
+    assert sum(inside) >= 0.85 * len(est), [(e.name, e.value, e.lo, e.hi) for e, ok in zip(est, inside) if not ok]

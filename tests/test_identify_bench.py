@@ -49,7 +49,7 @@ def test_bench_rc1_beats_the_nominal_bus_on_the_held_out_run(rc1_job, vehicle):
     nominal = run_check(BY_NAME["battery_voltage"], ingest.read(HWFET), vehicle).metrics
     test = _row(rc1_job, "test")
     assert test.run == "hwfet_bench.mcap"
-    # measured: rc1 0.9951 / 2.41 V against the nominal bus's 0.9633 / 4.41 V
+    # measured: rc1 0.9951 / 2.81 V against the nominal bus's 0.9633 / 4.41 V
     assert test.r2 > nominal.r2 + 0.02 and test.rmse < 0.7 * nominal.rmse
     assert test.r2 > 0.99 and _row(rc1_job, "train").r2 > 0.995
 
