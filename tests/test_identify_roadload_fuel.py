@@ -142,9 +142,15 @@ def test_fuel_meter_recovers_the_emulators_lag(vehicle):
 def test_cli_fuel_meter_and_roadload_write_and_score(cli, tmp_path):
     hwfet = ROOT / "datasets" / "bench" / "hwfet_bench.mcap"
     bus = ROOT / "datasets" / "vehicles" / "reference_bus"
-    code, out, err = cli("identify", "fuel-meter", SAMPLE, "--base", bus, "-o", tmp_path / "fm", "--test", hwfet)
+    code, out, err = cli("identify", "fuel-meter", SAMPLE, "--base", bus, "-o", tmp_path / "fm", "--test", hwfet,
+                         "--json", tmp_path / "fm.json")
     assert code == 0, err
     assert "time_constant" in out and "hwfet_bench.mcap" in out
+    import json
+
+    test = next(r for r in json.loads((tmp_path / "fm.json").read_text())["runs_table"] if r["role"] == "test")
+    # the fuel_rate check through the identified meter lag: measured R^2 0.9991 (nominal bus 0.70)
+    assert test["check"] == "fuel_rate" and test["r2"] > 0.99
     from hevval.errors import read_toml
 
     doc = read_toml(tmp_path / "fm" / "vehicle.toml", "vehicle")
