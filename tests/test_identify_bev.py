@@ -1,6 +1,7 @@
 """Battery identification on a real BEV chassis-dyno pair (datasets/realdata/motives_bev):
 train on HWFET, test on NYCC, and the reverse.  No SOC channel: charge throughput with
-the pack's 60 Ah (``--capacity-ah``), test runs started by ``--soc0 ocv``.
+an assumed 150 Ah (``--capacity-ah``; the capacity is not published -- 150 Ah is what
+datasets/vehicles/motives_bev assumes), test runs started by ``--soc0 ocv``.
 
 The figures asserted are the measured ones (issue 11: "the CI test asserts what you measure")."""
 
@@ -20,7 +21,7 @@ def _job(tmp_path_factory, model, train, test):
     from hevval.identify.job import identify_files
 
     out = tmp_path_factory.mktemp(f"{model}-{train.name[:2]}") / "veh"
-    job = identify_files("battery", [train], out, [test], mapping=MAPPING, model=model, capacity_ah=60.0)
+    job = identify_files("battery", [train], out, [test], mapping=MAPPING, model=model, capacity_ah=150.0)
     return {r.role: r for r in job.rows}, job
 
 
@@ -33,17 +34,17 @@ def test_bev_rc1_against_rint_on_the_training_run(hwfet_rc1, tmp_path_factory):
     rint, _ = _job(tmp_path_factory, "rint", HWFET, NYCC)
     rc1, _ = hwfet_rc1
     # the issue's "R-int stops at about 0.96 where one RC branch reaches about 0.995"
-    assert rint["train"].r2 == pytest.approx(0.962, abs=0.005)
+    assert rint["train"].r2 == pytest.approx(0.9655, abs=0.005)  # measured 0.9655
     assert rc1["train"].r2 > 0.998
 
 
 def test_bev_held_out_hwfet_to_nycc(hwfet_rc1, tmp_path_factory):
     rc1, job = hwfet_rc1
     assert any("only the OCV per ampere-hour" in n for n in job.identified.notes)
-    # measured: rc1 R^2 0.9892, RMSE 0.178 V -- RMSE beats the issue's 0.6 V, R^2 falls 0.001
-    # short of its 0.99; rc2 reaches 0.9939 / 0.125 V
-    assert rc1["test"].r2 == pytest.approx(0.989, abs=0.002)
-    assert rc1["test"].rmse == pytest.approx(0.178, abs=0.02)
+    # measured: rc1 R^2 0.99004, RMSE 0.166 V: the RMSE beats the issue's 0.6 V with room, the R^2
+    # sits on its 0.99 (0.9892 with 60 Ah: the knot spacing in Ah moves it); rc2 0.9939 / 0.124 V
+    assert rc1["test"].r2 == pytest.approx(0.990, abs=0.002)
+    assert rc1["test"].rmse == pytest.approx(0.166, abs=0.02)
     rc2, _ = _job(tmp_path_factory, "rc2", HWFET, NYCC)
     assert rc2["test"].r2 >= 0.99 and rc2["test"].rmse <= 0.6
 
@@ -65,3 +66,15 @@ def test_bev_partial_directory_validates_like_the_test_table(hwfet_rc1, cli, tmp
              if c["name"] == "battery_voltage")["metrics"]
     assert rows["test"].r2 == pytest.approx(m["r2"], rel=1e-12)
     assert rows["test"].rmse == pytest.approx(m["rmse"], rel=1e-12)
+
+
+def test_bev_test_run_outside_the_table_is_reported_not_fitted(tmp_path):
+    """With 30 Ah the table's SOC 0..1 spans 30 Ah around HWFET's start; NYCC's first voltage lies
+    below it, so its row is skipped with the reason (no number from an extrapolation beyond it)."""
+    from hevval.identify.job import identify_files, text_lines
+
+    job = identify_files("battery", [HWFET], tmp_path / "veh", [NYCC], mapping=MAPPING, model="rc1",
+                         capacity_ah=30.0)
+    test = next(r for r in job.rows if r.role == "test")
+    assert test.status == "skipped" and "outside the battery table" in test.reason
+    assert any("skipped" in line and "10_NYCC_1" in line for line in text_lines(job))

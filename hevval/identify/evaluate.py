@@ -50,11 +50,18 @@ def score(kind: str, vehicle_dir, runs: list[tuple[str, object, str]]) -> list[R
     vehicle = load_vehicle(vehicle_dir)
     check = BY_NAME[CHECK_OF[kind]]
     rows = []
+    from hevval.errors import HevvalInputError
+
+    nan = math.nan
     for name, run, role in runs:
-        given = given_initial(check, run, vehicle)
+        try:
+            given = given_initial(check, run, vehicle)
+        except HevvalInputError as e:  # e.g. a first voltage outside the identified table
+            rows.append(Row(name, role, check.name, "skipped", 0, nan, nan, nan, nan, nan, "",
+                            " ".join(str(e).split())))
+            continue
         res = run_check(check, run, vehicle, given) if given else run_check(check, run, vehicle)
         m = res.metrics
-        nan = math.nan
         rows.append(Row(name, role, check.name, res.status, 0 if m is None else m.n,
                         nan if m is None else m.slope, nan if m is None else m.offset,
                         nan if m is None else m.r2, nan if m is None else m.sdfe,
