@@ -163,3 +163,14 @@ def test_intervals_hold_with_correlated_residuals():
     est = [e for e in fit.identified.estimates if e.measured and e.name != "capacity"]
     inside = [e.lo <= true_value(e) <= e.hi for e in est]
     assert sum(inside) >= 0.85 * len(est), [(e.name, e.value, e.lo, e.hi) for e, ok in zip(est, inside) if not ok]
+
+
+def test_without_soc_later_runs_start_where_the_ocv_says():
+    a = synthetic_run("rint", seed=4, soc0=0.7, name="a")
+    b = synthetic_run("rint", seed=5, soc0=0.62, name="b")
+    b.current[:40] = 0.0  # starts at rest
+    b.voltage[:40] = np.interp(0.62, SOC, PACK.ocv)
+    a.soc = b.soc = None
+    fit = fit_battery([a, b], "rint", capacity_ah=40.0, soc_anchor=0.7)
+    assert fit.soc0["a"] == 0.7
+    assert fit.soc0["b"] == pytest.approx(0.62, abs=0.003)

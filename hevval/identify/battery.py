@@ -229,64 +229,65 @@ def _fit_battery(runs, model, capacity_ah, coulombic_efficiency, soc_anchor) -> 
         raise HevvalInputError("identify", "no training runs")
     nb = n_branches(model)
     _check_runs(runs, None)  # length and voltage first: they need no capacity
-    eta = coulombic_efficiency
-    q = [charge_throughput(r.t, r.current, eta) for r in runs]
-    notes: list[str] = []
-    soc_from_log = all(r.soc is not None for r in runs)
-    estimates: list[Estimate] = []
-    cap_est = None
-    if soc_from_log and (capacity_ah is None):
+    q = [charge_throughput(r.t, r.current, coulombic_efficiency) for r in runs]
+    cap, cap_est, socs, notes = _soc_of_runs(runs, q, capacity_ah, soc_anchor)
+    _check_runs(runs, cap / 3600.0)
+    _check_excitation(runs, cap / 3600.0)
+    y = np.concatenate([r.voltage for r in runs])
+    groups = np.concatenate([np.full(r.t.size, k) for k, r in enumerate(runs)])
+    if socs is not None:
+        fit = _fit_on(runs, socs, y, groups, nb, model)
+    else:
+        soc0 = [soc_anchor] * len(runs)
+        for it in range(3 if len(runs) > 1 else 1):
+            if it:  # later runs start where the identified V_oc equals their first resting voltage
+                for k in range(1, len(runs)):
+                    j = _first_resting(runs[k], cap / 3600.0)
+                    soc0[k] = _invert_ocv(fit, runs[k].voltage[j], q[k][j] / cap)
+            socs = [s + qr / cap for s, qr in zip(soc0, q)]
+            fit = _fit_on(runs, socs, y, groups, nb, model)
+    fit.capacity, fit.capacity_identified, fit.coulombic_efficiency = cap, cap_est is not None, coulombic_efficiency
+    fit.soc0 = {r.name: float(s[0]) for r, s in zip(runs, socs)}
+    fit.soc_from_log = all(r.soc is not None for r in runs)
+    est = ([cap_est] if cap_est else []) + fit.identified.estimates
+    fit.identified = Identified("battery", [r.name for r in runs], est, notes + fit.identified.notes,
+                                train_metrics=fit.identified.train_metrics, extra=fit.identified.extra)
+    return fit
+
+
+def _soc_of_runs(runs, q, capacity_ah, soc_anchor):
+    """(capacity [A s], its Estimate or None, SOC per run or None when it must be anchored, notes)."""
+    if all(r.soc is not None for r in runs):
+        if capacity_ah is not None:
+            cap = capacity_ah * 3600
+            return cap, None, [r.soc[0] + qr / cap for r, qr in zip(runs, q)], [
+                f"capacity {capacity_ah:g} Ah given, not identified"]
         flat = [r.name for r in runs if np.ptp(r.soc) < MIN_SOC_SWING]
         if len(flat) == len(runs):
             raise HevvalInputError(flat[0], f"SOC moves less than {MIN_SOC_SWING:.1%}: capacity not identifiable "
                                             "(give --capacity-ah)")
         cap, s_cap, s0 = _capacity_from_soc(runs, q)
-        cap_est = Estimate("capacity", cap / 3600, "Ah", (cap - lsq.Z95 * s_cap) / 3600,
-                           (cap + lsq.Z95 * s_cap) / 3600, note="SOC against charge throughput, eq. (11)")
-        socs = [s + qr / cap for s, qr in zip(s0, q)]
-    elif soc_from_log:
-        cap = capacity_ah * 3600
-        socs = [r.soc[0] + qr / cap for r, qr in zip(runs, q)]
-        notes.append(f"capacity {capacity_ah:g} Ah given, not identified")
-    else:
-        if capacity_ah is None:
-            missing = next(r.name for r in runs if r.soc is None)
-            raise HevvalInputError(missing, "no battery.soc channel: give the capacity with --capacity-ah")
-        cap = capacity_ah * 3600
-        socs = None
-        notes.append(f"no SOC channel: SOC from charge throughput with the given {capacity_ah:g} Ah, starting "
-                     f"at {soc_anchor:g} on {runs[0].name}; only the OCV per ampere-hour is identifiable, "
-                     "not V_oc against an absolute SOC")
-    c_rate = cap / 3600.0
-    _check_runs(runs, c_rate)
-    charging = sum(int(np.sum(r.current > MIN_CURRENT_C * c_rate)) for r in runs)
-    discharging = sum(int(np.sum(r.current < -MIN_CURRENT_C * c_rate)) for r in runs)
+        est = Estimate("capacity", cap / 3600, "Ah", (cap - lsq.Z95 * s_cap) / 3600, (cap + lsq.Z95 * s_cap) / 3600,
+                       note="SOC against charge throughput, eq. (11)")
+        return cap, est, [s + qr / cap for s, qr in zip(s0, q)], []
+    if capacity_ah is None:
+        missing = next(r.name for r in runs if r.soc is None)
+        raise HevvalInputError(missing, "no battery.soc channel: give the capacity with --capacity-ah")
+    note = (f"no SOC channel: SOC from charge throughput with the given {capacity_ah:g} Ah, starting at "
+            f"{soc_anchor:g} on {runs[0].name}; only the OCV per ampere-hour is identifiable, not V_oc against "
+            "an absolute SOC")
+    return capacity_ah * 3600, None, None, [note]
+
+
+def _check_excitation(runs, c_rate: float) -> None:
+    """At least a second of charging and of discharging current above 10 % of the 1 C rate."""
     rate = 1.0 / uniform_step(runs[0].t)
-    for what, count in (("charging", charging), ("discharging", discharging)):
-        if count < rate:  # less than a second of it
+    for what, sign in (("charging", 1.0), ("discharging", -1.0)):
+        count = sum(int(np.sum(sign * r.current > MIN_CURRENT_C * c_rate)) for r in runs)
+        if count < rate:
             raise HevvalInputError(", ".join(r.name for r in runs),
                                    f"no {what} current above 10 % of the 1 C rate ({MIN_CURRENT_C * c_rate:.1f} A) "
                                    f"for a second: {what} resistance not identifiable")
-
-    y = np.concatenate([r.voltage for r in runs])
-    groups = np.concatenate([np.full(r.t.size, k) for k, r in enumerate(runs)])
-    iterations = 1 if socs is not None else (3 if len(runs) > 1 else 1)
-    soc0 = [soc_anchor + 0.0 * k for k in range(len(runs))]
-    for it in range(iterations):
-        if socs is None or (it > 0 and not soc_from_log):
-            if it > 0:  # later runs start where the identified V_oc equals their first resting voltage
-                for k in range(1, len(runs)):
-                    j = _first_resting(runs[k], c_rate)
-                    soc0[k] = _invert_ocv(fit, runs[k].voltage[j], q[k][j] / cap)
-            socs = [s + qr / cap for s, qr in zip(soc0, q)]
-        fit = _fit_on(runs, socs, y, groups, nb, model)
-    fit.capacity, fit.capacity_identified, fit.coulombic_efficiency = cap, cap_est is not None, eta
-    fit.soc0 = {r.name: float(s[0]) for r, s in zip(runs, socs)}
-    fit.soc_from_log = soc_from_log
-    est = ([cap_est] if cap_est else []) + fit.identified.estimates
-    fit.identified = Identified("battery", [r.name for r in runs], est, notes + fit.identified.notes,
-                                train_metrics=fit.identified.train_metrics, extra=fit.identified.extra)
-    return fit
 
 
 def _invert_ocv(fit: BatteryFit, v_rest: float, dsoc: float) -> float:
