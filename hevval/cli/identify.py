@@ -46,6 +46,8 @@ def battery(
     runs: list[Path] = _RUNS, output: Path = _OUT,
     model: str = typer.Option("rc1", "--model", help="rint (eq. (8)-(11)), rc1 or rc2."),
     capacity_ah: Optional[float] = typer.Option(None, "--capacity-ah", help="Capacity [Ah] when the logs have no SOC."),
+    eta: Optional[float] = typer.Option(None, "--coulombic-efficiency", help="eta_c of eq. (11) on charging "
+                                        "current (default: --base's, else 1.0)."),
     soc_anchor: float = typer.Option(0.5, "--soc-anchor", help="Without a SOC channel: the SOC given to the "
                                                                "first run's start (only OCV per Ah is identified)."),
     base: Optional[Path] = _BASE, test: Optional[list[Path]] = _TEST, mapping: Optional[Path] = _MAP,
@@ -55,7 +57,7 @@ def battery(
     from hevval.identify.job import identify_files
 
     job = identify_files("battery", runs, output, test or [], mapping=mapping, rate=rate, base=base, force=force,
-                         model=model, capacity_ah=capacity_ah, soc_anchor=soc_anchor)
+                         model=model, capacity_ah=capacity_ah, soc_anchor=soc_anchor, coulombic_efficiency=eta)
     _finish(job, json_out, html_out)
 
 

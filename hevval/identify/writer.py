@@ -12,6 +12,7 @@ job leaves nothing behind.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import re
@@ -36,7 +37,7 @@ def toml_value(v) -> str:
             return "inf" if v > 0 else "-inf"
         return repr(float(f"{v:.8g}"))
     if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        return json.dumps(v, ensure_ascii=False)  # JSON's escapes are all valid in a TOML basic string
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(toml_value(x) for x in v) + "]"
     if isinstance(v, dict):
