@@ -344,7 +344,7 @@ def _fit_on(runs, socs, y, groups, nb, model) -> BatteryFit:
         pen = np.hstack([pen, np.zeros((pen.shape[0], nb))])
     cov = lsq.sandwich_covariance(jac, e, pen, groups)
     sig = cov.sigma
-    return _assemble(model, runs, socs, k_ocv, k_r, nb, beta, sig, taus, theta if nb else (), pred, cov, x)
+    return _assemble(model, runs, k_ocv, k_r, nb, beta, sig, taus, pred, cov, x)
 
 
 def _taus_of(theta) -> tuple:
@@ -357,7 +357,7 @@ def _theta_of(taus) -> np.ndarray:
     return np.concatenate([lt[:1], np.diff(lt)])
 
 
-def _assemble(model, runs, socs, k_ocv, k_r, nb, beta, sig, taus, theta, pred, cov, x) -> BatteryFit:
+def _assemble(model, runs, k_ocv, k_r, nb, beta, sig, taus, pred, cov, x) -> BatteryFit:
     blocks = _blocks(k_ocv.size, k_r.size, nb)
     # a knot is measured when the data put weight on its column: a second's worth of samples
     # (OCV) or of current at 10 % of the peak (resistances)
