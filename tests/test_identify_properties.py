@@ -32,6 +32,7 @@ def test_hat_basis_interpolates_like_numpy(x, step, lo, span):
                        st.one_of(finite, st.integers(-10**9, 10**9), st.booleans(), text,
                                  st.lists(finite, max_size=5)), max_size=8))
 @example({"note": 'a "quoted" \\ back\nslash', "x": 1e-300})
+@example({"note": "del \x7f tab \t nul \x00"})
 def test_written_toml_reads_back(keys):
     doc = tomllib.loads(section_text("battery", keys))["battery"]
     assert set(doc) == set(keys)

@@ -37,7 +37,9 @@ def toml_value(v) -> str:
             return "inf" if v > 0 else "-inf"
         return repr(float(f"{v:.8g}"))
     if isinstance(v, str):
-        return json.dumps(v, ensure_ascii=False)  # JSON's escapes are all valid in a TOML basic string
+        # JSON escapes every control character below U+0020, all valid escapes in a TOML basic
+        # string; TOML also forbids a raw DEL
+        return json.dumps(v, ensure_ascii=False).replace("\x7f", "\\u007f")
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(toml_value(x) for x in v) + "]"
     if isinstance(v, dict):
