@@ -145,25 +145,21 @@ def _static_columns(runs, socs, k_ocv, k_r):
     return np.vstack(out)
 
 
-def _branch_columns(runs, socs, taus, k_r):
-    """Per branch the charge and discharge knot columns of the filtered current, runs stacked
-    (each run's branches start at rest)."""
-    if not taus:
-        return np.zeros((sum(r.t.size for r in runs), 0))
+def _branch_inputs(runs, socs, k_r):
+    """Per run (u, dt): the knot-weighted charge and discharge current columns that drive each
+    branch (the same as the R0 columns) and the run's step [s]."""
     out = []
     for r, s in zip(runs, socs):
         i = r.current
         hr = lsq.hat_basis(s, k_r)
-        u = np.hstack([hr * np.where(i > 0, i, 0.0)[:, None], hr * np.where(i > 0, 0.0, i)[:, None]])
-        dt = uniform_step(r.t)
-        out.append(np.hstack([rc_filter(u, dt, tau) for tau in taus]))
-    return np.vstack(out)
+        out.append((np.hstack([hr * np.where(i > 0, i, 0.0)[:, None], hr * np.where(i > 0, 0.0, i)[:, None]]),
+                    uniform_step(r.t)))
+    return out
 
 
-def _design(runs, socs, taus, k_ocv, k_r):
-    """Linear design matrix of all runs stacked (columns: OCV knots, R0 charge, R0 discharge,
-    then per branch charge, discharge knots)."""
-    return np.hstack([_static_columns(runs, socs, k_ocv, k_r), _branch_columns(runs, socs, taus, k_r)])
+def _branch_columns(inputs, taus):
+    """Per branch the filtered input columns, runs stacked (each run's branches start at rest)."""
+    return np.vstack([np.hstack([rc_filter(u, dt, tau) for tau in taus]) for u, dt in inputs])
 
 
 def _blocks(n_ocv, n_r, n_branch):
@@ -185,6 +181,7 @@ class _Problem:
         self.n = self.blocks[-1].stop
         self.penalty = None
         self.xs = _static_columns(runs, socs, k_ocv, k_r)
+        self.inputs = _branch_inputs(runs, socs, k_r) if n_branch else []
         self.gs, self.ys = self.xs.T @ self.xs, self.xs.T @ y
 
     def set_penalty(self, sigma_e: float, v_mean: float, r_mean: float) -> None:
@@ -194,7 +191,7 @@ class _Problem:
 
     def fit(self, taus):
         """Knot values (and the full design matrix) for time constants ``taus`` [s]."""
-        xb = _branch_columns(self.runs, self.socs, list(taus), self.k_r)
+        xb = _branch_columns(self.inputs, list(taus)) if taus else np.zeros((self.xs.shape[0], 0))
         g = np.block([[self.gs, self.xs.T @ xb], [xb.T @ self.xs, xb.T @ xb]])
         rhs = np.concatenate([self.ys, xb.T @ self.y])
         if self.penalty is not None:
@@ -336,7 +333,7 @@ def _fit_on(runs, socs, y, groups, nb, model) -> BatteryFit:
             th = np.array(theta, float)
             h = 1e-4
             th[k] += h
-            xp = _design(runs, socs, list(_taus_of(th)), k_ocv, k_r)
+            xp = np.hstack([prob.xs, _branch_columns(prob.inputs, list(_taus_of(th)))])
             cols.append((xp @ beta - pred) / h)
         jac = np.hstack([x, np.column_stack(cols)])
     pen = prob.penalty
