@@ -146,3 +146,23 @@ def test_simulate_refuses_an_rc_vehicle(cli, tmp_path):
     assert code == 0, err
     code, _, err = cli("simulate", "--cycle", "ece15", "--vehicle", out, "-o", tmp_path / "sim.csv")
     assert code == 2 and "rc1" in err and "R-int" in err
+
+
+@pytest.mark.parametrize("edit, message", [
+    (('model = "rc1"', 'model = "rc3"'), "model = 'rc3': expected one of rint, rc1, rc2"),
+    (("tau1_s =", "tau9_s ="), "needs a positive 'tau1_s'"),
+    (('rc_table = "identified_battery_rc.csv"', ""), "needs 'rc_table'"),
+])
+def test_validate_refuses_a_bad_rc_battery_naming_the_file(cli, tmp_path, edit, message):
+    from hevval.identify.battery import BatteryRun, battery_output, fit_battery
+    from hevval.identify.writer import write_vehicle_dir
+    from hevval import ingest
+
+    run = BatteryRun.from_run(ingest.read(SAMPLE).window(0, 300), "ctcbc")
+    fit = fit_battery([run], "rc1")
+    sections, files = battery_output(fit, [run])
+    out = write_vehicle_dir(tmp_path / "veh", sections, files, [fit.identified])
+    toml = out / "vehicle.toml"
+    toml.write_text(toml.read_text().replace(*edit))
+    code, _, err = cli("validate", SAMPLE, "--vehicle", out, "--checks", "battery_voltage", "-q")
+    assert code == 2 and str(toml) in err and message in err
