@@ -23,6 +23,7 @@ from conftest import ROOT, SAMPLE
 from hevval.cli import app
 
 BENCH = ROOT / "datasets" / "bench"
+BEV = ROOT / "datasets" / "realdata" / "motives_bev"
 
 # layer -> predicate on (module name, function name) of a Python frame being entered
 LAYERS = {
@@ -62,6 +63,13 @@ def _invocations(tmp: Path) -> dict[str, tuple[list[str], tuple[str, ...]]]:
                    ("model", "simulator", "writer")),
         "ems compare": (["ems", "compare", "--cycles", "ece15"], ("model", "simulator")),
         "ems maps": (["ems", "maps", "--html", tmp / "maps.html"], ("model", "simulator", "writer")),
+        "identify battery": (["identify", "battery", BEV / "10_NYCC_1.csv.gz", "--mapping", BEV / "mapping.toml",
+                              "--capacity-ah", "150", "--model", "rint", "-o", tmp / "pack", "--json", tmp / "id.json"],
+                             ("reader", "model", "writer")),
+        "identify roadload": (["identify", "roadload", BENCH / "ece15_bench.mcap", "--base", vehicle, "-o", tmp / "rl"],
+                              ("reader", "model", "writer")),
+        "identify fuel-meter": (["identify", "fuel-meter", BENCH / "ece15_bench.mcap", "--base", vehicle,
+                                 "-o", tmp / "fm", "--json", tmp / "fm.json"], ("reader", "model", "writer")),
     }
 
 

@@ -8,7 +8,7 @@ from typing import Optional
 
 import typer
 
-from hevval.cli._common import EXIT_OK, guarded
+from hevval.cli._common import EXIT_OK, guarded, output_option
 
 identify_app = typer.Typer(help="Fit subsystem models to bench logs; prove them on held-out runs.",
                            no_args_is_help=True)
@@ -18,8 +18,8 @@ _OUT = typer.Option(..., "-o", "--output", help="New vehicle directory to write 
 _BASE = typer.Option(None, "--base", help="Vehicle directory to copy, with the identified sections replaced.")
 _TEST = typer.Option(None, "--test", help="Held-out log to score (repeatable: --test A --test B).")
 _MAP = typer.Option(None, "--mapping", "-m", help="Mapping TOML for a non-native layout.")
-_JSON = typer.Option(None, "--json", help="Write parameters and the train/test table as JSON.")
-_HTML = typer.Option(None, "--html", help="Write parameters and the train/test table as HTML.")
+_JSON = output_option("--json", help="Write parameters and the train/test table as JSON.")
+_HTML = output_option("--html", help="Write parameters and the train/test table as HTML.")
 _FORCE = typer.Option(False, "--force", help="Replace an existing output directory.")
 _RATE = typer.Option(20.0, "--rate", help="Common time base [Hz].")
 
