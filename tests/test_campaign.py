@@ -67,7 +67,8 @@ def test_rows_equal_validate_run_separately(campaign):
             for m in NAMES:
                 row = g[(g["check"] == c.name) & (g["metric"] == m)].iloc[0]
                 want = getattr(c.metrics, m)
-                assert row["value"] == want or (math.isnan(want) and math.isnan(row["value"]))
+                # another process may sum in another order (BLAS threads): equal to the last bits
+                assert row["value"] == pytest.approx(want, rel=1e-12, abs=1e-15, nan_ok=True)
                 assert row["verdict"] == verdicts[(c.name, m)] if (c.name, m) in verdicts else pd.isna(row["verdict"])
                 assert row["status"] == c.status
         assert g["sha256"].iloc[0] == ref.sha256
@@ -322,7 +323,7 @@ def test_real_bev_logs_with_checks_and_soc0_equal_validate_file(tmp_path, cli):
     for run in sorted(set(df["run"])):
         ref = validate_file(run, mapping=bev / "mapping.toml", vehicle_dir=veh, checks="battery_voltage", soc0="ocv")
         got = df[(df["run"] == run) & (df["metric"] == "r2")]["value"].iloc[0]
-        assert got == ref.check("battery_voltage").metrics.r2
+        assert got == pytest.approx(ref.check("battery_voltage").metrics.r2, rel=1e-12)
         assert bool(df[df["run"] == run]["run_passed"].iloc[0]) == ref.passed
     assert code == (0 if df["run_passed"].all() else 1)
     code, out, err = cli("campaign", "validate", str(bev / "*.csv.gz"), "-o", tmp_path / "res2", "--soc0", "full")
