@@ -9,6 +9,27 @@ callers can catch it like any exception.
 from __future__ import annotations
 
 import os
+import re
+
+#: longest error line (a 100 MB CSV cell must not become a 100 MB message)
+MAX_MESSAGE = 1000
+_UNPRINTABLE = re.compile(r"[\x00-\x1f\x7f-\x9f\u2028\u2029\u200e\u200f\u202a-\u202e\u2066-\u2069]")
+
+
+def escape(text: str) -> str:
+    """``text`` safe for a terminal, HTML-free contexts and XML: control characters
+    (ANSI escape sequences, carriage returns, bidi overrides) become ``\\xNN`` /
+    ``\\uNNNN`` escapes; everything printable is kept."""
+    return _UNPRINTABLE.sub(lambda m: m.group().encode("unicode_escape").decode("ascii"), text)
+
+
+def excerpt(text, limit: int = 60) -> str:
+    """A short escaped excerpt of ``text`` (from a file hevval could not parse), never more
+    than about ``limit`` characters."""
+    text = text if isinstance(text, str) else repr(text)
+    if len(text) > limit:
+        text = text[:limit] + f"... ({len(text)} characters)"
+    return escape(text)
 
 
 class HevvalInputError(Exception):
@@ -20,7 +41,10 @@ class HevvalInputError(Exception):
         super().__init__(str(self))
 
     def __str__(self) -> str:
-        return f"{self.path}: {self.what}" if self.path else self.what
+        # names from inside a log (topics, fields) and odd file names end up here:
+        # escaped, and capped, before they reach a terminal or a report
+        text = escape(f"{self.path}: {self.what}" if self.path else self.what)
+        return text if len(text) <= MAX_MESSAGE else text[:MAX_MESSAGE] + " ..."
 
 
 def read_toml(path: str | os.PathLike, what: str) -> dict:
@@ -28,12 +52,19 @@ def read_toml(path: str | os.PathLike, what: str) -> dict:
     a missing or malformed file is a :class:`HevvalInputError` naming it."""
     import tomllib
 
+    from hevval.limits import MAX_TOML_DEPTH
+    from hevval.schema import data_file, depth
+
+    data_file(path, what)  # a regular file of bounded size: not /dev/zero, not a directory
     try:
         with open(path, "rb") as f:
-            return tomllib.load(f)
-    except FileNotFoundError:
-        raise HevvalInputError(path, f"{what} not found") from None
-    except IsADirectoryError:
-        raise HevvalInputError(path, f"{what} is a directory, not a file") from None
+            doc = tomllib.load(f)
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise HevvalInputError(path, f"not a valid TOML {what}: {e}") from None
+        raise HevvalInputError(path, f"not a valid TOML {what}: {excerpt(str(e), 200)}") from None
+    except RecursionError:
+        doc = None
+    limit = int(MAX_TOML_DEPTH.value)
+    if doc is None or depth(doc, limit) < 0:
+        raise HevvalInputError(path, f"{what} nests tables or arrays more than {limit} deep "
+                                     f"(raise {MAX_TOML_DEPTH.env} if that is intended)")
+    return doc

@@ -68,10 +68,29 @@ def _check_signal(path, name: str, s: Signal) -> None:
         i = int(np.argmax(dt <= 0))
         how = "duplicated" if dt[i] == 0 else "not increasing"
         raise HevvalInputError(path, f"channel '{name}': timestamps {how} at sample {i + 1} (t={s.t[i + 1]:.6g} s)")
-    bad = ~np.isfinite(s.v)
-    if np.any(bad):
-        i = int(np.argmax(bad))
-        raise HevvalInputError(path, f"channel '{name}': NaN or infinite value at sample {i} (t={s.t[i]:.6g} s)")
+
+
+def _without_gaps(path, signals: Mapping[str, Signal]) -> tuple[dict[str, Signal], dict[str, str]]:
+    """NaN (or infinite) values are gaps in every format alike: those samples are left out.
+
+    A channel left with fewer than 2 samples is dropped, not the whole log
+    refused: a check that needs it reports it missing, every other check runs.
+    Returns the signals and ``{dropped channel: why}``; refuses only when no
+    channel is left.
+    """
+    out, dropped = {}, {}
+    for name, s in signals.items():
+        ok = np.isfinite(s.v)
+        if s.v.shape == s.t.shape and not ok.all():
+            s = Signal(s.t[ok], s.v[ok], s.kind)
+        if s.t.ndim == 1 and s.t.shape == s.v.shape and s.t.size < 2:
+            dropped[name] = f"{s.t.size} sample(s) with a value"
+            continue
+        out[name] = s
+    if not out:
+        name, why = next(iter(dropped.items()))
+        raise HevvalInputError(path, f"channel '{name}': fewer than 2 samples ({why})")
+    return out, dropped
 
 
 def _hold_index(ts: np.ndarray, grid: np.ndarray, tol: float) -> np.ndarray:
@@ -108,11 +127,13 @@ class Run:
         non-increasing or duplicated timestamps, NaN values, or channels that
         do not overlap in time.
         """
+        from hevval.limits import check_grid, check_rate
+
         path = path if path is not None else meta.source
-        if not rate > 0:
-            raise HevvalInputError(path, f"resampling rate must be positive, got {rate}")
+        rate = check_rate(path, rate)
         if not signals:
             raise HevvalInputError(path, "no channels to read")
+        signals, dropped = _without_gaps(path, signals)
         for name, s in signals.items():
             _check_signal(path, name, s)
         origin = min(s.t[0] for s in signals.values())
@@ -124,6 +145,7 @@ class Run:
         t1 = min(t[-1] for t in rel.values())
         if t1 - t0 < 1.0 / rate:
             raise HevvalInputError(path, "channels do not overlap in time")
+        check_grid(path, t1 - t0, rate, len(signals))
         n = int(np.floor((t1 - t0) * rate + 1e-6)) + 1
         grid = t0 + np.arange(n) / rate
         tol = 1e-6 / rate
@@ -138,6 +160,8 @@ class Run:
             kinds[name] = kind
         # meta.start_time, when known, is the POSIX time of the log's origin
         start = None if meta.start_time is None else meta.start_time + t0
+        if dropped:
+            meta = replace(meta, extra={**meta.extra, "dropped_channels": dropped})
         return cls(t=grid - t0, data=data, kinds=kinds, meta=replace(meta, start_time=start))
 
     @classmethod

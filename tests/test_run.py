@@ -48,9 +48,14 @@ def test_bad_timestamps(t, what):
         Run.from_signals({"battery.voltage": Signal(t, np.ones(4))}, path="x.csv")
 
 
-def test_nan_values_rejected_with_time():
-    with pytest.raises(HevvalInputError, match=r"x.csv: channel 'battery.voltage': NaN .*t=0.1 s"):
-        Run.from_signals({"battery.voltage": Signal([0, 0.1, 0.2], [1, np.nan, 1])}, path="x.csv")
+def test_nan_values_are_gaps_and_an_empty_channel_is_dropped():
+    # NaN is a gap (as an MCAP null is): the samples around it are interpolated
+    run = Run.from_signals({"battery.voltage": Signal([0, 0.1, 0.2], [1, np.nan, 3]),
+                            "battery.current": Signal([0, 0.1, 0.2], [np.nan, 5, np.nan])}, rate=10, path="x.csv")
+    np.testing.assert_allclose(run["battery.voltage"], [1, 2, 3], rtol=0, atol=1e-12)
+    assert "battery.current" not in run and "battery.current" in run.meta.extra["dropped_channels"]
+    with pytest.raises(HevvalInputError, match=r"x.csv: channel 'battery.voltage': fewer than 2 samples"):
+        Run.from_signals({"battery.voltage": Signal([0, 0.1, 0.2], [np.nan, 1, np.inf])}, path="x.csv")
 
 
 def test_no_overlap():

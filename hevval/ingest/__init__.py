@@ -68,28 +68,42 @@ def read_raw(path, mapping=None, dbc=None):
 
 
 def _read_gzipped(reader, path: Path, mapping, opts):
-    """Any format, gzip-compressed: decompressed to a temporary file the reader
-    opens as usual; errors still name the user's file."""
+    """Any format, gzip-compressed: inflated through a capped stream into an anonymous
+    in-memory file (``memfd``: no name on disk, so nothing is left behind if the process
+    is killed) that the reader opens as usual; errors still name the user's file.
+
+    gzip carries no trustworthy inflated size (ISIZE is modulo 4 GiB and written by
+    the sender), so the bound is :data:`hevval.limits.MAX_INFLATED`, checked block by block.
+    """
     import gzip
-    import shutil
-    import tempfile
     import zlib
 
-    with tempfile.TemporaryDirectory(prefix="hevval-") as d:
-        inner = Path(d) / path.with_suffix("").name
+    from hevval.limits import MAX_INFLATED
+
+    cap = MAX_INFLATED.value
+    fd = os.memfd_create("hevval-gunzip", os.MFD_CLOEXEC)
+    try:
+        total = 0
         try:
-            with gzip.open(path, "rb") as src, open(inner, "wb") as dst:
-                shutil.copyfileobj(src, dst, 1 << 20)
+            with gzip.open(path, "rb") as src:
+                while block := src.read(1 << 20):
+                    total += len(block)
+                    if total > cap:
+                        MAX_INFLATED.check(path, total, "gzip input inflates past the cap (stopped at)")
+                    os.write(fd, block)
         except (OSError, EOFError, zlib.error) as e:
             raise HevvalInputError(path, f"not a readable gzip file: {e}") from None
-        if inner.stat().st_size == 0:
+        if total == 0:
             raise HevvalInputError(path, "empty file (after decompression)")
+        inner = f"/proc/self/fd/{fd}"
         try:
-            return reader.read_raw(inner, mapping=mapping, **opts)
+            return reader.read_raw(inner, mapping=mapping, suffix=_suffix(path), **opts)
         except HevvalInputError as e:
-            if e.path == str(inner):
+            if e.path == inner:
                 raise HevvalInputError(path, e.what) from None
             raise
+    finally:
+        os.close(fd)
 
 
 def read(path, mapping=None, dbc=None, rate: float = DEFAULT_RATE) -> Run:
@@ -99,12 +113,23 @@ def read(path, mapping=None, dbc=None, rate: float = DEFAULT_RATE) -> Run:
     mapping TOML; ``dbc`` is the DBC file (or list of files) for raw CAN logs.
     Bad input raises :class:`~hevval.errors.HevvalInputError`.
     """
+    from hevval.limits import check_rate
+
     path = Path(path)
+    rate = check_rate(None, rate)  # before the file is read: a bad --rate is not the log's fault
     raw, mapping = read_raw(path, mapping, dbc)
     signals = _mapping.apply(raw, mapping, path)
     meta = RunMeta(source=str(path), sha256=file_sha256(path), start_time=raw.start_time,
                    extra={"format": raw.format, **raw.extra})
-    return Run.from_signals(signals, rate=rate, meta=meta, path=path)
+    run = Run.from_signals(signals, rate=rate, meta=meta, path=path)
+    for name, why in run.meta.extra.get("dropped_channels", {}).items():
+        import sys
+
+        from hevval.errors import escape
+
+        print(f"warning: {escape(str(path))}: channel '{escape(name)}' left out ({why}); "
+              "checks that need it are skipped", file=sys.stderr)
+    return run
 
 
 def write(run: Run, path) -> None:

@@ -183,8 +183,12 @@ def _parse_candump(buf, t, ids, ext, iface, length, data, flags, if_start, if_le
 
 def read_candump(path: str | os.PathLike) -> tuple[Frames, dict]:
     """Frames of a candump ``-l`` log; second value: counts of skipped frame types."""
+    from hevval.limits import MAX_MEMORY
+
     raw = np.fromfile(path, dtype=np.uint8)
-    n_lines = int(np.count_nonzero(raw == 10)) + 1
+    # every frame line holds a '#': blank lines or other text cost no rows
+    n_lines = min(int(np.count_nonzero(raw == 35)), int(np.count_nonzero(raw == 10)) + 1)
+    MAX_MEMORY.check(path, n_lines * 80.0, f"arrays for up to {n_lines} frames")
     t = np.empty(n_lines, dtype=np.float64)
     ids = np.empty(n_lines, dtype=np.uint32)
     ext = np.empty(n_lines, dtype=np.bool_)
@@ -196,9 +200,13 @@ def read_candump(path: str | os.PathLike) -> tuple[Frames, dict]:
     if_len = np.zeros(MAX_IFACES, dtype=np.int64)
     rows, nif, bad, remote, errors = _parse_candump(raw, t, ids, ext, iface, length, data, flags, if_start, if_len)
     if bad >= 0:
-        lines = raw.tobytes().split(b"\n")
-        text = lines[bad - 1].decode("utf-8", "replace").strip()[:80] if bad - 1 < len(lines) else ""
-        raise HevvalInputError(path, f"line {bad}: not a candump -l frame line: {text!r} "
+        from hevval.errors import excerpt
+
+        nl = np.flatnonzero(raw == 10)
+        a = int(nl[bad - 2]) + 1 if bad >= 2 else 0
+        b = int(nl[bad - 1]) if bad - 1 < nl.size else raw.size
+        text = raw[a:min(b, a + 200)].tobytes().decode("utf-8", "replace").strip()
+        raise HevvalInputError(path, f"line {bad}: not a candump -l frame line: {excerpt(text, 80)!r} "
                                      "(expected '(seconds) iface ID#DATA')")
     names = [raw[if_start[k]:if_start[k] + if_len[k]].tobytes().decode("utf-8", "replace") for k in range(nif)]
     width = max(8, int(length[:rows].max()) if rows else 8)
@@ -208,19 +216,23 @@ def read_candump(path: str | os.PathLike) -> tuple[Frames, dict]:
                     "fd_frames": int(np.count_nonzero(flags[:rows] & 16))}
 
 
-def read_python_can(path: str | os.PathLike) -> tuple[Frames, dict]:
-    """Frames of an ASC, BLF or TRC log through python-can's readers."""
+def read_python_can(path: str | os.PathLike, suffix: str | None = None) -> tuple[Frames, dict]:
+    """Frames of an ASC, BLF or TRC log through python-can's readers (``suffix``: the format)."""
     import can
 
     path = Path(path)
-    suffix = path.suffix.lower()
+    suffix = (suffix or path.suffix).lower()
     # python-can numbers ASC/BLF channels from 0, TRC buses from 1 (as in the file)
     base = -1 if suffix == ".trc" else 0
     t, ids, ext, bus, length, chunks = [], [], [], [], [], []
     buses: dict[str, int] = {}
     remote = errors = fd = 0
     try:
-        reader = can.LogReader(str(path))
+        if suffix == ".blf":
+            from hevval.ingest._inflate import check_blf
+
+            check_blf(path)
+        reader = {".asc": can.ASCReader, ".blf": can.BLFReader, ".trc": can.TRCReader}[suffix](str(path))
         with reader:
             for msg in reader:
                 if msg.is_error_frame:
@@ -256,11 +268,12 @@ def read_python_can(path: str | os.PathLike) -> tuple[Frames, dict]:
     return frames, {"remote_frames": remote, "error_frames": errors, "fd_frames": fd}
 
 
-def read_frames(path: str | os.PathLike) -> tuple[Frames, dict]:
-    """Frames of any raw CAN log (by suffix), in time order."""
+def read_frames(path: str | os.PathLike, suffix: str | None = None) -> tuple[Frames, dict]:
+    """Frames of any raw CAN log (by ``suffix``, default the path's), in time order."""
     path = Path(path)
-    if path.suffix.lower() == ".log":
+    suffix = (suffix or path.suffix).lower()
+    if suffix == ".log":
         frames, info = read_candump(path)
     else:
-        frames, info = read_python_can(path)
+        frames, info = read_python_can(path, suffix)
     return frames.sorted(), info

@@ -85,6 +85,7 @@ class ChannelMessages:
     def __init__(self, joined: bool):
         self.joined = joined
         self._times: list = []  # np.uint64 arrays, one per block
+        self._lens: list = []  # payload byte lengths, one array per block (for joined channels)
         self._parts: list = []  # joined: b"," + payloads joined by b","; else lists of payloads
         self.t: list = []  # pending block of the linear scan: log times
         self.p: list = []  # ... and payloads
@@ -98,13 +99,21 @@ class ChannelMessages:
     def flush(self) -> None:
         if self.t:
             self.add_block(np.array(self.t, dtype=np.uint64),
-                           b"," + b",".join(self.p) if self.joined else self.p)
+                           b"," + b",".join(self.p) if self.joined else self.p,
+                           np.fromiter(map(len, self.p), np.int64, len(self.p)) if self.joined else None)
             self.t, self.p = [], []
 
-    def add_block(self, times, part) -> None:
+    def add_block(self, times, part, lengths=None) -> None:
         self._times.append(times)
         self._parts.append(part)
+        if lengths is not None:
+            self._lens.append(lengths)
         self._count += len(times)
+
+    def payload_lengths(self) -> np.ndarray:
+        """Byte length of every payload of a joined channel, file order."""
+        self.flush()
+        return np.concatenate(self._lens) if self._lens else np.zeros(0, np.int64)
 
     def log_times(self) -> np.ndarray:
         """Log times [ns] of all messages, uint64, file order."""
@@ -146,7 +155,8 @@ def _string(buf, pos: int) -> tuple[str, int]:
     pos += 4
     if pos + n > len(buf):
         raise struct.error("string past end of record")
-    return bytes(buf[pos:pos + n]).decode("utf-8"), pos + n
+    # invalid UTF-8 (a hostile or broken topic name) is kept as visible \\xNN escapes
+    return bytes(buf[pos:pos + n]).decode("utf-8", "backslashreplace"), pos + n
 
 
 def _string_map(buf, pos: int) -> tuple[dict, int]:
@@ -178,17 +188,21 @@ def _parse_channel(body) -> ChannelRec:
 
 
 def _decompress(compression: str, data, size: int, offset: int) -> bytes:
+    """A chunk's records, inflated through a stream that stops one byte past the
+    declared ``size`` (so a chunk that lies about its size costs at most that)."""
     if compression == "":
         return bytes(data)
     try:
         if compression == "zstd":
             import zstandard
 
-            return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+            # not ZstdDecompressor.decompress: it trusts the frame's own content size
+            with zstandard.ZstdDecompressor().stream_reader(data, read_size=1 << 20) as r:
+                return r.read(size + 1)
         if compression == "lz4":
             import lz4.frame
 
-            return lz4.frame.decompress(data)
+            return lz4.frame.LZ4FrameDecompressor().decompress(bytes(data), max_length=size + 1)
     except Exception as e:  # each library has its own error types
         raise McapFormatError(f"corrupt {compression} chunk at byte {offset}: {e}") from None
     raise McapFormatError(f"chunk at byte {offset}: compression '{compression}' not supported (zstd, lz4 or none)")
@@ -199,12 +213,27 @@ def _gather(u8: np.ndarray, at: np.ndarray, width: int, dtype: str) -> np.ndarra
     return u8[at[:, None] + np.arange(width)].copy().view(dtype).ravel()
 
 
+def _check_chunk_size(scanner, size: int, offset: int) -> None:
+    """A chunk's declared size against the block and per-file caps, before inflating it."""
+    from hevval.limits import MAX_BLOCK, MAX_INFLATED
+
+    if size > MAX_BLOCK.value:
+        raise McapFormatError(f"chunk at byte {offset} declares {size} bytes of records, over the limit of "
+                              f"{MAX_BLOCK.value:.0f} bytes for one inflated block ({MAX_BLOCK.how_to_raise()})")
+    scanner.inflated += size
+    if scanner.inflated > MAX_INFLATED.value:
+        raise McapFormatError(f"chunks up to byte {offset} declare {scanner.inflated} bytes of records, over the "
+                              f"limit of {MAX_INFLATED.value:.0f} bytes for an inflated file "
+                              f"({MAX_INFLATED.how_to_raise()})")
+
+
 class _Scanner:
     def __init__(self, keep: Callable[[ChannelRec], bool] | None, verify_crc: bool, use_index: bool = True):
         self.keep = keep
         self.verify_crc = verify_crc
         self.use_index = use_index
         self.scan = Scan()
+        self.inflated = 0  # declared bytes of all chunks so far
         self._kept: dict[int, ChannelMessages | None] = {}  # channel id -> sink, None = skip
         self._pending = None  # (decompressed chunk, its file offset) awaiting its message indexes
         self._indexes: dict = {}  # channel id -> (log_time, offset) array of the pending chunk
@@ -292,6 +321,7 @@ class _Scanner:
             p += 8
             if p + n > len(body):
                 raise McapFormatError(f"truncated or corrupt: chunk at byte {offset} is shorter than it says")
+            _check_chunk_size(self, size, offset)
             data = _decompress(compression, body[p:p + n], size, offset)
             if len(data) != size:
                 raise McapFormatError(f"corrupt chunk at byte {offset}: {len(data)} bytes after "
@@ -386,7 +416,7 @@ class _Scanner:
             o, e = offs[sel], ends[sel]
             spans = zip((o + _MSG_HEAD).tolist(), e.tolist())
             if sink.joined:
-                sink.add_block(lts[sel], b"," + b",".join([data[a:b] for a, b in spans]))
+                sink.add_block(lts[sel], b"," + b",".join([data[a:b] for a, b in spans]), e - o - _MSG_HEAD)
             else:
                 sink.add_block(lts[sel], [data[a:b] for a, b in spans])
         return True

@@ -276,13 +276,16 @@ def rawlog_from_frames(path, frames: Frames, mapping: Mapping | None, dbc, fmt: 
     return RawLog(signals=signals, start_time=start_time, format=fmt, extra=facts)
 
 
-def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, dbc=None, **_) -> RawLog:
-    """Decode a raw CAN log with ``dbc`` (a path or a list of paths).
+def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, dbc=None, suffix: str | None = None,
+             **_) -> RawLog:
+    """Decode a raw CAN log with ``dbc`` (a path or a list of paths); ``suffix``
+    gives the format when ``path`` has none (an inflated ``.log.gz``).
 
     See the module documentation for source names and the ``[can]`` section.
     """
     from hevval.ingest._canlog import read_frames
 
-    frames, info = read_frames(path)
-    fmt = {".log": "candump", ".asc": "asc", ".blf": "blf", ".trc": "trc"}.get(Path(path).suffix.lower(), "can")
+    suffix = (suffix or Path(path).suffix).lower()
+    frames, info = read_frames(path, suffix)
+    fmt = {".log": "candump", ".asc": "asc", ".blf": "blf", ".trc": "trc"}.get(suffix, "can")
     return rawlog_from_frames(path, frames, mapping, dbc, fmt, info)

@@ -40,6 +40,7 @@ from hevval.channels import CHANNELS, CONTINUOUS, DISCRETE, unit_of
 from hevval.errors import HevvalInputError, read_toml
 from hevval.ingest.raw import RawLog
 from hevval.run import Signal
+from hevval.schema import number
 
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 
@@ -89,8 +90,10 @@ def from_dict(doc: dict, path: str | None = None) -> Mapping:
     if time_unit not in TIME_UNITS and time_unit != "datetime":
         raise bad(f"[time] unit '{time_unit}' unknown (use s, ms, us, ns or datetime)")
     rate = time.get("rate_hz")
-    if rate is not None and not (isinstance(rate, (int, float)) and rate > 0):
-        raise bad(f"[time] rate_hz must be a positive number, got {rate!r}")
+    if rate is not None:
+        from hevval.limits import MAX_RATE
+
+        rate = number(path, "[time] rate_hz", rate, 0.0, MAX_RATE.value, lo_open=True)
 
     chans = []
     table = doc.get("channels", {})
@@ -122,10 +125,12 @@ def from_dict(doc: dict, path: str | None = None) -> Mapping:
             raise bad(f"channel '{name}': kind must be '{CONTINUOUS}' or '{DISCRETE}'")
         if "." not in name:
             raise bad(f"channel '{name}': canonical names look like 'subsystem.quantity'")
+        key = f'channels."{name}".'
         chans.append(ChannelMap(
             channel=name, source=str(spec["source"]), unit=unit, sign=float(sign),
-            scale=float(spec.get("scale", 1.0)), offset=float(spec.get("offset", 0.0)), kind=kind,
-            density=float(spec.get("density", units.DIESEL_DENSITY)),
+            scale=number(path, key + "scale", spec.get("scale", 1.0)),
+            offset=number(path, key + "offset", spec.get("offset", 0.0)), kind=kind,
+            density=number(path, key + "density", spec.get("density", units.DIESEL_DENSITY), 0.0, 1e5, lo_open=True),
         ))
     sections = {k: v for k, v in doc.items() if k not in ("time", "channels")}
     return Mapping(channels=tuple(chans), time_source=time.get("source"), time_unit=time_unit,

@@ -75,7 +75,10 @@ def _flatten_columns(objs: list, times: np.ndarray, prefix: str, out: dict) -> N
 
     Each key becomes ``prefix + key``; a key missing from some objects (or
     holding a non-number there) keeps only the times of the objects that carry
-    a number.  Nested objects recurse with ``prefix + key + "."``.
+    a number.  Nested objects recurse with ``prefix + key + "."``.  One pass
+    over all entries (not one per key: a log of 10^5 distinct keys must not
+    cost 10^5 passes); more distinct names than :data:`hevval.limits.MAX_FIELDS`
+    raise :class:`TooManyFields` as soon as they are seen.
     """
     if set(map(type, objs)) != {dict}:  # a message that is not an object has no fields
         idx = [i for i, o in enumerate(objs) if type(o) is dict]
@@ -84,26 +87,40 @@ def _flatten_columns(objs: list, times: np.ndarray, prefix: str, out: dict) -> N
             return
     if _uniform_columns(objs, times, prefix, out):
         return
-    keys = dict.fromkeys(chain.from_iterable(objs))
-    for k in keys:
+    from hevval.limits import MAX_FIELDS
+
+    cap = MAX_FIELDS.value
+    nums: dict = {}  # key -> ([object index], [value])
+    subs: dict = {}  # key -> ([object index], [nested object])
+    for i, o in enumerate(objs):
+        for k, x in o.items():
+            tx = type(x)
+            if tx is float or tx is int or tx is bool:
+                col = nums.get(k)
+                if col is None:
+                    if len(nums) + len(out) >= cap:
+                        raise TooManyFields(cap)
+                    col = nums[k] = ([], [])
+                col[0].append(i)
+                col[1].append(x)
+            elif tx is dict:
+                sub = subs.setdefault(k, ([], []))
+                sub[0].append(i)
+                sub[1].append(x)
+    for k in dict.fromkeys([*nums, *subs]):
         if not isinstance(k, str):
             continue
-        try:
-            col = list(map(itemgetter(k), objs))
-        except KeyError:
-            col = [d.get(k) for d in objs]
-        types = set(map(type, col))
-        name = prefix + k
-        if types <= {float, int, bool}:
-            # every object carries a number: the common case, no masking needed
-            _add(out, name, times, np.array(col, dtype=float))
-            continue
-        if types & {float, int, bool}:
-            idx = [i for i, x in enumerate(col) if type(x) in (float, int, bool)]
-            _add(out, name, times[idx], np.fromiter((float(col[i]) for i in idx), float, len(idx)))
-        if dict in types:
-            idx = [i for i, x in enumerate(col) if type(x) is dict]
-            _flatten_columns([col[i] for i in idx], times[idx], name + ".", out)
+        if k in nums:
+            idx, vals = nums[k]
+            t = times if len(idx) == len(objs) else times[np.asarray(idx, dtype=np.intp)]
+            _add(out, prefix + k, t, np.array(vals, dtype=float))
+        if k in subs:
+            idx, sub = subs[k]
+            _flatten_columns(sub, times[np.asarray(idx, dtype=np.intp)], prefix + k + ".", out)
+
+
+class TooManyFields(Exception):
+    """More distinct field names than :data:`hevval.limits.MAX_FIELDS`."""
 
 
 def _uniform_columns(objs: list, times: np.ndarray, prefix: str, out: dict) -> bool:
@@ -120,6 +137,10 @@ def _uniform_columns(objs: list, times: np.ndarray, prefix: str, out: dict) -> b
         rows = list(map(itemgetter(*keys), objs)) if len(keys) > 1 else [(d[keys[0]],) for d in objs]
     except KeyError:
         return False
+    from hevval.limits import MAX_FIELDS
+
+    if len(keys) + len(out) > MAX_FIELDS.value:
+        raise TooManyFields(MAX_FIELDS.value)
     flat = list(chain.from_iterable(rows))
     if not set(map(type, flat)) <= {float, int, bool}:
         return False
@@ -138,7 +159,7 @@ def _add(out: dict, name: str, t: np.ndarray, v: np.ndarray) -> None:
     out[name] = (t, v)
 
 
-def _json_objects(path, topic: str, text: bytes, count: int) -> list:
+def _json_objects(path, topic: str, text: bytes, count: int, lengths: np.ndarray | None = None) -> list:
     """Decode ``text``, the JSON array of all ``count`` payloads of a channel."""
     import orjson
 
@@ -151,6 +172,13 @@ def _json_objects(path, topic: str, text: bytes, count: int) -> list:
     if len(objs) != count:
         # a payload like `1,2` would split into two array elements
         raise HevvalInputError(path, f"topic {topic}: a message holds more than one JSON value")
+    if lengths is not None:
+        from hevval.ingest._json_bounds import first_straddling
+
+        i = first_straddling(text, lengths)
+        if i is not None:
+            raise HevvalInputError(path, f"topic {topic}: JSON payload of message {i} does not end at its "
+                                         "message boundary (it runs on into the next message)")
     return objs
 
 
@@ -255,10 +283,16 @@ def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, **_) -> Ra
         times = ns.astype(np.float64) / 1e9
         prefix = _topic_name(ch.topic) + "."
         if ch.message_encoding == "json":
-            objs = _json_objects(path, ch.topic, msgs.json_array(), msgs.count)
+            objs = _json_objects(path, ch.topic, msgs.json_array(), msgs.count, msgs.payload_lengths())
         else:
             objs = _proto_objects(path, ch, sc, msgs.payloads())
-        _flatten_columns(objs, times, prefix, cols)
+        try:
+            _flatten_columns(objs, times, prefix, cols)
+        except TooManyFields as e:
+            from hevval.limits import MAX_FIELDS
+
+            raise HevvalInputError(path, f"topic {ch.topic}: more than {e.args[0]:.0f} distinct numeric fields "
+                                         f"in the log ({MAX_FIELDS.how_to_raise()})") from None
     if not cols:
         raise HevvalInputError(path, "no numeric fields in the messages read")
     signals = {}

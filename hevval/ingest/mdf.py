@@ -34,6 +34,9 @@ FRAME = "CAN_DataFrame"
 def _open(path):
     from asammdf import MDF
 
+    from hevval.ingest._inflate import check_mf4
+
+    check_mf4(path)  # DZ blocks bounded before asammdf inflates them without a cap
     try:
         return MDF(str(path))
     except Exception as e:  # asammdf raises many types for non-MDF input
