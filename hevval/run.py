@@ -134,13 +134,20 @@ class Run:
         if not signals:
             raise HevvalInputError(path, "no channels to read")
         signals, dropped = _without_gaps(path, signals)
+        checked = set()  # channels of one table share their time array: check and shift it once
         for name, s in signals.items():
-            _check_signal(path, name, s)
+            if id(s.t) not in checked:
+                _check_signal(path, name, s)
+                checked.add(id(s.t))
+            elif s.t.shape != s.v.shape:
+                _check_signal(path, name, s)
         origin = min(s.t[0] for s in signals.values())
         # Times relative to the log's origin, rounded to the nanosecond, so that the
         # same log stored as decimal seconds (CSV) or integer nanoseconds (MCAP)
         # lands on exactly the same numbers.
-        rel = {n: np.round((s.t - origin) * 1e9) / 1e9 for n, s in signals.items()}
+        shifted: dict = {}
+        rel = {n: shifted[id(s.t)] if id(s.t) in shifted else
+               shifted.setdefault(id(s.t), np.round((s.t - origin) * 1e9) / 1e9) for n, s in signals.items()}
         t0 = max(t[0] for t in rel.values())
         t1 = min(t[-1] for t in rel.values())
         if t1 - t0 < 1.0 / rate:
@@ -150,10 +157,15 @@ class Run:
         grid = t0 + np.arange(n) / rate
         tol = 1e-6 / rate
         data, kinds = {}, {}
+        on_grid: dict = {}  # id(times) -> already exactly the grid (a log at the rate asked): no resampling
         for name, s in signals.items():
             kind = s.kind or kind_of(name)
             ts = rel[name]
-            if kind == DISCRETE:
+            if id(ts) not in on_grid:
+                on_grid[id(ts)] = ts.size == n and np.array_equal(ts, grid)
+            if on_grid[id(ts)]:
+                data[name] = s.v  # what interpolation at the samples themselves gives, without a copy
+            elif kind == DISCRETE:
                 data[name] = s.v[_hold_index(ts, grid, tol)]
             else:
                 data[name] = np.interp(grid, ts, s.v)

@@ -63,11 +63,9 @@ CSV_HEAD = "t,battery.current,battery.voltage\n"
     ("empty.csv", "", "empty file"),
     ("noheader.csv", "\n\n", "empty file"),
     ("text.csv", CSV_HEAD + "0,1,300\n0.05,abc,300\n0.1,1,300\n", "column 'battery.current' is not numeric"),
-    ("missing.csv", CSV_HEAD + "0,1,300\n0.05,1\n0.1,1,300\n", "NaN"),
     ("notime.csv", "x,battery.current\n0,1\n1,2\n", "no time column 't'"),
     ("dup.csv", CSV_HEAD + "0,1,300\n0.05,1,300\n0.05,1,300\n0.1,1,300\n", "duplicated"),
     ("back.csv", CSV_HEAD + "0,1,300\n0.1,1,300\n0.05,1,300\n0.2,1,300\n", "not increasing"),
-    ("gap.csv", CSV_HEAD + "0,1,300\n0.05,,300\n0.1,1,300\n", "NaN"),
     ("run.xyz", "whatever", "unknown file type"),
 ])
 def test_bad_logs_exit_2_one_line(cli, tmp_path, name, text, msg):

@@ -73,8 +73,10 @@ def can_options(mapping: Mapping | None) -> CanOptions:
         dbc = [dbc]
     if not isinstance(dbc, list) or not all(isinstance(d, str) for d in dbc):
         raise bad("dbc must be a file name or a list of them")
-    base = Path(where).parent if where else Path(".")
-    dbc = tuple(str(base / d) for d in dbc)
+    if where:  # relative to the mapping and inside its folder (a --dbc on the command line is not confined)
+        from hevval.schema import inside
+
+        dbc = tuple(str(inside(where, d, "[can] dbc")) for d in dbc)
     buses = sec.get("buses")
     if buses is not None:
         if not isinstance(buses, dict) or not all(isinstance(v, str) and v for v in buses.values()):

@@ -177,6 +177,8 @@ def load_dbcs(paths: str | os.PathLike | Iterable[str | os.PathLike], j1939: boo
     """
     import cantools
 
+    from hevval.ingest._dbccheck import check_message
+
     if isinstance(paths, (str, os.PathLike)):
         paths = [paths]
     paths = [str(p) for p in paths]
@@ -184,8 +186,9 @@ def load_dbcs(paths: str | os.PathLike | Iterable[str | os.PathLike], j1939: boo
         raise HevvalInputError(None, "no DBC file given")
     messages, by_id, by_pgn, origin = [], {}, {}, {}
     for p in paths:
-        if not Path(p).is_file():
-            raise HevvalInputError(p, "DBC file not found")
+        from hevval.schema import data_file
+
+        data_file(p, "DBC file")  # a regular file of bounded size
         try:
             db = cantools.database.load_file(p, database_format="dbc", strict=False)
         except Exception as e:  # cantools raises parse errors of several libraries
@@ -197,6 +200,7 @@ def load_dbcs(paths: str | os.PathLike | Iterable[str | os.PathLike], j1939: boo
         proto = attrs.get("ProtocolType")
         whole_j1939 = j1939 or (proto is not None and str(proto.value).upper() == "J1939")
         for m in db.messages:
+            check_message(p, m)  # 65-bit, out-of-frame and overlapping signals refused here
             if m.name in origin:
                 raise HevvalInputError(p, f"message '{m.name}' is also defined in {origin[m.name]}")
             key = (m.frame_id, bool(m.is_extended_frame))

@@ -12,7 +12,7 @@ import os
 
 import numpy as np
 
-from hevval.errors import HevvalInputError
+from hevval.errors import HevvalInputError, excerpt
 from hevval.ingest.mapping import Mapping, time_from_column
 from hevval.ingest.raw import RawLog
 from hevval.run import Run, Signal
@@ -21,14 +21,14 @@ from hevval.run import Run, Signal
 def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, **_) -> RawLog:
     import pandas as pd
 
+    _check_lines(path)
     try:
-        df = pd.read_csv(path, skipinitialspace=True)
+        df = _read_columns(path)
     except pd.errors.EmptyDataError:
         raise HevvalInputError(path, "empty file (no header)") from None
     except (pd.errors.ParserError, UnicodeDecodeError) as e:
         msg = str(e).strip().splitlines()[-1]
-        raise HevvalInputError(path, f"not a readable CSV: {msg}") from None
-    df.columns = [str(c).strip() for c in df.columns]
+        raise HevvalInputError(path, f"not a readable CSV: {excerpt(msg, 200)}") from None
     if len(df) == 0:
         raise HevvalInputError(path, "no data rows")
 
@@ -58,6 +58,72 @@ def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, **_) -> Ra
     return RawLog(signals=signals, start_time=start, format="csv")
 
 
+class _Columns(dict):
+    """Column name -> pandas Series, the part of a DataFrame the reader uses (a
+    DataFrame would copy all float columns into one block: twice the memory)."""
+
+    def __init__(self, cols: dict, rows: int):
+        super().__init__(cols)
+        self.rows = rows
+
+    @property
+    def columns(self) -> list:
+        return list(self)
+
+    def __len__(self) -> int:
+        return self.rows
+
+
+_CHUNK_ROWS = 1 << 20
+
+
+def _read_columns(path) -> _Columns:
+    """The CSV's columns, parsed in blocks of rows and joined one column at a time, so
+    the peak is about the decoded data plus one column and one block of text."""
+    import pandas as pd
+
+    parts: dict = {}
+    with pd.read_csv(path, skipinitialspace=True, chunksize=_CHUNK_ROWS) as reader:
+        for chunk in reader:
+            for name in chunk.columns:
+                parts.setdefault(name, []).append(chunk[name])
+            del chunk
+    cols, rows = {}, 0
+    for name in list(parts):
+        pieces = parts.pop(name)
+        col = pieces[0] if len(pieces) == 1 else pd.concat(pieces, ignore_index=True)
+        del pieces
+        cols[str(name).strip()] = col
+        rows = len(col)
+    if not cols:
+        raise pd.errors.EmptyDataError("no columns")
+    return _Columns(cols, rows)
+
+
+def _check_lines(path) -> None:
+    """Refuse a line longer than :data:`hevval.limits.MAX_LINE` before parsing
+    (pandas would hold and tokenize a 100 MB line whole); one pass in 4 MiB blocks."""
+    from hevval.limits import MAX_LINE
+
+    cap = int(MAX_LINE.value)
+    run, line = 0, 1  # bytes since the last newline, line number of that run
+    with open(path, "rb") as f:
+        while block := f.read(1 << 22):
+            nl = np.flatnonzero(np.frombuffer(block, dtype=np.uint8) == 10)
+            if nl.size == 0:
+                run += len(block)
+            else:
+                first = run + int(nl[0])
+                longest = max(first, int(np.diff(nl).max()) - 1 if nl.size > 1 else 0)
+                if longest > cap:
+                    k = 0 if first > cap else int(np.argmax(np.diff(nl) - 1 > cap)) + 1
+                    MAX_LINE.check(path, first if k == 0 else longest, f"line {line + k}")
+                line += nl.size
+                run = len(block) - int(nl[-1]) - 1
+            if run > cap:
+                MAX_LINE.check(path, run, f"line {line} (at least)")
+
+
 def _numeric(path, name, col) -> np.ndarray:
     import pandas as pd
 
@@ -68,7 +134,8 @@ def _numeric(path, name, col) -> np.ndarray:
         bad = conv.isna() & col.notna()
         if bad.any():
             i = int(np.argmax(bad.to_numpy()))
-            raise HevvalInputError(path, f"column '{name}' is not numeric (data row {i + 1}: {col.iloc[i]!r})")
+            raise HevvalInputError(path, f"column '{name}' is not numeric "
+                                         f"(data row {i + 1}: {excerpt(repr(col.iloc[i]))})")
         col = conv
     return col.to_numpy(dtype=float)
 

@@ -37,7 +37,7 @@ import numpy as np
 
 from hevval import units
 from hevval.channels import CHANNELS, CONTINUOUS, DISCRETE, unit_of
-from hevval.errors import HevvalInputError, read_toml
+from hevval.errors import HevvalInputError, excerpt, read_toml
 from hevval.ingest.raw import RawLog
 from hevval.run import Signal
 from hevval.schema import number
@@ -104,6 +104,8 @@ def from_dict(doc: dict, path: str | None = None) -> Mapping:
             spec = {"source": spec}
         if not isinstance(spec, dict) or "source" not in spec:
             raise bad(f"channel '{name}': needs a 'source'")
+        if not isinstance(spec["source"], str):
+            raise bad(f'channels."{name}".source: expected a signal name (a string), got {excerpt(repr(spec["source"]))}')
         unknown = set(spec) - {"source", "unit", "sign", "scale", "offset", "kind", "density"}
         if unknown:
             raise bad(f"channel '{name}': unknown key(s) {', '.join(sorted(unknown))}")

@@ -71,6 +71,9 @@ def lag_seconds(x: np.ndarray, y: np.ndarray, dt: float, max_lag_s: float | None
     n = x.size
     k_max = n - 1 if max_lag_s is None else min(n - 2, int(np.floor(max_lag_s / dt + 1e-9)))
     lags = np.arange(-k_max, k_max + 1)
+    if n > _BLOCKED_FROM and 4 * k_max < _BLOCK:
+        raw, ey, ex = _blocked_correlation(xc, yc, k_max)
+        return _best_lag(lags, raw, ey, ex, dt)
     # raw correlation r[k] = sum_j y[j + k] x[j] for every lag at once, by FFT
     size = 1 << int(np.ceil(np.log2(2 * n)))
     full = np.fft.irfft(np.fft.rfft(yc, size) * np.conj(np.fft.rfft(xc, size)), size)
@@ -81,6 +84,43 @@ def lag_seconds(x: np.ndarray, y: np.ndarray, dt: float, max_lag_s: float | None
     pos = lags >= 0
     ey = np.where(pos, cy[n] - cy[np.clip(lags, 0, n)], cy[np.clip(n + lags, 0, n)])
     ex = np.where(pos, cx[np.clip(n - lags, 0, n)], cx[n] - cx[np.clip(-lags, 0, n)])
+    return _best_lag(lags, raw, ey, ex, dt)
+
+
+#: long series (over 2^20 samples) correlate block by block over the few lags searched:
+#: the whole-series FFT would need about 12 arrays of twice the series' length
+_BLOCKED_FROM = 1 << 20
+_BLOCK = 1 << 17
+
+
+def _blocked_correlation(xc: np.ndarray, yc: np.ndarray, k_max: int):
+    """``r[k] = sum_j yc[j + k] xc[j]`` for ``|k| <= k_max`` by FFTs of blocks of the series
+    (exact, no wrap-around: each block of ``xc`` meets ``yc`` over its span +- ``k_max``),
+    and the energies of the overlapping parts for every lag, from the ends of the series.
+    Memory: a few arrays of :data:`_BLOCK` samples."""
+    n, K, M = xc.size, k_max, _BLOCK
+    L = M - 2 * K
+    raw = np.zeros(2 * K + 1)
+    for s in range(0, n, L):
+        xb = xc[s:s + L]
+        lo, hi = max(s - K, 0), min(s + L + K, n)
+        yb = np.zeros(M)
+        yb[lo - (s - K):hi - (s - K)] = yc[lo:hi]
+        corr = np.fft.irfft(np.fft.rfft(yb) * np.conj(np.fft.rfft(xb, M)), M)
+        raw += corr[:2 * K + 1]
+    k = np.arange(-K, K + 1)
+    ty, tx = float(yc @ yc), float(xc @ xc)
+    head_y = np.concatenate([[0.0], np.cumsum(yc[:K] ** 2)])
+    tail_y = np.concatenate([[0.0], np.cumsum(yc[::-1][:K] ** 2)])
+    head_x = np.concatenate([[0.0], np.cumsum(xc[:K] ** 2)])
+    tail_x = np.concatenate([[0.0], np.cumsum(xc[::-1][:K] ** 2)])
+    a = np.abs(k)
+    ey = np.where(k >= 0, ty - head_y[a], ty - tail_y[a])
+    ex = np.where(k >= 0, tx - tail_x[a], tx - head_x[a])
+    return raw, ey, ex
+
+
+def _best_lag(lags, raw, ey, ex, dt: float) -> float:
     den = np.sqrt(ey * ex)
     c = np.where(den > 0, raw / np.where(den > 0, den, 1.0), -np.inf)
     # ties (e.g. a constant stretch) go to the smallest |lag|
@@ -101,24 +141,37 @@ def fit_metrics(experiment, simulation, dt: float | None = None, max_lag_s: floa
     if x.shape != y.shape:
         raise ValueError(f"experiment has {x.shape} samples, simulation {y.shape}")
     ok = np.isfinite(x) & np.isfinite(y)
-    x, y = x[ok], y[ok]
+    all_ok = bool(ok.all())
+    if not all_ok:
+        x, y = x[ok], y[ok]
+    del ok
     n = int(x.size)
     if n < MIN_SAMPLES:
         return _nan(n, f"only {n} valid samples (need {MIN_SAMPLES})")
+    # Temporaries are dropped as soon as their sums are taken: on a 10^7-sample run each
+    # one is 80 MB (the same expressions as before, so the same numbers).
     e = y - x
     rmse = float(np.sqrt(np.mean(e * e)))
     max_abs = float(np.max(np.abs(e)))
+    e_norm = float(np.linalg.norm(e))
+    del e
     xm, ym = x.mean(), y.mean()
-    dx, dy = x - xm, y - ym
+    dx = x - xm
     sxx = float(dx @ dx)
+    dy = y - ym
     syy = float(dy @ dy)
+    sxy = float(dx @ dy)
+    del dx, dy
     scale = max(abs(xm), float(np.max(np.abs(x))), 1e-300)
     if sxx <= (1e-12 * scale) ** 2 * n:
         return _nan(n, "experiment is constant: slope, R^2 and FIT are undefined", rmse=rmse, max_abs_error=max_abs)
-    a = float(dx @ dy) / sxx
+    a = sxy / sxx
     b = float(ym - a * xm)
-    res = y - (a * x + b)
+    res = a * x
+    res += b
+    np.subtract(y, res, out=res)  # y - (a x + b), in one buffer
     ss_res = float(res @ res)
+    del res
     sdfe = math.sqrt(ss_res / (n - 2))
     reason = None
     if syy <= (1e-12 * scale) ** 2 * n:
@@ -126,7 +179,7 @@ def fit_metrics(experiment, simulation, dt: float | None = None, max_lag_s: floa
         reason = "simulation is constant: R^2 is undefined"
     else:
         r2 = 1.0 - ss_res / syy
-    fit = 100.0 * (1.0 - float(np.linalg.norm(e)) / math.sqrt(sxx))
-    lag = lag_seconds(x, y, dt, max_lag_s) if dt and bool(np.all(ok)) else math.nan
+    fit = 100.0 * (1.0 - e_norm / math.sqrt(sxx))
+    lag = lag_seconds(x, y, dt, max_lag_s) if dt and all_ok else math.nan
     return FitMetrics(n=n, slope=a, offset=b, r2=r2, sdfe=sdfe, rmse=rmse, fit_percent=fit,
                       max_abs_error=max_abs, lag_s=lag, reason=reason)

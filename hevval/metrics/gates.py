@@ -76,9 +76,9 @@ def _bound(path, check: str, metric: str, spec) -> Bound:
         lo, hi = spec.get("min"), spec.get("max")
     else:
         raise HevvalInputError(path, f"[{check}] {metric}: give [min, max] or {{ min = .., max = .. }}")
-    for v in (lo, hi):
-        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
-            raise HevvalInputError(path, f"[{check}] {metric}: bounds must be numbers, got {v!r}")
+    from hevval.schema import number
+
+    lo, hi = (None if v is None else number(path, f"[{check}] {metric}.{k}", v) for k, v in (("min", lo), ("max", hi)))
     if lo is not None and hi is not None and lo > hi:
         raise HevvalInputError(path, f"[{check}] {metric}: min {lo} is above max {hi}")
     return Bound(check, metric, None if lo is None else float(lo), None if hi is None else float(hi))

@@ -147,11 +147,13 @@ class _Section:
         return np.asarray(v, dtype=float)
 
     def table(self, key: str, columns: list[str]) -> tuple[Path, dict[str, np.ndarray]]:
+        from hevval.schema import data_file, inside
+
         name = self.t.get(key)
         if not isinstance(name, str):
             raise HevvalInputError(self.path, f"[{self.name}] '{key}' must name a CSV file")
-        csv = self.path.parent / name
-        return csv, _read_table(csv, columns)
+        csv = inside(self.path, name, f"[{self.name}] {key}")  # in the vehicle's folder, symlinks resolved
+        return csv, _read_table(data_file(csv, "map file"), columns)
 
 
 def _read_table(csv: Path, columns: list[str]) -> dict[str, np.ndarray]:

@@ -121,8 +121,10 @@ def build_tables(veh: Vehicle, mu_min: float = 1.0, mu_max: float = 5.0, mu_step
 
 
 def tables_path(veh: Vehicle) -> Path:
+    from hevval.schema import inside
+
     name = veh.raw.get("ecms", {}).get("tables", "ecms_tables.csv")
-    return Path(veh.path).parent / name
+    return inside(veh.path, name, "[ecms] tables")  # never written outside the vehicle's folder
 
 
 def write_tables(veh: Vehicle, path=None) -> Path:
