@@ -13,14 +13,19 @@ import re
 
 #: longest error line (a 100 MB CSV cell must not become a 100 MB message)
 MAX_MESSAGE = 1000
-_UNPRINTABLE = re.compile(r"[\x00-\x1f\x7f-\x9f\u2028\u2029\u200e\u200f\u202a-\u202e\u2066-\u2069]")
+_UNPRINTABLE = re.compile(r"[\x00-\x1f\x7f-\x9f\u2028\u2029\u200e\u200f\u202a-\u202e\u2066-\u2069\ud800-\udfff]")
 
 
 def escape(text: str) -> str:
     """``text`` safe for a terminal, HTML-free contexts and XML: control characters
     (ANSI escape sequences, carriage returns, bidi overrides) become ``\\xNN`` /
     ``\\uNNNN`` escapes; everything printable is kept."""
-    return _UNPRINTABLE.sub(lambda m: m.group().encode("unicode_escape").decode("ascii"), text)
+    return _UNPRINTABLE.sub(_escaped, text)
+
+
+def _escaped(m) -> str:
+    c = ord(m.group())
+    return f"\\x{c:02x}" if c < 0x100 else f"\\u{c:04x}"
 
 
 def excerpt(text, limit: int = 60) -> str:

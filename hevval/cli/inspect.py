@@ -17,8 +17,13 @@ def _f(x: float, digits: int = 3) -> str:
 def render(rep) -> None:
     """Print a :class:`hevval.inspect.LogReport` as rich tables."""
     from rich.console import Console
-    from rich.markup import escape
+    from rich.markup import escape as _markup
     from rich.table import Table
+
+    from hevval.errors import escape as _controls
+
+    def escape(text) -> str:  # names from inside a log: no rich markup, no terminal control sequences
+        return _markup(_controls(str(text)))
 
     import sys
 
@@ -41,7 +46,7 @@ def render(rep) -> None:
                         _f(tm.max_gap, 4), _f(tm.jitter, 5), "", errs)
             for s, st in m.signals.items():
                 tab.add_row("", escape(f"  .{s}"), "", str(st.count), _f(st.rate, 2), _f(st.max_gap, 4),
-                            _f(st.jitter, 5), m.units.get(s, ""), "")
+                            _f(st.jitter, 5), escape(m.units.get(s, "")), "")
         con.print(tab)
     if rep.channels:
         tab = Table(title="channels")
@@ -49,21 +54,21 @@ def render(rep) -> None:
             tab.add_column(escape(col), justify="left" if col in ("channel", "unit") else "right")
         for n, st in rep.channels.items():
             tab.add_row(escape(n), str(st.count), _f(st.rate, 2), _f(st.max_gap, 4), _f(st.jitter, 5),
-                        rep.units.get(n, ""))
+                        escape(rep.units.get(n, "")))
         con.print(tab)
     if rep.unknown_ids:
         tab = Table(title="frames with no DBC entry")
         tab.add_column("id")
         tab.add_column("frames", justify="right")
         for k, v in rep.unknown_ids.items():
-            tab.add_row(k, str(v))
+            tab.add_row(escape(k), str(v))
         con.print(tab)
     errs = rep.decode_errors
     if rep.frames is not None and rep.messages and any(m.decoded for m in rep.messages):
         con.print(f"decode errors: {sum(errs.values())} frames" + (f" ({', '.join(f'{k}: {v}' for k, v in errs.items())})"
                                                                   if errs else ""))
     for k, v in rep.notes.items():
-        con.print(f"{k}: {v}")
+        con.print(escape(f"{k}: {v}"))
 
 
 def register(app: typer.Typer) -> None:

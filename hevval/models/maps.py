@@ -36,8 +36,25 @@ class Map2D:
         return interp2(self.x, self.y, self.z, x, y)
 
 
+#: points per block of :func:`interp2` on long series (its dozen temporaries stay a few MB)
+_BLOCK = 1 << 16
+
+
 def interp2(xs: np.ndarray, ys: np.ndarray, z: np.ndarray, x, y) -> np.ndarray:
-    """Bilinear interpolation of ``z`` on axes ``xs``, ``ys`` at points (x, y), clamped."""
+    """Bilinear interpolation of ``z`` on axes ``xs``, ``ys`` at points (x, y), clamped.
+
+    Long 1-D series are done in blocks of :data:`_BLOCK` points (elementwise, so the
+    same numbers): on a 10^7-sample log the whole-array expression needs ~12 x 80 MB."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    if x.ndim == 1 and x.shape == y.shape and x.size > _BLOCK:
+        out = np.empty(x.size)
+        for a in range(0, x.size, _BLOCK):
+            out[a:a + _BLOCK] = _interp2(xs, ys, z, x[a:a + _BLOCK], y[a:a + _BLOCK])
+        return out
+    return _interp2(xs, ys, z, x, y)
+
+
+def _interp2(xs: np.ndarray, ys: np.ndarray, z: np.ndarray, x, y) -> np.ndarray:
     x = np.clip(np.asarray(x, dtype=float), xs[0], xs[-1])
     y = np.clip(np.asarray(y, dtype=float), ys[0], ys[-1])
     i = np.clip(np.searchsorted(xs, x, side="right") - 1, 0, xs.size - 2)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import socket
 import xml.etree.ElementTree as ET
 
@@ -102,8 +103,27 @@ def to_element(result: ValidationResult) -> ET.Element:
     return root
 
 
+#: characters XML 1.0 cannot hold (control characters but tab and newline, lone
+#: surrogates from undecodable file names, U+FFFE/U+FFFF) and ESC-led terminal sequences
+_NOT_XML = re.compile("[\x00-\x08\x0b-\x1f\x7f\ud800-\udfff\ufffe\uffff]")
+
+
+def _xml_safe(root: ET.Element) -> None:
+    """Escape, in place, what a run path or a name from inside a log could bring in
+    that would make the document invalid XML (``\x1b`` becomes the text ``\x1b``)."""
+    def fix(s):
+        return s if s is None or not _NOT_XML.search(s) else _NOT_XML.sub(lambda m: f"\\x{ord(m.group()):02x}"
+                                                                            if ord(m.group()) < 0x100
+                                                                            else f"\\u{ord(m.group()):04x}", s)
+    for el in root.iter():
+        el.text, el.tail = fix(el.text), fix(el.tail)
+        for k, v in el.attrib.items():
+            el.attrib[k] = fix(v)
+
+
 def dumps(result: ValidationResult) -> str:
     root = to_element(result)
+    _xml_safe(root)
     ET.indent(root)
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 

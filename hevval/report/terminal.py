@@ -21,7 +21,15 @@ def render(result: ValidationResult, console=None, verbose: bool = False) -> Non
         console = Console()
         if not console.is_terminal:  # piped or in CI: no terminal width to respect, keep rows whole
             console = Console(width=max(console.width, 130))
-    title = f"hevval validate: {result.source}  (vehicle {result.vehicle_name}, {result.rate:g} Hz, {result.t[-1]:.0f} s)"
+    from rich.markup import escape as _markup
+
+    from hevval.errors import escape as _controls
+
+    def esc(text) -> str:  # a run path or a name from inside a log: no markup, no control sequences
+        return _markup(_controls(str(text)))
+
+    title = (f"hevval validate: {esc(result.source)}  (vehicle {esc(result.vehicle_name)}, {result.rate:g} Hz, "
+             f"{result.t[-1]:.0f} s)")
     table = Table(title=title, title_justify="left")
     for col, just in [("check", "left"), ("unit", "left"), ("slope a", "right"), ("offset b", "right"),
                       ("R²", "right"), ("SDFE", "right"), ("RMSE", "right"), ("FIT %", "right"),
@@ -37,7 +45,7 @@ def render(result: ValidationResult, console=None, verbose: bool = False) -> Non
             "[green]pass[/]" if gates and all(g.status == PASS for g in gates) else "-")
         unit = c.unit if c.unit not in ("", "1") else "-"
         if c.status != OK:
-            table.add_row(c.name, unit, *(["-"] * 7), f"[yellow]skipped[/]: {c.reason}" + (f"; {verdict}" if fails else ""))
+            table.add_row(c.name, unit, *(["-"] * 7), f"[yellow]skipped[/]: {esc(c.reason)}" + (f"; {verdict}" if fails else ""))
             continue
         m = c.metrics
         table.add_row(c.name, unit, _f(m.slope), _f(m.offset), _f(m.r2), _f(m.sdfe), _f(m.rmse),
@@ -49,7 +57,7 @@ def render(result: ValidationResult, console=None, verbose: bool = False) -> Non
             console.print(f"  {c.name}: {', '.join(c.inputs + initial)} -> {c.output}   eq. {c.equations}")
     for c in result.checks:
         if c.status == OK and c.metrics.reason:
-            console.print(f"  [yellow]{c.name}[/]: {c.metrics.reason}")
+            console.print(f"  [yellow]{c.name}[/]: {esc(c.metrics.reason)}")
     d = result.extras.get("drivability")
     if d is not None:
         a, j = d.acceleration_stats, d.jerk_stats
@@ -60,8 +68,8 @@ def render(result: ValidationResult, console=None, verbose: bool = False) -> Non
     if not result.gates:
         console.print("no gates applied")
     elif failed:
-        console.print(f"[red bold]{len(failed)} of {len(result.gates)} gates failed[/] ({result.gates_source}):")
+        console.print(f"[red bold]{len(failed)} of {len(result.gates)} gates failed[/] ({esc(result.gates_source)}):")
         for g in failed:
-            console.print(f"  {g.check}: {g.message}")
+            console.print(f"  {g.check}: {esc(g.message)}")
     else:
-        console.print(f"[green bold]all {len(result.gates)} gates passed[/] ({result.gates_source})")
+        console.print(f"[green bold]all {len(result.gates)} gates passed[/] ({esc(result.gates_source)})")
