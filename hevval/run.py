@@ -142,6 +142,12 @@ class Run:
             elif s.t.shape != s.v.shape:
                 _check_signal(path, name, s)
         origin = min(s.t[0] for s in signals.values())
+        # the grid's size from the raw stamps, before any array the size of the grid (or a
+        # shifted copy of stamps that may overflow) is made
+        span = min(s.t[-1] for s in signals.values()) - max(s.t[0] for s in signals.values())
+        if not np.isfinite(span):
+            raise HevvalInputError(path, "time stamps span more than a float can hold")
+        check_grid(path, span, rate, len(signals))
         # Times relative to the log's origin, rounded to the nanosecond, so that the
         # same log stored as decimal seconds (CSV) or integer nanoseconds (MCAP)
         # lands on exactly the same numbers.

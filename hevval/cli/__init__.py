@@ -33,7 +33,15 @@ def _register_commands() -> None:
 
 
 @app.callback()
-def _root(version: bool = typer.Option(False, "--version", help="Print the version and exit.")) -> None:
+def _root(version: bool = typer.Option(False, "--version", help="Print the version and exit."),
+          max_samples: float = typer.Option(None, "--max-samples", show_default=False,
+                                            help="Cap on the resampled time grid [samples] (default 1e8; "
+                                                 "also HEVVAL_MAX_SAMPLES; docs/limits.md lists every limit).")
+          ) -> None:
+    if max_samples is not None:
+        import os
+
+        os.environ["HEVVAL_MAX_SAMPLES"] = repr(max_samples)  # read where the grid is sized
     if version:
         from hevval import __version__
 

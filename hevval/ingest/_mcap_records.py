@@ -303,6 +303,9 @@ class _Scanner:
 
     def _other(self, op: int, body, offset: int, top: bool) -> None:
         s = self.scan
+        if op == 0:  # the spec assigns 0x01-0x7F (format) and 0x80-0xFF (extensions), never 0x00:
+            # a run of zero bytes (a zeroed or padded chunk) would otherwise be read 9 bytes at a time
+            raise McapFormatError(f"corrupt: record with opcode 0x00 at byte {offset - 9}")
         if top and self._pending is not None:
             if op == OP_MESSAGE_INDEX:
                 (cid,) = _U16.unpack_from(body, 0)

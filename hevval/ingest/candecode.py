@@ -192,7 +192,11 @@ def load_dbcs(paths: str | os.PathLike | Iterable[str | os.PathLike], j1939: boo
         try:
             db = cantools.database.load_file(p, database_format="dbc", strict=False)
         except Exception as e:  # cantools raises parse errors of several libraries
-            msg = " ".join(str(e).split()) or type(e).__name__
+            from hevval.errors import excerpt
+
+            # at most a short excerpt: the parser's message quotes the offending line of the file
+            msg = " ".join(str(e).split()).split(': "')[0] or type(e).__name__  # not the quoted line
+            msg = excerpt(msg, 80)
             raise HevvalInputError(p, f"not a readable DBC file: {msg}") from None
         # cantools marks messages J1939 by their VFrameFormat "J1939PG"; a database-wide
         # ProtocolType "J1939" (as Vector's J1939 DBCs carry) means the same for us
