@@ -245,6 +245,11 @@ def read_python_can(path: str | os.PathLike, suffix: str | None = None) -> tuple
                 label = "can0" if ch is None else (f"can{int(ch) + base}" if isinstance(ch, int) else str(ch))
                 code = buses.setdefault(label, len(buses))
                 d = bytes(msg.data)
+                if not 0 <= msg.arbitration_id <= 0x1FFFFFFF or len(d) > 64:
+                    # python-can passes on whatever a broken line holds (found by fuzzing a TRC)
+                    raise HevvalInputError(path, f"frame {len(t) + 1}: identifier 0x{msg.arbitration_id:X} with "
+                                                 f"{len(d)} data bytes is not a CAN frame (29-bit identifier, "
+                                                 "64 bytes at most)")
                 t.append(msg.timestamp)
                 ids.append(msg.arbitration_id)
                 ext.append(msg.is_extended_id)

@@ -17,7 +17,9 @@ Times are seconds from the measurement start, which is ``start_time``.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +31,28 @@ from hevval.ingest.raw import RawLog
 from hevval.run import Signal
 
 FRAME = "CAN_DataFrame"
+
+
+@contextlib.contextmanager
+def _quiet():
+    """asammdf prints the tracebacks of files it cannot finalize to stdout, logs to stderr, and
+    leaves half-built objects whose ``__del__`` fails: none of that may reach the user (the
+    file's problem is reported once, as a :class:`HevvalInputError`)."""
+    import gc
+    import io
+    import logging
+
+    log = logging.getLogger("asammdf")
+    level, hook = log.level, sys.unraisablehook
+    log.setLevel(logging.CRITICAL + 1)
+    sys.unraisablehook = lambda _: None
+    try:
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            yield
+    finally:
+        gc.collect()  # the half-built objects, while their failing __del__ is muted
+        sys.unraisablehook = hook
+        log.setLevel(level)
 
 
 def _open(path):
@@ -61,6 +85,11 @@ def _start_time(mdf) -> float | None:
 
 def read_frames(path: str | os.PathLike, mdf=None) -> tuple[Frames, dict] | None:
     """Raw CAN frames of an MF4 bus-logging file, or None if it has no ``CAN_DataFrame`` group."""
+    with _quiet():
+        return _read_frames(path, mdf)
+
+
+def _read_frames(path, mdf=None):
     mdf = mdf or _open(path)
     groups = _bus_groups(mdf)
     if not groups:
@@ -144,10 +173,15 @@ def _channels(path, mdf, wanted: set[str] | None) -> tuple[dict[str, Signal], di
 def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, dbc=None, **_) -> RawLog:
     """Read an MF4: bus logging decoded with ``dbc``, or ordinary channels by name."""
     path = Path(path)
+    with _quiet():
+        return _read_raw(path, mapping, dbc)
+
+
+def _read_raw(path: Path, mapping, dbc) -> RawLog:
     mdf = _open(path)
     try:
         start = _start_time(mdf)
-        got = read_frames(path, mdf)
+        got = _read_frames(path, mdf)
         if got is not None:
             frames, info = got
             if dbc is None:
