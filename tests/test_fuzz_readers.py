@@ -39,4 +39,9 @@ def test_reader_survives_mutated_seeds(target, tmp_path):
 @pytest.mark.parametrize("target,path", F.regression_inputs() or [pytest.param(None, None, marks=pytest.mark.skip)],
                          ids=lambda x: getattr(x, "name", str(x)))
 def test_committed_crash_inputs_are_read_or_refused(target, path, tmp_path):
-    F.run(target, path.read_bytes(), tmp_path)
+    data = path.read_bytes()
+    if path.suffix == ".gz":  # the larger ones are stored gzipped
+        import gzip
+
+        data = gzip.decompress(data)
+    F.run(target, data, tmp_path)

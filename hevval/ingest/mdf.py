@@ -55,6 +55,27 @@ def _quiet():
         log.setLevel(level)
 
 
+@contextlib.contextmanager
+def _broken_file(path):
+    """An exception raised inside asammdf while it reads the file's blocks (it raises
+    MdfException, ValueError, struct.error, ... for broken files, found by fuzzing) is bad
+    input; one raised in hevval's own code stays a bug."""
+    import traceback
+
+    try:
+        yield
+    except HevvalInputError:
+        raise
+    except Exception as e:
+        frames = traceback.extract_tb(e.__traceback__)
+        if not frames or f"{os.sep}asammdf{os.sep}" not in frames[-1].filename:
+            raise
+        from hevval.errors import excerpt
+
+        raise HevvalInputError(path, f"not a readable MDF file: "
+                                     f"{excerpt(' '.join(str(e).split()) or type(e).__name__, 120)}") from None
+
+
 def _open(path):
     from asammdf import MDF
 
@@ -85,7 +106,7 @@ def _start_time(mdf) -> float | None:
 
 def read_frames(path: str | os.PathLike, mdf=None) -> tuple[Frames, dict] | None:
     """Raw CAN frames of an MF4 bus-logging file, or None if it has no ``CAN_DataFrame`` group."""
-    with _quiet():
+    with _quiet(), _broken_file(path):
         return _read_frames(path, mdf)
 
 
@@ -173,7 +194,7 @@ def _channels(path, mdf, wanted: set[str] | None) -> tuple[dict[str, Signal], di
 def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, dbc=None, **_) -> RawLog:
     """Read an MF4: bus logging decoded with ``dbc``, or ordinary channels by name."""
     path = Path(path)
-    with _quiet():
+    with _quiet(), _broken_file(path):
         return _read_raw(path, mapping, dbc)
 
 
