@@ -13,7 +13,7 @@ TRC bus 1 and MF4 ``BusChannel`` 1 (CANedge ``CAN1``) are all ``can0``.
 The mapping's ``[can]`` section::
 
     [can]
-    dbc = ["powertrain.dbc"]              # used when no --dbc is given (relative to the mapping)
+    dbc = ["powertrain.dbc"]              # used when no --dbc is given (relative to the mapping, inside its folder)
     buses = { can0 = "pt", can1 = "body" } # rename buses; frames of unlisted buses are ignored
     j1939 = true                          # PGN matching for every extended-ID message
     j1939_source_address = 0x00           # or a list: keep J1939 frames from these senders only
