@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import _fuzz_targets as F
@@ -45,3 +45,47 @@ def test_committed_crash_inputs_are_read_or_refused(target, path, tmp_path):
 
         data = gzip.decompress(data)
     F.run(target, data, tmp_path)
+
+
+_json = st.recursive(st.none() | st.booleans() | st.floats(allow_nan=False, allow_infinity=False) | st.integers(-10**6, 10**6)
+                     | st.text(alphabet='ab"\\[]{},: ', max_size=6),
+                     lambda kids: st.lists(kids, max_size=3) | st.dictionaries(st.text('ab"\\[{', max_size=3), kids,
+                                                                                max_size=3), max_leaves=8)
+
+
+@settings(max_examples=300, deadline=None, derandomize=True, database=None)
+@given(values=st.lists(_json, min_size=2, max_size=6), picks=st.lists(st.integers(0, 10**6), min_size=5, max_size=5))
+@example(values=[",", None], picks=[0] * 5)  # cut at the comma inside the string ","
+@example(values=['a\\",', None], picks=[0] * 5)  # ... after an escaped backslash, before the closing quote
+def test_straddling_payloads_are_found_exactly_as_a_per_message_parse_finds_them(values, picks):
+    """``first_straddling`` against orjson on each payload alone.  The values' joined text is
+    re-cut at other commas (inside nested values or strings too): the whole text, and so the
+    count of values, stays the same, so only this check can tell that a payload straddles.
+    It must flag a payload exactly when some payload is not one JSON value on its own, and
+    the one it names is such a payload (the first that ends inside a value; an earlier one
+    may hold two values, which the count alone cannot see)."""
+    import orjson
+
+    from hevval.ingest._json_bounds import first_straddling
+
+    body = b",".join(orjson.dumps(v) for v in values)
+    commas = [i for i, c in enumerate(body) if c == ord(",")]
+    chosen = sorted({commas[p % len(commas)] for p in picks[:len(values) - 1]})
+    if len(chosen) != len(values) - 1:
+        return  # two picks fell on one comma
+    edges = [-1, *chosen, len(body)]
+    payloads = [body[a + 1:b] for a, b in zip(edges, edges[1:])]
+    text = b"[" + b",".join(payloads) + b"]"
+    assert len(orjson.loads(text)) == len(payloads)  # what the reader's count check sees: no help
+
+    def alone(p):
+        try:
+            orjson.loads(p)
+            return True
+        except orjson.JSONDecodeError:
+            return False
+
+    ok = [alone(p) for p in payloads]
+    found = first_straddling(text, [len(p) for p in payloads])
+    assert (found is None) == all(ok)
+    assert found is None or not ok[found]
