@@ -444,3 +444,50 @@ def test_toml_depth_guard_is_iterative():
         node["a"] = {}
         node = node["a"]
     assert depth(doc, 32) == -1 and depth({"a": [1, {"b": 2}]}, 32) == 3
+
+
+@pytest.mark.parametrize("kind,text,expect", [
+    ("mapping", '[channels]\n"battery.voltage" = { source = "v", offset = inf }\n',
+     'channels."battery.voltage".offset: expected a finite number, got inf'),
+    ("mapping", '[channels]\n"battery.voltage" = { source = { a = 1 } }\n',
+     'channels."battery.voltage".source: expected a signal name'),
+    ("mapping", '[time]\nrate_hz = 1e6\n[channels]\n"battery.voltage" = "v"\n',
+     "[time] rate_hz: expected a finite number in (0, 10000], got 1000000.0"),
+    ("gates", "[battery_voltage]\nslope = { min = nan }\n", "[battery_voltage] slope.min: expected a finite number"),
+    ("gates", '[battery_voltage]\nslope = [0.9, "1.1"]\n', "[battery_voltage] slope.max: expected a finite number"),
+    ("gates", "x = " + "{ a = " * 40 + "1" + " }" * 40 + "\n", "nests tables or arrays more than 32 deep"),
+])
+def test_toml_values_are_typed_and_range_checked(tmp_path, kind, text, expect):
+    """Item 5 in process (the CLI rows are above): file, key and expected type/range."""
+    from hevval.checks import CHECKS
+    from hevval.errors import HevvalInputError
+    from hevval.ingest.mapping import load
+    from hevval.metrics.gates import load_gates
+
+    p = tmp_path / f"{kind}.toml"
+    p.write_text(text)
+    with pytest.raises(HevvalInputError) as e:
+        load(p) if kind == "mapping" else load_gates(p, {c.name for c in CHECKS})
+    assert str(e.value).startswith(f"{p}: ") and expect in str(e.value), str(e.value)
+
+
+@pytest.mark.parametrize("edit,expect", [
+    ({"mass_kg": "-15000.0"}, "'mass_kg' must be positive"),
+    ({"mass_kg": "nan"}, "'mass_kg' must be a number, got nan"),
+    ({"capacity_Ah": '"lots"'}, "'capacity_Ah' must be a number, got 'lots'"),
+])
+def test_vehicle_values_are_typed_and_range_checked(tmp_path, edit, expect):
+    from hevval.errors import HevvalInputError
+    from hevval.models.params import load_vehicle
+
+    v = vehicle_copy(tmp_path, "bus", edit)
+    with pytest.raises(HevvalInputError, match=expect.replace("(", r"\(").replace(")", r"\)")):
+        load_vehicle(v)
+
+
+def test_error_lines_are_escaped_and_capped():
+    from hevval.errors import HevvalInputError
+
+    e = HevvalInputError("run\x1b[2J.csv", "bad cell 'x" + "y" * 5000 + "'\r\n")
+    text = str(e)
+    assert "\x1b" not in text and "\r" not in text and "\\x1b[2J" in text and len(text) <= 1004
