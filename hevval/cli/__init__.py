@@ -35,7 +35,7 @@ def _register_commands() -> None:
 @app.callback()
 def _root(version: bool = typer.Option(False, "--version", help="Print the version and exit."),
           max_samples: float = typer.Option(None, "--max-samples", show_default=False,
-                                            help="Cap on the resampled time grid [samples] (default 1e8; "
+                                            help="Cap on the samples of the resampled time grid (default 1e8; "
                                                  "also HEVVAL_MAX_SAMPLES; docs/limits.md lists every limit).")
           ) -> None:
     if max_samples is not None:
