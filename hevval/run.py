@@ -79,10 +79,29 @@ def _check_signal(path, name: str, s: Signal) -> None:
         i = int(np.argmax(dt <= 0))
         how = "duplicated" if dt[i] == 0 else "not increasing"
         raise HevvalInputError(path, f"channel '{name}': timestamps {how} at sample {i + 1} (t={s.t[i + 1]:.6g} s)")
-    bad = ~np.isfinite(s.v)
-    if np.any(bad):
-        i = int(np.argmax(bad))
-        raise HevvalInputError(path, f"channel '{name}': NaN or infinite value at sample {i} (t={s.t[i]:.6g} s)")
+
+
+def _without_gaps(path, signals: Mapping[str, Signal]) -> tuple[dict[str, Signal], dict[str, str]]:
+    """NaN (or infinite) values are gaps in every format alike: those samples are left out.
+
+    A channel left with fewer than 2 samples is dropped, not the whole log
+    refused: a check that needs it reports it missing, every other check runs.
+    Returns the signals and ``{dropped channel: why}``; refuses only when no
+    channel is left.
+    """
+    out, dropped = {}, {}
+    for name, s in signals.items():
+        ok = np.isfinite(s.v)
+        if s.v.shape == s.t.shape and not ok.all():
+            s = Signal(s.t[ok], s.v[ok], s.kind)
+        if s.t.ndim == 1 and s.t.shape == s.v.shape and s.t.size < 2:
+            dropped[name] = f"{s.t.size} sample(s) with a value"
+            continue
+        out[name] = s
+    if not out:
+        name, why = next(iter(dropped.items()))
+        raise HevvalInputError(path, f"channel '{name}': fewer than 2 samples ({why})")
+    return out, dropped
 
 
 def _hold_index(ts: np.ndarray, grid: np.ndarray, tol: float) -> np.ndarray:
@@ -119,30 +138,51 @@ class Run:
         non-increasing or duplicated timestamps, NaN values, or channels that
         do not overlap in time.
         """
+        from hevval.limits import check_grid, check_rate
+
         path = path if path is not None else meta.source
-        if not rate > 0:
-            raise HevvalInputError(path, f"resampling rate must be positive, got {rate}")
+        rate = check_rate(path, rate)
         if not signals:
             raise HevvalInputError(path, "no channels to read")
+        signals, dropped = _without_gaps(path, signals)
+        checked = set()  # channels of one table share their time array: check and shift it once
         for name, s in signals.items():
-            _check_signal(path, name, s)
+            if id(s.t) not in checked:
+                _check_signal(path, name, s)
+                checked.add(id(s.t))
+            elif s.t.shape != s.v.shape:
+                _check_signal(path, name, s)
         origin = min(s.t[0] for s in signals.values())
+        # the grid's size from the raw stamps, before any array the size of the grid (or a
+        # shifted copy of stamps that may overflow) is made
+        span = min(s.t[-1] for s in signals.values()) - max(s.t[0] for s in signals.values())
+        if not np.isfinite(span):
+            raise HevvalInputError(path, "time stamps span more than a float can hold")
+        check_grid(path, span, rate, len(signals))
         # Times relative to the log's origin, rounded to the nanosecond, so that the
         # same log stored as decimal seconds (CSV) or integer nanoseconds (MCAP)
         # lands on exactly the same numbers.
-        rel = {n: np.round((s.t - origin) * 1e9) / 1e9 for n, s in signals.items()}
+        shifted: dict = {}
+        rel = {n: shifted[id(s.t)] if id(s.t) in shifted else
+               shifted.setdefault(id(s.t), np.round((s.t - origin) * 1e9) / 1e9) for n, s in signals.items()}
         t0 = max(t[0] for t in rel.values())
         t1 = min(t[-1] for t in rel.values())
         if t1 - t0 < 1.0 / rate:
             raise HevvalInputError(path, "channels do not overlap in time")
+        check_grid(path, t1 - t0, rate, len(signals))
         n = int(np.floor((t1 - t0) * rate + 1e-6)) + 1
         grid = t0 + np.arange(n) / rate
         tol = 1e-6 / rate
         data, kinds = {}, {}
+        on_grid: dict = {}  # id(times) -> already exactly the grid (a log at the rate asked): no resampling
         for name, s in signals.items():
             kind = s.kind or kind_of(name)
             ts = rel[name]
-            if kind == DISCRETE:
+            if id(ts) not in on_grid:
+                on_grid[id(ts)] = ts.size == n and np.array_equal(ts, grid)
+            if on_grid[id(ts)]:
+                data[name] = s.v  # what interpolation at the samples themselves gives, without a copy
+            elif kind == DISCRETE:
                 data[name] = s.v[_hold_index(ts, grid, tol)]
             else:
                 data[name] = np.interp(grid, ts, s.v)
@@ -150,6 +190,8 @@ class Run:
         # meta.start_time, when known, is the POSIX time of the signals' time origin (their t = 0);
         # the run's t = 0 is the start of the overlap, origin + t0 on that clock
         start = None if meta.start_time is None else float(meta.start_time) + float(origin + t0)
+        if dropped:
+            meta = replace(meta, extra={**meta.extra, "dropped_channels": dropped})
         return cls(t=grid - t0, data=data, kinds=kinds, meta=replace(meta, start_time=start))
 
     @classmethod

@@ -68,8 +68,15 @@ def _root(
                                  help="Print the version and exit."),
     debug: bool = typer.Option(False, "--debug", metavar="",
                                help="Show the traceback of an internal error (also HEVVAL_DEBUG=1)."),
+    max_samples: float = typer.Option(None, "--max-samples", show_default=False, metavar="N",
+                                      help="Cap on the samples of the resampled time grid (default 1e8; "
+                                           "also HEVVAL_MAX_SAMPLES; docs/limits.md lists every limit)."),
 ) -> None:
     set_debug(debug)  # per invocation: an in-process caller's next command starts without it
+    if max_samples is not None:
+        import os
+
+        os.environ["HEVVAL_MAX_SAMPLES"] = repr(max_samples)  # read where the grid is sized
 
 
 _register_commands()

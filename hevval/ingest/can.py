@@ -13,7 +13,7 @@ TRC bus 1 and MF4 ``BusChannel`` 1 (CANedge ``CAN1``) are all ``can0``.
 The mapping's ``[can]`` section::
 
     [can]
-    dbc = ["powertrain.dbc"]              # used when no --dbc is given (relative to the mapping)
+    dbc = ["powertrain.dbc"]              # used when no --dbc is given (relative to the mapping, inside its folder)
     buses = { can0 = "pt", can1 = "body" } # rename buses; frames of unlisted buses are ignored
     j1939 = true                          # PGN matching for every extended-ID message
     j1939_source_address = 0x00           # or a list: keep J1939 frames from these senders only
@@ -85,8 +85,10 @@ def can_options(mapping: Mapping | None) -> CanOptions:
         dbc = [dbc]
     if not isinstance(dbc, list) or not all(isinstance(d, str) for d in dbc):
         raise bad("dbc must be a file name or a list of them")
-    base = Path(where).parent if where else Path(".")
-    dbc = tuple(str(base / d) for d in dbc)
+    if where:  # relative to the mapping and inside its folder (a --dbc on the command line is not confined)
+        from hevval.schema import inside
+
+        dbc = tuple(str(inside(where, d, "[can] dbc")) for d in dbc)
     buses = sec.get("buses")
     if buses is not None:
         if not isinstance(buses, dict) or not all(isinstance(v, str) and v for v in buses.values()):
@@ -346,13 +348,16 @@ def rawlog_from_frames(path, frames: Frames, mapping: Mapping | None, dbc, fmt: 
     return RawLog(signals=signals, start_time=start_time, format=fmt, extra=facts)
 
 
-def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, dbc=None, **_) -> RawLog:
-    """Decode a raw CAN log with ``dbc`` (a path or a list of paths).
+def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, dbc=None, suffix: str | None = None,
+             **_) -> RawLog:
+    """Decode a raw CAN log with ``dbc`` (a path or a list of paths); ``suffix``
+    gives the format when ``path`` has none (an inflated ``.log.gz``).
 
     See the module documentation for source names and the ``[can]`` section.
     """
     from hevval.ingest._canlog import read_frames
 
-    frames, info = read_frames(path)
-    fmt = {".log": "candump", ".asc": "asc", ".blf": "blf", ".trc": "trc"}.get(Path(path).suffix.lower(), "can")
+    suffix = (suffix or Path(path).suffix).lower()
+    frames, info = read_frames(path, suffix)
+    fmt = {".log": "candump", ".asc": "asc", ".blf": "blf", ".trc": "trc"}.get(suffix, "can")
     return rawlog_from_frames(path, frames, mapping, dbc, fmt, info)

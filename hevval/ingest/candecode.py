@@ -215,6 +215,8 @@ def load_dbcs(paths: str | os.PathLike | Iterable[str | os.PathLike], j1939: boo
     """
     import cantools
 
+    from hevval.ingest._dbccheck import check_message
+
     if isinstance(paths, (str, os.PathLike)):
         paths = [paths]
     paths = [str(p) for p in paths]
@@ -222,14 +224,19 @@ def load_dbcs(paths: str | os.PathLike | Iterable[str | os.PathLike], j1939: boo
         raise HevvalInputError(None, "no DBC file given")
     messages, by_id, by_pgn, origin = [], {}, {}, {}
     for p in paths:
-        if not Path(p).is_file():
-            raise HevvalInputError(p, "DBC file not found")
+        from hevval.schema import data_file
+
+        data_file(p, "DBC file")  # a regular file of bounded size
         try:
             # cantools logs a warning for a name at two IDs: accepted here (see above), not worth a line
             with _quiet("cantools"):
                 db = cantools.database.load_file(p, database_format="dbc", strict=False)
         except Exception as e:  # cantools raises parse errors of several libraries
-            msg = " ".join(str(e).split()) or type(e).__name__
+            from hevval.errors import excerpt
+
+            # at most a short excerpt: the parser's message quotes the offending line of the file
+            msg = " ".join(str(e).split()).split(': "')[0] or type(e).__name__  # not the quoted line
+            msg = excerpt(msg, 80)
             raise HevvalInputError(p, f"not a readable DBC file: {msg}") from None
         # cantools marks messages J1939 by their VFrameFormat "J1939PG"; a database-wide
         # ProtocolType "J1939" (as Vector's J1939 DBCs carry) means the same for us
@@ -237,6 +244,7 @@ def load_dbcs(paths: str | os.PathLike | Iterable[str | os.PathLike], j1939: boo
         proto = attrs.get("ProtocolType")
         whole_j1939 = j1939 or (proto is not None and str(proto.value).upper() == "J1939")
         for m in db.messages:
+            check_message(p, m)  # 65-bit, out-of-frame and overlapping signals refused here
             key = (m.frame_id, bool(m.is_extended_frame))
             if m.is_extended_frame and (m.protocol == "j1939" or whole_j1939):
                 by_pgn.setdefault(int(j1939_pgn(m.frame_id)), []).append(m)

@@ -41,9 +41,10 @@ import numpy as np
 
 from hevval import units
 from hevval.channels import CHANNELS, CONTINUOUS, DISCRETE, unit_of
-from hevval.errors import HevvalInputError, read_toml
+from hevval.errors import HevvalInputError, excerpt, read_toml
 from hevval.ingest.raw import RawLog
 from hevval.run import Signal
+from hevval.schema import number
 
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 
@@ -106,8 +107,10 @@ def from_dict(doc: dict, path: str | None = None) -> Mapping:
     if time_unit not in TIME_UNITS and time_unit != "datetime":
         raise bad(f"[time] unit '{time_unit}' unknown (use s, ms, us, ns or datetime)")
     rate = time.get("rate_hz")
-    if rate is not None and not (isinstance(rate, (int, float)) and rate > 0):
-        raise bad(f"[time] rate_hz must be a positive number, got {rate!r}")
+    if rate is not None:
+        from hevval.limits import MAX_RATE
+
+        rate = number(path, "[time] rate_hz", rate, 0.0, MAX_RATE.value, lo_open=True)
 
     chans = []
     table = doc.get("channels", {})
@@ -118,6 +121,8 @@ def from_dict(doc: dict, path: str | None = None) -> Mapping:
             spec = {"source": spec}
         if not isinstance(spec, dict) or "source" not in spec:
             raise bad(f"channel '{name}': needs a 'source'")
+        if not isinstance(spec["source"], str):
+            raise bad(f'channels."{name}".source: expected a signal name (a string), got {excerpt(repr(spec["source"]))}')
         unknown = set(spec) - {"source", "unit", "sign", "scale", "offset", "kind", "density",
                                "override_source_unit"}
         if unknown:
@@ -143,10 +148,13 @@ def from_dict(doc: dict, path: str | None = None) -> Mapping:
         override = spec.get("override_source_unit", False)
         if not isinstance(override, bool) or (override and unit is None):
             raise bad(f"channel '{name}': override_source_unit must be true or false, and needs a unit")
+        key = f'channels."{name}".'
         chans.append(ChannelMap(
             channel=name, source=str(spec["source"]), unit=unit, sign=float(sign),
-            scale=float(spec.get("scale", 1.0)), offset=float(spec.get("offset", 0.0)), kind=kind,
-            density=float(spec.get("density", units.DIESEL_DENSITY)), override_source_unit=override,
+            scale=number(path, key + "scale", spec.get("scale", 1.0)),
+            offset=number(path, key + "offset", spec.get("offset", 0.0)), kind=kind,
+            density=number(path, key + "density", spec.get("density", units.DIESEL_DENSITY), 0.0, 1e5, lo_open=True),
+            override_source_unit=override,
         ))
     sections = {k: v for k, v in doc.items() if k not in ("time", "channels")}
     return Mapping(channels=tuple(chans), time_source=time.get("source"), time_unit=time_unit,
