@@ -134,7 +134,8 @@ def test_a_fault_in_any_layer_is_exit_3_in_one_line(command, tmp_path):
     for layer in layers:
         res, fired = _run_with_fault(args, layer)
         assert fired, f"{command}: the injector never reached the {layer}"
-        err = res.stderr.strip()
+        # the one-time notice that the simulator is being compiled for this machine is not an error line
+        err = "\n".join(l for l in res.stderr.strip().splitlines() if not l.startswith("compiling the simulator"))
         assert res.exit_code == 3, (command, layer, fired, res.exit_code, err, res.stdout[-500:])
         assert "Traceback" not in res.stdout + res.stderr
         assert len(err.splitlines()) == 1, err

@@ -4,6 +4,7 @@ the source's own unit (DBC, MF4, Parquet field metadata)."""
 
 from __future__ import annotations
 
+import shutil
 import math
 from pathlib import Path
 
@@ -226,7 +227,8 @@ def test_bench_mapping_without_units_gives_the_same_run_and_verbose_says_taken_a
     bench = Path(__file__).parents[1] / "datasets" / "bench"
     text = (bench / "ctcbc_bench.toml").read_text()
     bare = tmp_path / "bare.toml"
-    bare.write_text(re.sub(r', unit = "[^"]*"', "", text).replace('"ctcbc_bench.dbc"', f'"{bench / "ctcbc_bench.dbc"}"'))
+    shutil.copy(bench / "ctcbc_bench.dbc", tmp_path)  # files a mapping names lie in its folder
+    bare.write_text(re.sub(r', unit = "[^"]*"', "", text))
     assert "unit =" not in bare.read_text()
     log = bench / "ctcbc_bench.log.gz"
     a = ingest.read(log, mapping=bench / "ctcbc_bench.toml")
