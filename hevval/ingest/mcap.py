@@ -327,56 +327,24 @@ def write_streams(path: str | os.PathLike, streams, *, start_time: float | None 
     leaves out the per-chunk message indexes (16 bytes a message, about half of
     a compressed file of many small messages); chunk indexes and statistics stay.
     """
-    import orjson
-    from mcap.writer import CompressionType, IndexType, Writer
-
     from hevval.atomic import atomic_path
+    from hevval.ingest import _bulkwrite
 
-    comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, None: CompressionType.NONE}
-    if compression not in comp:
+    if compression not in ("zstd", "lz4", None):
         raise ValueError(f"compression must be 'zstd', 'lz4' or None, got {compression!r}")
     base = 0 if start_time is None else int(round(start_time * 1e9))
+    topics, fields_of = channel_plan(streams)
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        _bulkwrite.write_mcap(f, streams, topics, fields_of, base, metadata=metadata, compression=compression,
+                              chunked=chunked, summary=summary, message_index=message_index)
+
+
+def channel_plan(streams) -> tuple[list[str], dict[str, list[str]]]:
+    """The topics of ``streams`` in channel order (:data:`hevval.channels.TOPICS` first) and each
+    topic's fields (a topic may carry several streams)."""
     fields_of: dict[str, list[str]] = {}
     for topic, _stamps, cols in streams:
         fields_of.setdefault(topic, [])
         fields_of[topic] += [f for f in cols if f not in fields_of[topic]]
     order = {("/" + t): i for i, t in enumerate(TOPICS)}
-    topics = sorted(fields_of, key=lambda t: (order.get(t, len(order)), t))
-
-    # one (time, channel, payload) list for all streams, sorted by time (stable: stream order breaks ties)
-    events = []
-    for k, (topic, stamps, cols) in enumerate(streams):
-        ns = base + np.round(np.asarray(stamps, dtype=float) * 1e9).astype(np.int64)
-        keys = list(cols)
-        rows = zip(*[np.asarray(cols[f], dtype=float).tolist() for f in keys])
-        payloads = [orjson.dumps({f: (None if v != v or v in (float("inf"), float("-inf")) else v)
-                                  for f, v in zip(keys, row)}) for row in rows]
-        events.append((ns, np.full(ns.size, k), topic, payloads))
-    all_ns = np.concatenate([e[0] for e in events]) if events else np.empty(0, np.int64)
-    which = np.concatenate([e[1] for e in events]) if events else np.empty(0, int)
-    index = np.concatenate([np.arange(e[0].size) for e in events]) if events else np.empty(0, int)
-    perm = np.lexsort((index, which, all_ns))
-
-    with atomic_path(path) as tmp, open(tmp, "wb") as f:
-        w = Writer(f, compression=comp[compression], use_chunking=chunked,
-                   index_types=(IndexType.ALL if message_index else IndexType.ALL & ~IndexType.MESSAGE)
-                   if summary else IndexType.NONE,
-                   repeat_channels=summary, repeat_schemas=summary, use_statistics=summary,
-                   use_summary_offsets=summary)
-        w.start(profile="", library="hevval")
-        cid = {}
-        for topic in topics:
-            schema = {"type": "object", "title": topic,
-                      "properties": {fld: {"type": "number"} for fld in fields_of[topic]}}
-            sid = w.register_schema(name=topic.lstrip("/") or topic, encoding="jsonschema", data=orjson.dumps(schema))
-            cid[topic] = w.register_channel(topic=topic, message_encoding="json", schema_id=sid)
-        seq = dict.fromkeys(topics, 0)
-        for j in perm.tolist():
-            ns, _k, topic, payloads = events[which[j]]
-            i = index[j]
-            w.add_message(channel_id=cid[topic], log_time=int(ns[i]), data=payloads[i], publish_time=int(ns[i]),
-                          sequence=seq[topic])
-            seq[topic] += 1
-        for name, values in (metadata or {}).items():
-            w.add_metadata(name, {k: str(v) for k, v in values.items()})
-        w.finish()
+    return sorted(fields_of, key=lambda t: (order.get(t, len(order)), t)), fields_of
