@@ -89,50 +89,42 @@ def _compress(data: bytes, compression: str) -> tuple[bytes, int]:
     return packed, zlib.crc32(data)
 
 
-def _payload_pieces(vals: np.ndarray, keys: list[bytes]):
-    """JSON objects ``{"k0":v0,...}`` of each row of ``vals`` (rows x fields, float64) as
-    ``(pieces, lengths)``: a list of byte pieces, ``2 k + 1`` a row, and each row's payload length."""
+def _place(target: list, st: int, step: int, vals: np.ndarray, keys: list[bytes], channel: int,
+           seq: np.ndarray, ns: np.ndarray) -> np.ndarray:
+    """Put the message records of the rows of ``vals`` (rows x fields, float64) into ``target``,
+    record ``i`` at ``st + i * step`` as ``2 k + 2`` byte pieces: its 31-byte head, then the JSON
+    object ``{"k0":v0,...}`` as ``{"k0":``, ``v0``, ``,"k1":``, ..., ``}``.  Returns the records'
+    lengths [bytes]."""
     import orjson
 
     n, k = vals.shape
-    if k == 0:
-        return [b"{}"] * n, np.full(n, 2, np.int64)
-    pre = [b"{" + keys[0] + b":"] + [b"," + key + b":" for key in keys[1:]]
-    step = 2 * k + 1
-    pieces: list = [b"}"] * (n * step)
-    lengths = np.full(n, 1 + sum(map(len, pre)), np.int64)
-    for a in range(0, n, BLOCK):
-        b = min(n, a + BLOCK)
-        body = orjson.dumps(vals[a:b].reshape(-1), option=orjson.OPT_SERIALIZE_NUMPY)[1:-1]
-        ends = np.append(np.flatnonzero(np.frombuffer(body, np.uint8) == 44), len(body))
-        toklen = np.diff(ends, prepend=-1) - 1
-        lengths[a:b] += toklen.reshape(b - a, k).sum(axis=1)
-        toks = body.split(b",")
-        for j in range(k):
-            pieces[a * step + 2 * j:b * step:step] = [pre[j]] * (b - a)
-            pieces[a * step + 2 * j + 1:b * step:step] = toks[j::k]
-    return pieces, lengths
-
-
-def _records(vals: np.ndarray, keys: list[bytes], channel: int, seq: np.ndarray, ns: np.ndarray):
-    """Message records of the rows of ``vals`` as one bytes object, and each record's length."""
-    n, k = vals.shape
-    pieces, plen = _payload_pieces(vals, keys)
+    pre = [b"{" + keys[0] + b":"] + [b"," + key + b":" for key in keys[1:]] if k else []
+    size = MESSAGE_HEAD.itemsize
+    lengths = np.full(n, size + 1 + sum(map(len, pre)) + (k == 0), np.int64)
     head = np.empty(n, MESSAGE_HEAD)
     head["op"] = MESSAGE
-    head["length"] = 22 + plen
     head["channel"] = channel
     head["sequence"] = seq
     head["log_time"] = ns
     head["publish_time"] = ns
-    hb = head.tobytes()
-    size = MESSAGE_HEAD.itemsize
-    step = 2 * k + 2 if k else 2
-    out: list = [b""] * (n * step)
-    out[0::step] = [hb[i:i + size] for i in range(0, n * size, size)]
-    for j in range(step - 1):
-        out[1 + j::step] = pieces[j::step - 1]
-    return b"".join(out), 31 + plen
+    for a in range(0, n, BLOCK):
+        b = min(n, a + BLOCK)
+        m, at, end = b - a, st + a * step, st + b * step
+        if k:
+            body = orjson.dumps(vals[a:b].reshape(-1), option=orjson.OPT_SERIALIZE_NUMPY)[1:-1]
+            ends = np.append(np.flatnonzero(np.frombuffer(body, np.uint8) == 44), len(body))
+            lengths[a:b] += (np.diff(ends, prepend=-1) - 1).reshape(m, k).sum(axis=1)
+            toks = body.split(b",")
+            for j in range(k):
+                target[at + 1 + 2 * j:end:step] = [pre[j]] * m
+                target[at + 2 + 2 * j:end:step] = toks[j::k]
+            target[at + 2 * k + 1:end:step] = [b"}"] * m
+        else:
+            target[at + 1:end:step] = [b"{}"] * m
+        head["length"][a:b] = lengths[a:b] - 9
+        hb = head[a:b].tobytes()
+        target[at:end:step] = [hb[i:i + size] for i in range(0, m * size, size)]
+    return lengths
 
 
 class _Order:
@@ -150,7 +142,8 @@ class _Order:
         row = np.concatenate(row) if row else np.empty(0, np.int64)
         if ns.size and ns.min() < 0:
             raise ValueError("MCAP log times must be >= 0 ns (start time plus stamps)")
-        perm = np.lexsort((row, which, ns))
+        # the concatenation is in (stream, row) order, so a stable sort by time breaks ties as the loop does
+        perm = np.argsort(ns, kind="stable")
         self.ns, self.stream, self.row = ns[perm], which[perm], row[perm]
         self.channel = np.asarray(channel_of_stream, np.int64)[self.stream] if perm.size else np.empty(0, np.int64)
         self.seq = np.empty(perm.size, np.int64)  # a counter per channel (topic), in file order
@@ -164,35 +157,49 @@ class _Order:
 
 
 def _windows(streams, order: _Order):
-    """Yield ``(slices, lengths)`` for successive windows of messages in file order: one memoryview
-    per message record and the records' lengths."""
+    """Yield ``(pieces, first, lengths)`` for successive windows of messages in file order: the
+    records' byte pieces, the index of each record's first piece (one more at the end) and the
+    records' lengths."""
     keys = [[_json_key(f) for f in cols] for _t, _s, cols in streams]
     arrays = [[np.asarray(cols[f], dtype=float) for f in cols] for _t, _s, cols in streams]
+    per_record = np.array([2 * len(a) + 2 for a in arrays], np.int64)
     for a in range(0, len(order), WINDOW):
         b = min(len(order), a + WINDOW)
+        first = np.zeros(b - a + 1, np.int64)
+        np.cumsum(per_record[order.stream[a:b]], out=first[1:])
         lens = np.empty(b - a, np.int64)
-        starts = np.empty(b - a, np.int64)
-        views = []
+        merged: list = [b""] * int(first[-1])  # the streams' records interleaved in file order
+        scattered = []
         for s, pos in enumerate(order.positions):
             lo, hi = np.searchsorted(pos, [a, b])
             if lo == hi:
-                views.append(None)
                 continue
             at = pos[lo:hi]
             rows = order.row[at]
             vals = np.empty((rows.size, len(arrays[s])))
             for j, col in enumerate(arrays[s]):
                 vals[:, j] = col[rows]
-            buf, rlen = _records(vals, keys[s], int(order.channel[at[0]]), order.seq[at], order.ns[at])
-            views.append(memoryview(buf))
-            lens[at - a] = rlen
-            starts[at - a] = np.cumsum(rlen) - rlen
-        which = order.stream[a:b]
-        if np.all(which == which[0]):  # one stream: its buffer is the window
-            yield [views[which[0]]], lens
-            continue
-        ends = starts + lens
-        yield [views[s][i:j] for s, i, j in zip(which.tolist(), starts.tolist(), ends.tolist())], lens
+            starts = first[at - a]
+            args = (vals, keys[s], int(order.channel[at[0]]), order.seq[at], order.ns[at])
+            step = int(starts[1] - starts[0]) if starts.size > 1 else 1
+            if np.all(np.diff(starts) == step):  # evenly spaced (streams on one time base): in place
+                lens[at - a] = _place(merged, int(starts[0]), step, *args)
+            else:
+                records: list = [b""] * (rows.size * int(per_record[s]))
+                lens[at - a] = _place(records, 0, int(per_record[s]), *args)
+                scattered.append(((starts[:, None] + np.arange(per_record[s])).ravel(), records))
+        if scattered:  # streams at different rates: place their records through an object array
+            merged = _objects(merged)
+            for slots, records in scattered:
+                merged[slots] = _objects(records)
+            merged = merged.tolist()
+        yield merged, first, lens
+
+
+def _objects(items: list) -> np.ndarray:
+    out = np.empty(len(items), object)
+    out[:] = items
+    return out
 
 
 def _json_key(name: str) -> bytes:
@@ -216,37 +223,32 @@ class _Chunks:
         self.parts: list = [prefix] if prefix else []
         self.used = len(prefix)
         self.first = len(prefix)  # offset of the first message in the chunk
-        self.msg_lens, self.msg_at = [], []
+        self.lens: list = []
+        self.start = None  # index of its first message in file order
 
-    def add(self, slices: list, lens: np.ndarray, at: int, order: _Order) -> None:
-        """Add the messages ``at .. at + len(lens)`` of ``order`` (their record ``slices``)."""
+    def add(self, pieces: list, first: np.ndarray, lens: np.ndarray, at: int, order: _Order) -> None:
+        """Add the messages ``at .. at + len(lens)`` of ``order`` (as :func:`_windows` yields them)."""
         csum = np.cumsum(lens)
         i0 = 0
         while i0 < lens.size:
             base = csum[i0 - 1] if i0 else 0
+            # the library closes a chunk after the message that takes it past its size
             j = int(np.searchsorted(csum, self.size - self.used + base, side="right"))
             end = min(j + 1, lens.size)
-            self._take(slices, lens, i0, end, at)
+            self.parts.extend(pieces[first[i0]:first[end]])
+            self.lens.append(lens[i0:end])
+            self.start = at + i0 if self.start is None else self.start
             self.used += int(csum[end - 1] - base)
             if j < lens.size:
                 self.finish(order)
             i0 = end
 
-    def _take(self, slices, lens, i0, i1, at) -> None:
-        if len(slices) == 1:  # one buffer for the whole window: cut by bytes
-            off = int(np.sum(lens[:i0]))
-            self.parts.append(slices[0][off:off + int(np.sum(lens[i0:i1]))])
-        else:
-            self.parts.extend(slices[i0:i1])
-        self.msg_lens.append(lens[i0:i1])
-        self.msg_at.append((at + i0, at + i1))
-
     def finish(self, order: _Order) -> None:
         """Close the chunk in progress (if it holds a message) and queue it for compression."""
-        if not self.msg_lens:
+        if self.start is None:
             return
-        lens = np.concatenate(self.msg_lens)
-        sel = np.concatenate([np.arange(a, b) for a, b in self.msg_at])
+        lens = np.concatenate(self.lens)
+        sel = slice(self.start, self.start + lens.size)
         offsets = self.first + np.cumsum(lens) - lens
         data = b"".join(self.parts)
         self._reset()
@@ -324,12 +326,11 @@ def write_mcap(f, streams, topics, fields_of, base_ns: int, *, metadata=None, co
         sink.write(registered)
     try:
         at = 0
-        for slices, lens in _windows(streams, order):
+        for pieces, first, lens in _windows(streams, order):
             if chunks is not None:
-                chunks.add(slices, lens, at, order)
+                chunks.add(pieces, first, lens, at, order)
             else:
-                for s in slices:
-                    sink.write(s)
+                sink.write(b"".join(pieces))
             at += lens.size
         if chunks is not None:
             chunks.drain()
