@@ -74,10 +74,13 @@ def _numeric(path, name, col) -> np.ndarray:
 
 
 def write(run: Run, path: str | os.PathLike) -> None:
-    """Write ``run`` in the native CSV layout (``t`` plus canonical names, SI units), atomically."""
-    from hevval.atomic import atomic_path
+    """Write ``run`` in the native CSV layout (``t`` plus canonical names, SI units), atomically.
 
-    df = run.to_frame()
-    with atomic_path(path) as tmp:
-        # repr-exact floats so the CSV and MCAP copies of a run are the same numbers
-        df.to_csv(tmp, index=False, float_format=None)
+    Floats in their shortest exact decimal form (the same numbers as the MCAP
+    copy), NaN as an empty cell: the bytes pandas' ``to_csv`` writes, without
+    pandas (:mod:`hevval.ingest._csvwrite`)."""
+    from hevval.atomic import atomic_path
+    from hevval.ingest._csvwrite import write_csv
+
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        write_csv(f, ["t", *run.names], [run.t, *(run.data[n] for n in run.names)])

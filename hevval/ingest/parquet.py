@@ -34,12 +34,23 @@ def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, **_) -> Ra
     return RawLog(signals=signals, format="parquet")
 
 
+def _column(values) -> "pyarrow.Array":
+    """A float64 Arrow column over the array's own buffer (``pa.array`` would import pandas to
+    ask whether it is a Series); NaN stays a NaN value, as ``pa.array`` keeps it."""
+    import pyarrow as pa
+
+    v = np.ascontiguousarray(values, dtype=np.float64)
+    return pa.Array.from_buffers(pa.float64(), v.size, [None, pa.py_buffer(v)])
+
+
 def write(run: Run, path: str | os.PathLike) -> None:
+    """Write ``run`` in the native layout (float64 column ``t`` [s] plus canonical names), atomically."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     from hevval.atomic import atomic_path
 
-    cols = {"t": run.t, **{n: np.asarray(run[n]) for n in run.names}}
+    names = ["t", *run.names]
+    table = pa.Table.from_arrays([_column(run.t), *(_column(run.data[n]) for n in run.names)], names=names)
     with atomic_path(path) as tmp:
-        pq.write_table(pa.table(cols), tmp)
+        pq.write_table(table, tmp)
