@@ -14,7 +14,8 @@ def register(app: typer.Typer) -> None:
     @guarded
     def simulate_cmd(
         cycle: str = typer.Option(..., "--cycle", help="Shipped cycle name (see `hevval cycles`) or a CSV path."),
-        output: str = typer.Option(..., "-o", "--output", help="Output run (.csv, .mcap or .parquet)."),
+        output: Optional[str] = typer.Option(None, "-o", "--output",
+                                             help="Output run (.csv, .mcap or .parquet); without it nothing is written."),
         vehicle: Optional[str] = typer.Option(None, "--vehicle", help="Vehicle directory (default: reference bus)."),
         soc0: float = typer.Option(0.6, "--soc0", help="Initial state of charge, 0..1."),
         mu: Optional[str] = typer.Option(None, "--mu", help="Equivalence factor mu*: a number or 'auto'."),
@@ -29,18 +30,22 @@ def register(app: typer.Typer) -> None:
         from hevval.ingest import WRITERS, write
         from hevval.sim.simulate import simulate
 
-        out = Path(output)
-        if out.suffix.lower() not in WRITERS:
+        if output is None and not summary:
+            raise HevvalInputError(None, "nothing to do: give -o OUT to write the run, --summary to print it, or both")
+        out = None if output is None else Path(output)
+        if out is not None and out.suffix.lower() not in WRITERS:
             raise HevvalInputError(out, f"unknown output type '{out.suffix or '(none)'}' "
                                         f"(known: {', '.join(sorted(WRITERS))})")
         import importlib.util
 
-        if importlib.util.find_spec(WRITERS[out.suffix.lower()]) is None:
+        if out is not None and importlib.util.find_spec(WRITERS[out.suffix.lower()]) is None:
             raise HevvalInputError(out, f"no writer for '{out.suffix}' in this installation")
         announce_simulator_build()
         res = simulate(cycle, vehicle=vehicle, soc0=soc0, mu=mu, dt=dt, rate=rate)
-        write(res.run, out)
+        if out is not None:
+            write(res.run, out)
         if summary:
             for line in res.summary.lines():
                 typer.echo(line)
-        typer.echo(f"wrote {out} ({len(res.run)} samples, {len(res.run.names)} channels)")
+        if out is not None:
+            typer.echo(f"wrote {out} ({len(res.run)} samples, {len(res.run.names)} channels)")
