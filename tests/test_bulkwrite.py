@@ -36,7 +36,7 @@ def _streams(n=3000, seed=0):
     odd = rng.normal(0, 1, n) * 10.0 ** rng.integers(-12, 12, n)
     return [
         ("/engine", t, {"speed": speed, "torque": torque}),
-        ("/battery", t + 0.004, {"current": rng.normal(0, 50, n), 'we"ird\\name': odd}),
+        ("/battery", t + 0.004, {"current": rng.normal(0, 50, n), 'we"ird\\name': odd, "ctl\x01\x02µ": -odd}),
         ("/engine", np.arange(n // 5) / 20.0 + 0.001, {"fuel_rate": rng.random(n // 5)}),
         ("/marker", t[::50], {}),
     ]
@@ -63,6 +63,19 @@ def test_mcap_bytes_equal_the_mcap_librarys_writer_for_every_option(opts, monkey
     monkeypatch.setattr(_bulkwrite, "WINDOW", 700)
     monkeypatch.setattr(_bulkwrite, "BLOCK", 37)
     ref, bulk = _both(_streams(), chunk_size=8192, **opts)
+    assert bulk == ref
+
+
+def test_streams_wider_than_the_marker_bytes_stay_identical(monkeypatch):
+    # a 40-field topic (past the 31 marker bytes: its numbers are split one by one), and with the
+    # markers limited to one, every stream of more than two fields takes that path
+    rng = np.random.default_rng(7)
+    t = np.arange(2000) * 0.01
+    wide = [("/wide", t, {f"f{j}": rng.normal(size=t.size) * 10.0 ** (j - 20) for j in range(40)})]
+    ref, bulk = _both(wide + _streams(n=2000), chunk_size=30_000)
+    assert bulk == ref
+    monkeypatch.setattr(_bulkwrite, "MARKERS", 1)
+    ref, bulk = _both(_streams(n=2000), chunk_size=30_000)
     assert bulk == ref
 
 

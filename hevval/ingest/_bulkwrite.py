@@ -47,6 +47,8 @@ MESSAGE_HEAD = np.dtype([("op", "u1"), ("length", "<u8"), ("channel", "<u2"), ("
                          ("log_time", "<u8"), ("publish_time", "<u8")])
 WINDOW = 1 << 16       # messages built at once
 BLOCK = 1024           # rows per orjson call
+PIECES = 3             # byte pieces per message record (see _place)
+MARKERS = 31           # fields a stream can have before _inner splits its numbers one by one
 IN_FLIGHT = 3          # chunks compressed ahead of the file
 
 
@@ -89,38 +91,61 @@ def _compress(data: bytes, compression: str) -> tuple[bytes, int]:
     return packed, zlib.crc32(data)
 
 
+def _inner(body: bytes, m: int, k: int, pre: list[bytes]) -> list[bytes]:
+    """The inside of each row's JSON object, ``v0,"k1":v1,...``, from ``body`` -- the ``m`` rows'
+    ``k`` numbers each, comma-separated, as orjson wrote them.
+
+    Each comma becomes a marker byte saying which field follows (0 at a row's end); then one
+    ``bytes.replace`` per field puts its key in, and a split at the row ends gives the rows.
+    Control bytes never occur in orjson's numbers nor in its strings (it escapes them), so a
+    marker cannot be confused; past :data:`MARKERS` fields, the numbers are split and re-joined."""
+    if k <= MARKERS + 1:
+        text = np.frombuffer(body + b",", np.uint8).copy()
+        text[text == 44] = np.tile(np.append(np.arange(1, k, dtype=np.uint8), 0), m)
+        text = text.tobytes()
+        for j in range(1, k):
+            text = text.replace(bytes((j,)), pre[j])
+        return text.split(b"\0")[:-1]
+    toks = body.split(b",")
+    pieces: list = [b""] * (m * (2 * k - 1))
+    for j in range(k):
+        pieces[2 * j::2 * k - 1] = toks[j::k]
+        if j:
+            pieces[2 * j - 1::2 * k - 1] = [pre[j]] * m
+    joined = b"".join(pieces)
+    ends = np.cumsum([len(p) for p in pieces]).reshape(m, 2 * k - 1)[:, -1].tolist()
+    return [joined[i:j] for i, j in zip([0, *ends[:-1]], ends)]
+
+
 def _place(target: list, st: int, step: int, vals: np.ndarray, keys: list[bytes], channel: int,
            seq: np.ndarray, ns: np.ndarray) -> np.ndarray:
     """Put the message records of the rows of ``vals`` (rows x fields, float64) into ``target``,
-    record ``i`` at ``st + i * step`` as ``2 k + 2`` byte pieces: its 31-byte head, then the JSON
-    object ``{"k0":v0,...}`` as ``{"k0":``, ``v0``, ``,"k1":``, ..., ``}``.  Returns the records'
-    lengths [bytes]."""
+    record ``i`` at ``st + i * step`` as three byte pieces: its 31-byte head with the JSON
+    object's opening ``{"k0":``, the inside ``v0,"k1":v1,...`` and the closing ``}``.  Returns the
+    records' lengths [bytes]."""
     import orjson
 
     n, k = vals.shape
-    pre = [b"{" + keys[0] + b":"] + [b"," + key + b":" for key in keys[1:]] if k else []
-    size = MESSAGE_HEAD.itemsize
-    lengths = np.full(n, size + 1 + sum(map(len, pre)) + (k == 0), np.int64)
-    head = np.empty(n, MESSAGE_HEAD)
+    pre = [b"{" + keys[0] + b":"] + [b"," + key + b":" for key in keys[1:]] if k else [b"{"]
+    head = np.empty(n, np.dtype(MESSAGE_HEAD.descr + [("open", f"S{len(pre[0])}")]))
+    size = head.dtype.itemsize
+    lengths = np.full(n, size + 1, np.int64)
     head["op"] = MESSAGE
     head["channel"] = channel
     head["sequence"] = seq
     head["log_time"] = ns
     head["publish_time"] = ns
+    head["open"] = pre[0]
     for a in range(0, n, BLOCK):
         b = min(n, a + BLOCK)
         m, at, end = b - a, st + a * step, st + b * step
         if k:
             body = orjson.dumps(vals[a:b].reshape(-1), option=orjson.OPT_SERIALIZE_NUMPY)[1:-1]
-            ends = np.append(np.flatnonzero(np.frombuffer(body, np.uint8) == 44), len(body))
-            lengths[a:b] += (np.diff(ends, prepend=-1) - 1).reshape(m, k).sum(axis=1)
-            toks = body.split(b",")
-            for j in range(k):
-                target[at + 1 + 2 * j:end:step] = [pre[j]] * m
-                target[at + 2 + 2 * j:end:step] = toks[j::k]
-            target[at + 2 * k + 1:end:step] = [b"}"] * m
+            inner = _inner(body, m, k, pre)
+            lengths[a:b] += np.fromiter(map(len, inner), np.int64, m)
+            target[at + 1:end:step] = inner
         else:
-            target[at + 1:end:step] = [b"{}"] * m
+            target[at + 1:end:step] = [b""] * m
         head["length"][a:b] = lengths[a:b] - 9
         hb = head[a:b].tobytes()
         target[at:end:step] = [hb[i:i + size] for i in range(0, m * size, size)]
@@ -162,13 +187,11 @@ def _windows(streams, order: _Order):
     records' lengths."""
     keys = [[_json_key(f) for f in cols] for _t, _s, cols in streams]
     arrays = [[np.asarray(cols[f], dtype=float) for f in cols] for _t, _s, cols in streams]
-    per_record = np.array([2 * len(a) + 2 for a in arrays], np.int64)
     for a in range(0, len(order), WINDOW):
         b = min(len(order), a + WINDOW)
-        first = np.zeros(b - a + 1, np.int64)
-        np.cumsum(per_record[order.stream[a:b]], out=first[1:])
+        first = np.arange(b - a + 1) * PIECES
         lens = np.empty(b - a, np.int64)
-        merged: list = [b""] * int(first[-1])  # the streams' records interleaved in file order
+        merged: list = [b"}"] * int(first[-1])  # the streams' records interleaved in file order
         scattered = []
         for s, pos in enumerate(order.positions):
             lo, hi = np.searchsorted(pos, [a, b])
@@ -185,9 +208,9 @@ def _windows(streams, order: _Order):
             if np.all(np.diff(starts) == step):  # evenly spaced (streams on one time base): in place
                 lens[at - a] = _place(merged, int(starts[0]), step, *args)
             else:
-                records: list = [b""] * (rows.size * int(per_record[s]))
-                lens[at - a] = _place(records, 0, int(per_record[s]), *args)
-                scattered.append(((starts[:, None] + np.arange(per_record[s])).ravel(), records))
+                records: list = [b"}"] * (rows.size * PIECES)
+                lens[at - a] = _place(records, 0, PIECES, *args)
+                scattered.append(((starts[:, None] + np.arange(PIECES)).ravel(), records))
         if scattered:  # streams at different rates: place their records through an object array
             merged = _objects(merged)
             for slots, records in scattered:
