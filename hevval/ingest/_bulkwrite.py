@@ -7,10 +7,14 @@ took.  Here the records are built in place, a window of messages at a time:
 
 * the values of a block of rows go through **one** orjson call on the flat
   float array (orjson formats a numpy float exactly as it formats a Python
-  float, NaN and infinities as ``null``), and the field names are spliced in
-  between the numbers by list-slice assignment and one ``bytes.join``;
-* the 31-byte record heads (opcode, length, channel, sequence, log and publish
-  time) come from one numpy structured array;
+  float, NaN and infinities as ``null``); the field names go in by turning each
+  comma into a marker byte and one ``bytes.replace`` per field (:func:`_inner`);
+* each record is three byte pieces -- its 31-byte head (opcode, length,
+  channel, sequence, log and publish time, from one numpy structured array)
+  with the object's opening ``{"k0":``, the inside, the closing ``}`` -- put
+  in file order by list-slice assignment (streams on one time base) or through
+  an object array (streams at different rates), and a chunk is one
+  ``bytes.join``;
 * chunks are cut where the library cuts them (after the message that takes the
   chunk past ``chunk_size``), compressed with the library's own calls
   (``zstandard.compress``, ``lz4.frame.compress``) and CRC-checked on worker
@@ -24,8 +28,8 @@ quirks are kept on purpose: schema and channel records go into the first
 chunk, metadata records are written before the last, unfinished chunk, and
 empty summary groups still get a summary offset.
 
-Memory stays bounded by a window (64 Ki messages) and a few chunks in flight,
-whatever the length of the run.
+Memory: a window (64 Ki messages) and a few chunks in flight, plus the file
+order (about 50 bytes a message), whatever the length of the run.
 """
 
 from __future__ import annotations
