@@ -177,13 +177,16 @@ def _numeric(path, name, col) -> np.ndarray:
 
 
 def write(run: Run, path: str | os.PathLike) -> None:
-    """Write ``run`` in the native CSV layout (``t`` plus canonical names, SI units), atomically."""
-    from hevval.atomic import atomic_path
+    """Write ``run`` in the native CSV layout (``t`` plus canonical names, SI units), atomically.
 
-    df = run.to_frame()
-    with atomic_path(path) as tmp:
-        with open(tmp, "w", newline="") as f:
-            if run.meta.start_time is not None:  # absolute time of t = 0, read back by read_raw
-                f.write(f"{START_PREFIX}{float(run.meta.start_time)!r} ({iso_time(run.meta.start_time)})\n")
-            # repr-exact floats so the CSV and MCAP copies of a run are the same numbers
-            df.to_csv(f, index=False, float_format=None)
+    Floats in their shortest exact decimal form (the same numbers as the MCAP
+    copy), NaN as an empty cell: the bytes pandas' ``to_csv`` writes, without
+    pandas (:mod:`hevval.ingest._csvwrite`); a first line ``# start_time=`` when
+    the run knows the absolute time of its t = 0 (read back by :func:`read_raw`)."""
+    from hevval.atomic import atomic_path
+    from hevval.ingest._csvwrite import write_csv
+
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        if run.meta.start_time is not None:
+            f.write(f"{START_PREFIX}{float(run.meta.start_time)!r} ({iso_time(run.meta.start_time)})\n".encode())
+        write_csv(f, ["t", *run.names], [run.t, *(run.data[n] for n in run.names)])

@@ -86,14 +86,24 @@ def _time(path, table, name: str, mapping: Mapping | None) -> tuple[np.ndarray, 
     return t, start
 
 
+def _column(values) -> "pyarrow.Array":
+    """A float64 Arrow column over the array's own buffer (``pa.array`` would import pandas to
+    ask whether it is a Series); NaN stays a NaN value, as ``pa.array`` keeps it."""
+    import pyarrow as pa
+
+    v = np.ascontiguousarray(values, dtype=np.float64)
+    return pa.Array.from_buffers(pa.float64(), v.size, [None, pa.py_buffer(v)])
+
+
 def write(run: Run, path: str | os.PathLike) -> None:
+    """Write ``run`` in the native layout (float64 column ``t`` [s] plus canonical names), atomically."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     from hevval.atomic import atomic_path
 
-    cols = {"t": run.t, **{n: np.asarray(run[n]) for n in run.names}}
-    table = pa.table(cols)
+    names = ["t", *run.names]
+    table = pa.Table.from_arrays([_column(run.t), *(_column(run.data[n]) for n in run.names)], names=names)
     if run.meta.start_time is not None:  # absolute time of t = 0, read back by read_raw
         table = table.replace_schema_metadata({START_KEY: repr(float(run.meta.start_time)).encode()})
     with atomic_path(path) as tmp:
