@@ -20,7 +20,7 @@ VEH = load_vehicle(default_vehicle_dir())
 
 
 def _maps(st):
-    return StrategyMaps(*st.arrays[:12], *st.arrays[18:27])
+    return StrategyMaps(**{name: st.table(name) for name in StrategyMaps._fields})
 
 
 def _inp(**kw):

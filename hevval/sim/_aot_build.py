@@ -13,8 +13,7 @@ from __future__ import annotations
 import sys
 import warnings
 
-#: dimensions of ``SimSetup.arrays``, in order (see ``simulate._build``)
-TABLE_NDIM = (1, 1, 1, 1, 1, 2, 1, 1, 1, 1, 1, 2, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 2, 2, 1, 1, 1)
+from hevval.sim.layout import TABLE_NDIM  # the tables' dimensions, in the loop's argument order
 
 
 def signature() -> str:

@@ -34,6 +34,42 @@ PARAMS = (
     "smoothing", "soft_stop_v", "soft_stop_a",
 )
 
+#: the tables the loop takes after the parameter vector, in its argument order: (name, ndim, what).
+#: :class:`hevval.sim.simulate.SimSetup` holds them in this order and fills them by name, the
+#: ahead-of-time signature is made from the dimensions, and a test holds ``run_loop``'s argument
+#: names to these, so no table is placed by position anywhere else.
+TABLES = (
+    ("fl_x", 1, "engine full-load / motoring speed axis [rad/s]"),
+    ("fl_max", 1, "engine full-load torque [N m]"),
+    ("fl_mot", 1, "engine motoring (drag) torque [N m]"),
+    ("fm_x", 1, "fuel-map speed axis [rad/s]"),
+    ("fm_y", 1, "fuel-map torque axis [N m]"),
+    ("fm_z", 2, "fuel rate [kg/s] over (speed, torque), eq. (3)"),
+    ("ml_x", 1, "motor limit speed axis [rad/s]"),
+    ("ml_max", 1, "motor maximum torque [N m], eq. (4)"),
+    ("ml_min", 1, "motor minimum (generating) torque [N m]"),
+    ("mp_x", 1, "motor power-map speed axis [rad/s]"),
+    ("mp_y", 1, "motor power-map torque axis [N m]"),
+    ("mp_z", 2, "motor electric power [W] over (speed, torque), eq. (6)"),
+    ("b_soc", 1, "battery SOC axis [-]"),
+    ("b_ocv", 1, "battery open-circuit voltage [V], eq. (8)"),
+    ("b_rd", 1, "battery discharge resistance [ohm], eq. (9)"),
+    ("b_rc", 1, "battery charge resistance [ohm], eq. (9)"),
+    ("c_x", 1, "clutch position axis [rad]"),
+    ("c_t", 1, "clutch torque capacity [N m], eq. (13)"),
+    ("ratios", 1, "gear ratios, first gear first [-]"),
+    ("effs", 1, "gear efficiencies [-], eq. (16)"),
+    ("e_mu", 1, "WL-ECMS table mu axis [-]"),
+    ("e_w", 1, "WL-ECMS table speed axis [rad/s]"),
+    ("e_tdem", 2, "WL-ECMS EV threshold T*_dem(mu, w) [N m], eq. (30)"),
+    ("e_tmh", 2, "WL-ECMS HEV motor torque T*_m,HEV(mu, w) [N m], eq. (30)"),
+    ("sh_p", 1, "shift-map pedal axis [-]"),
+    ("sh_up", 1, "upshift input speed [rad/s]"),
+    ("sh_dn", 1, "downshift input speed [rad/s]"),
+)
+TABLE_NAMES = tuple(t[0] for t in TABLES)
+TABLE_NDIM = tuple(t[1] for t in TABLES)
+
 STATS = (
     # energy [J]
     "e_fuel", "e_engine_shaft", "e_clutch_loss", "e_motor_el", "e_motor_mech", "e_batt_terminal",
@@ -66,7 +102,7 @@ def _const(prefix: str, name: str) -> str:
     return prefix + name.upper().replace(".", "_")
 
 
-__all__ = ["PARAMS", "STATS", "RECORD", "N_PARAMS", "N_STATS", "N_RECORD"]
+__all__ = ["PARAMS", "STATS", "RECORD", "N_PARAMS", "N_STATS", "N_RECORD", "TABLES", "TABLE_NAMES", "TABLE_NDIM"]
 for _i, _n in enumerate(PARAMS):
     globals()[_const("P_", _n)] = _i
     __all__.append(_const("P_", _n))

@@ -19,7 +19,10 @@ M = m + J_w / r^2 (27).  Explicit Euler on the speeds; every energy flow is
 accumulated with mid-step speeds (x_k + x_k+1) / 2, which makes the discrete
 kinetic-energy change equal the work of the step exactly, so the energy
 balance closes up to the book-kept discrete events (clutch lock and gear
-engagement snaps, counted as clutch / synchroniser losses).
+engagement snaps, counted as clutch / synchroniser losses).  Each flow is booked
+from the component that makes it (the brake's applied force, the road load, the
+engine's torque and speed), never as Newton's remainder, so a dynamics error
+shows in the balance.
 """
 
 from __future__ import annotations
@@ -62,6 +65,21 @@ def solve_engaged(t_src, j_up, k, eta_g, eta0, f_b, f_rl, m_eff):
             a = (k * t_src - f_b - f_rl) / (m_eff + k * k * j_up)
             t_gi = t_src - j_up * k * a
     return a, t_gi, e
+
+
+@kernel
+def applied_brake_force(f_b, f_stop, stops, at_rest):
+    """The force [N] the mechanical brake applies this step: the commanded ``f_b``; in the step
+    where the vehicle comes to rest, only the ``f_stop`` that stops it (friction gives no more
+    than it needs, never more than commanded); 0 at rest (no motion, no work).
+
+    The energy balance books the brake's work from this force, not as what Newton's law leaves
+    over, so a dynamics error opens the balance instead of reappearing as brake energy."""
+    if at_rest:
+        return 0.0
+    if stops:
+        return min(f_b, max(f_stop, 0.0))
+    return f_b
 
 
 @njit(nogil=True, **OPTIONS)
@@ -600,15 +618,14 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
             if v <= 0.0 and a_v < 0.0:
                 a_v = 0.0
             v_new = v + a_v * dt
-            if v_new < 0.0:
+            stops = v_new < 0.0
+            if stops:
                 v_new = 0.0
                 a_v = -v / dt
             t_gi = t_src - j_up * kk * a_v
             t_go = through_efficiency(t_gi, i_g, eta_g)
             t_w = through_efficiency(t_go, i0, eta0)
-            f_b_eff = t_w / r - f_rl - m_eff * a_v  # equals f_b unless the brake only stopped the vehicle
-            if v0 <= 0.0 and v_new <= 0.0:
-                f_b_eff = 0.0
+            f_b_app = applied_brake_force(f_b, t_w / r - f_rl - m_eff * a_v, stops, v0 <= 0.0 and v_new <= 0.0)
             v = v_new
             w_in = kk * v
             if cl_state == LOCK:
@@ -620,10 +637,11 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
             if v <= 0.0 and a_v < 0.0:
                 a_v = 0.0
             v_new = v + a_v * dt
-            if v_new < 0.0:
+            stops = v_new < 0.0
+            if stops:
                 v_new = 0.0
                 a_v = -v / dt
-            f_b_eff = -f_rl - m_eff * a_v
+            f_b_app = applied_brake_force(f_b, -f_rl - m_eff * a_v, stops, v0 <= 0.0 and v_new <= 0.0)
             t_w = 0.0
             v = v_new
             if cl_state == LOCK:
@@ -671,7 +689,7 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
             S[S_E_GEAR_LOSS] += (t_gi * wi_mid - t_go * wo_mid) * dt
             S[S_E_FD_LOSS] += (t_go * wo_mid - t_w * v_mid / r) * dt
             S[S_E_WHEEL] += t_w * v_mid / r * dt
-        S[S_E_BRAKE] += f_b_eff * v_mid * dt
+        S[S_E_BRAKE] += f_b_app * v_mid * dt  # the brake's own force, not Newton's remainder
         S[S_E_ROAD] += f_rl * v_mid * dt
 
         # ---------------- tracking statistics and the can-not-follow check ---------------
@@ -729,7 +747,7 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
             o[R_AMT_OUTPUT_SPEED] = v * i0 / r
             o[R_AMT_OUTPUT_TORQUE] = t_go
             o[R_VEHICLE_SPEED] = v
-            o[R_VEHICLE_BRAKE_TORQUE] = f_b_eff * r
+            o[R_VEHICLE_BRAKE_TORQUE] = f_b_app * r
             o[R_VEHICLE_DISTANCE] = x
             o[R_VEHICLE_ACCELERATION] = a_v
             o[R_DRIVER_ACCEL_PEDAL] = accel

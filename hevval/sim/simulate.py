@@ -79,6 +79,21 @@ class SimSetup:
             P[L.PARAMS.index(k)] = v
         return replace(self, P=P)
 
+    def table(self, name: str) -> np.ndarray:
+        """The table called ``name`` (:data:`hevval.sim.layout.TABLES`)."""
+        return self.arrays[L.TABLE_NAMES.index(name)]
+
+    def with_tables(self, **kw) -> "SimSetup":
+        """A copy with the named tables replaced (same shapes; stored C-contiguous float64)."""
+        arrays = list(self.arrays)
+        for k, v in kw.items():
+            i = L.TABLE_NAMES.index(k)
+            a = np.array(v, dtype=np.float64, order="C", copy=True)
+            if a.shape != arrays[i].shape:
+                raise ValueError(f"table {k}: shape {a.shape}, expected {arrays[i].shape}")
+            arrays[i] = a
+        return replace(self, arrays=tuple(arrays))
+
 
 _CACHE_VERSION = "1"
 
@@ -242,12 +257,16 @@ def _build(veh: Vehicle, calibration: Vehicle | None = None) -> SimSetup:
         raise HevvalInputError(tables_path(cal), "the ECMS tables do not match the engine and motor maps "
                                                  "(run `hevval ecms-tables --vehicle DIR` after changing a map)")
     fl = e.full_load
-    arrays = (fl.x, fl.y, e.motoring.y, e.fuel_map.x, e.fuel_map.y, e.fuel_map.z,
-              m.max_torque.x, m.max_torque.y, m.min_torque.y, m.power_map.x, m.power_map.y, m.power_map.z,
-              b.soc, b.ocv, b.r_discharge, b.r_charge, c.torque_curve.x, c.torque_curve.y,
-              a.ratios, a.efficiencies, tab.mu, tab.w, tab.t_dem_ev, tab.t_m_hev, sh_p, sh_up, sh_dn)
-    # writeable contiguous copies: one compiled signature whatever the loader returned
-    arrays = tuple(np.array(x, dtype=np.float64, order="C", copy=True) for x in arrays)
+    tables = dict(fl_x=fl.x, fl_max=fl.y, fl_mot=e.motoring.y,
+                  fm_x=e.fuel_map.x, fm_y=e.fuel_map.y, fm_z=e.fuel_map.z,
+                  ml_x=m.max_torque.x, ml_max=m.max_torque.y, ml_min=m.min_torque.y,
+                  mp_x=m.power_map.x, mp_y=m.power_map.y, mp_z=m.power_map.z,
+                  b_soc=b.soc, b_ocv=b.ocv, b_rd=b.r_discharge, b_rc=b.r_charge,
+                  c_x=c.torque_curve.x, c_t=c.torque_curve.y, ratios=a.ratios, effs=a.efficiencies,
+                  e_mu=tab.mu, e_w=tab.w, e_tdem=tab.t_dem_ev, e_tmh=tab.t_m_hev, sh_p=sh_p, sh_up=sh_up, sh_dn=sh_dn)
+    # the loop's order (layout.TABLES); writeable contiguous copies: one compiled signature
+    # whatever the loader returned
+    arrays = tuple(np.array(tables[n], dtype=np.float64, order="C", copy=True) for n in L.TABLE_NAMES)
     if not np.array_equal(e.motoring.x, fl.x):
         raise HevvalInputError(veh.path, "engine motoring and full-load curves must share their speed axis")
     return SimSetup(veh.name, veh.engine.fuel_density, veh.engine.fuel_lhv, P, arrays, 0.0)
