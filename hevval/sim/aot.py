@@ -7,8 +7,8 @@ a BLAS check) and loading the cached machine code -- twenty times the 35 ms a
 whole HWFET takes.  ``numba.pycc`` compiles the same Python source of
 :func:`hevval.sim.loop.run_loop` (and the helpers it calls) into an ordinary
 extension module that needs only numpy.  hevval builds it once per version of
-the loop's sources (:func:`hevval.sim._jitcache.fingerprint`), numba and
-Python, in a subprocess, into its cache directory (``~/.cache/hevval/aot`` or
+the loop's sources, compile settings, numba and
+Python (:func:`hevval.cache.compiled_tag`), in a subprocess, into its cache directory (``~/.cache/hevval/aot`` or
 ``$HEVVAL_CACHE_DIR/aot``; about 10 s, the time a cold JIT compile takes
 anyway), and loads it from there.
 
@@ -25,11 +25,9 @@ so :mod:`hevval.sim.batch` keeps the JIT (``nogil``) for its threads.
 
 from __future__ import annotations
 
-import functools
 import importlib.machinery
 import importlib.util
 import os
-import platform
 import shutil
 import subprocess
 import sys
@@ -48,42 +46,11 @@ def enabled() -> bool:
 
 
 def build_dir() -> Path:
-    """Where the module of the current sources, numba and Python lives."""
-    from hevval.sim.simulate import _cache_dir
+    """Where the module of the current sources, flags, versions and CPU lives
+    (:func:`hevval.cache.compiled_tag`)."""
+    from hevval import cache
 
-    return _cache_dir() / "aot" / _tag()
-
-
-@functools.lru_cache(maxsize=None)
-def _tag() -> str:
-    """Sources, numba, Python and CPU, once per process (every simulation asks; hashing the
-    sources and reading /proc/cpuinfo each time cost 0.4 ms, 2 % of a cycle)."""
-    from hevval.sim._jitcache import fingerprint
-
-    try:
-        from importlib.metadata import version
-        numba_version = version("numba")
-    except Exception:  # noqa: BLE001 - an unusual install: still one directory per source version
-        numba_version = "unknown"
-    return f"{fingerprint()[:16]}-numba{numba_version}-{sys.implementation.cache_tag}-{_cpu_tag()}"
-
-
-def _cpu_tag() -> str:
-    """The machine and its instruction-set extensions: the module is compiled for the host
-    CPU, so a cache directory shared with another kind of machine must not hand it over."""
-    import hashlib
-
-    ident = platform.machine() + platform.processor()
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
-            for line in f:
-                if line.startswith(("model name", "flags", "Features")):
-                    ident += line
-                if line.strip() == "":
-                    break  # the first processor describes them all
-    except OSError:
-        pass
-    return platform.machine() + "-" + hashlib.sha1(ident.encode()).hexdigest()[:8]
+    return cache.cache_dir() / "aot" / cache.compiled_tag()
 
 
 def module_path() -> Path:

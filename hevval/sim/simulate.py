@@ -13,7 +13,6 @@ adaptation (31) active, so that the run ends charge-sustaining.
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -95,31 +94,6 @@ class SimSetup:
         return replace(self, arrays=tuple(arrays))
 
 
-_CACHE_VERSION = "1"
-
-
-def _cache_key(directory: Path) -> str | None:
-    """A digest of everything a setup depends on: the vehicle directory's files and this code."""
-    import hashlib
-
-    h = hashlib.sha256(_CACHE_VERSION.encode())
-    here = Path(__file__).resolve().parent
-    for f in (here / "simulate.py", here / "layout.py", here / "hcu" / "ecms.py",
-              here.parent / "models" / "params.py", here.parent / "models" / "maps.py"):
-        h.update(f.read_bytes())
-    files = sorted(p for p in directory.iterdir() if p.is_file() and p.suffix in (".toml", ".csv"))
-    if not any(p.name == "vehicle.toml" for p in files):
-        return None
-    for p in files:
-        h.update(p.name.encode())
-        h.update(p.read_bytes())
-    return h.hexdigest()[:32]
-
-
-def _cache_dir() -> Path:
-    return Path(os.environ.get("HEVVAL_CACHE_DIR") or Path.home() / ".cache" / "hevval")
-
-
 def setup(vehicle: Vehicle | str | None = None, soc0: float = 0.6, dt: float = 0.01,
           calibration: Vehicle | None = None) -> SimSetup:
     """Parameter vector and tables of ``vehicle`` (a :class:`Vehicle`, a directory, or the reference bus).
@@ -128,16 +102,19 @@ def setup(vehicle: Vehicle | str | None = None, soc0: float = 0.6, dt: float = 0
     plant itself (the emulated bench runs a perturbed plant under the nominal
     HCU): the ECMS tables are then that vehicle's, checked against its maps.
 
-    A directory's setup is cached (``$HEVVAL_CACHE_DIR`` or ``~/.cache/hevval``) under a digest of
-    its files and of this code, so a repeated simulation skips parsing the maps; any change of a
-    file makes a new digest.  Only a vehicle that loaded without error is ever cached.
+    A directory's setup is cached (:mod:`hevval.cache`) under a digest of every file its
+    ``vehicle.toml`` names, wherever it lies, and of the simulator's and models' code, so a
+    repeated simulation skips parsing the maps and checking the ECMS tables; any change of an
+    input makes a new digest, so a hit stands for inputs that passed every check.  Only a
+    vehicle that loaded without error is ever cached; the run options are checked every time.
     """
     if isinstance(vehicle, Vehicle) or calibration is not None:
         veh = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle or default_vehicle_dir())
         return _finish(_build(veh, calibration), soc0, dt)
+    from hevval.cache import setup_path
+
     d = Path(vehicle or default_vehicle_dir())
-    key = _cache_key(d) if d.is_dir() else None
-    cached = _cache_dir() / f"sim-setup-{key}.npz" if key else None
+    cached = setup_path(d) if d.is_dir() else None
     if cached is not None and cached.exists():
         try:
             z = np.load(cached, allow_pickle=False)
