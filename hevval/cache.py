@@ -6,13 +6,15 @@ is cached, so an entry can never be stale, only unused:
 * **vehicle setups** (``sim-setup-<key>.npz``): the parsed parameter vector and
   tables of a vehicle directory.  The key hashes every file the vehicle's
   ``vehicle.toml`` names, wherever it lies (subfolders, ``../shared/maps``), the
-  toml itself, and the sources of :mod:`hevval.sim` and :mod:`hevval.models`
+  toml itself, the reference bus's toml (the defaults of keys a vehicle leaves
+  out), and the sources of :mod:`hevval.sim` and :mod:`hevval.models`
   (the code that reads and checks them).  Every consistency check of a vehicle
   (map shapes, ECMS tables against the maps) is a function of exactly these
   inputs, so a hit stands for a vehicle that passed them; the run-option checks
   (initial SOC, step) run on every call, hit or not.
 * **the ahead-of-time loop** (``aot/<tag>/``) and **numba's JIT cache**: keyed by
-  :func:`compiled_tag` -- every source under ``hevval/sim`` (including
+  :func:`compiled_tag` -- every source under ``hevval/sim`` but the Python-side
+  ones (:data:`PYTHON_SIDE`) (including
   ``_aot_build.py`` and the compile options in ``_jit.py``) and
   ``hevval/models/maps.py``, the numba code-generation settings from the
   environment (``NUMBA_OPT``, ``NUMBA_CPU_NAME``, ...), the numba, llvmlite,
@@ -60,9 +62,16 @@ def _hash_files(h, files, root: Path) -> None:
         h.update(b"\0")
 
 
+#: modules of hevval/sim that run in Python only and hand the loop nothing but data (the
+#: setup key covers them); every other module there is taken as part of the compiled code,
+#: so a new compiled module is covered without editing a list
+PYTHON_SIDE = ("simulate.py", "batch.py", "cycles.py", "hcu/ecms.py", "hcu/registry.py")
+
+
 def compiled_sources() -> list[Path]:
-    """Every source the compiled loop is made from (new modules are covered by the glob)."""
-    return sorted(_SIM.rglob("*.py")) + [_PKG / "models" / "maps.py"]
+    """Every source the compiled loop is made from, plus the model interpolation its twins share."""
+    skip = {_SIM / n for n in PYTHON_SIDE}
+    return sorted(p for p in _SIM.rglob("*.py") if p not in skip) + [_PKG / "models" / "maps.py"]
 
 
 def code_fingerprint() -> str:
@@ -140,6 +149,10 @@ def vehicle_files(directory: Path) -> list[Path] | None:
                 pass
 
     walk(doc)
+    # keys a vehicle leaves out come from the reference bus's file (hevval.sim.simulate._value)
+    from hevval.models.params import default_vehicle_dir
+
+    found.add((default_vehicle_dir() / "vehicle.toml").resolve())
     default_tables = directory / "ecms_tables.csv"
     if default_tables.is_file():
         found.add(default_tables.resolve())

@@ -12,6 +12,7 @@ adaptation (31) active, so that the run ends charge-sustaining.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -35,8 +36,27 @@ def _sec(veh: Vehicle, name: str) -> dict:
     return s
 
 
-def _num(veh: Vehicle, sec: str, key: str, default: float, lo: float | None = None, hi: float | None = None) -> float:
-    v = _sec(veh, sec).get(key, default)
+@functools.lru_cache(maxsize=1)
+def _reference_doc() -> dict:
+    """The reference bus's ``vehicle.toml``: the simulator's defaults (the code has none)."""
+    import tomllib
+
+    return tomllib.loads((default_vehicle_dir() / "vehicle.toml").read_text(encoding="utf-8"))
+
+
+def _value(veh: Vehicle, sec: str, key: str):
+    """``[sec] key`` of the vehicle, else of the reference bus (the one source of defaults)."""
+    s = _sec(veh, sec)
+    if key in s:
+        return s[key]
+    ref = _reference_doc().get(sec, {})
+    if key not in ref:  # a key the code reads must be in the reference file (tests/test_sim_defaults.py)
+        raise KeyError(f"[{sec}] {key}: no default in the reference vehicle.toml")
+    return ref[key]
+
+
+def _num(veh: Vehicle, sec: str, key: str, lo: float | None = None, hi: float | None = None) -> float:
+    v = _value(veh, sec, key)
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
         raise HevvalInputError(veh.path, f"[{sec}] '{key}' must be a number, got {v!r}")
     if (lo is not None and v < lo) or (hi is not None and v > hi):
@@ -44,18 +64,39 @@ def _num(veh: Vehicle, sec: str, key: str, default: float, lo: float | None = No
     return float(v)
 
 
+def _lines(veh: Vehicle, sec: str, key: str) -> np.ndarray:
+    try:
+        return np.asarray(_value(veh, sec, key), float)
+    except (TypeError, ValueError):
+        raise HevvalInputError(veh.path, f"[{sec}] '{key}' must be a list of numbers") from None
+
+
+def _text(veh: Vehicle, sec: str, key: str) -> str:
+    v = _value(veh, sec, key)
+    if not isinstance(v, str):
+        raise HevvalInputError(veh.path, f"[{sec}] '{key}' must be a name, got {v!r}")
+    return v
+
+
 def _strategy(veh: Vehicle) -> int:
-    """The id of ``[ems] strategy`` (default WL-ECMS), :mod:`hevval.sim.hcu.strategy`."""
-    from hevval.sim.hcu.registry import DEFAULT, strategy_id
+    """The id of ``[ems] strategy``, :mod:`hevval.sim.hcu.strategy`."""
+    from hevval.sim.hcu.registry import strategy_id
 
-    name = _sec(veh, "ems").get("strategy", DEFAULT)
-    if not isinstance(name, str):
-        raise HevvalInputError(veh.path, f"[ems] 'strategy' must be a name, got {name!r}")
-    return strategy_id(name, veh.path)
+    return strategy_id(_text(veh, "ems", "strategy"), veh.path)
 
 
-def _flag(veh: Vehicle, sec: str, key: str, default: bool) -> float:
-    v = _sec(veh, sec).get(key, default)
+def _soc_ref(veh: Vehicle, soc0: float) -> float:
+    """``[hcu] soc_ref``, the charge-sustaining target of (31); without it the run's initial SOC."""
+    v = _sec(veh, "hcu").get("soc_ref")
+    if v is None:
+        return soc0
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 <= v <= 1.0:
+        raise HevvalInputError(veh.path, f"[hcu] 'soc_ref' must be a number in [0, 1], got {v!r}")
+    return float(v)
+
+
+def _flag(veh: Vehicle, sec: str, key: str) -> float:
+    v = _value(veh, sec, key)
     if not isinstance(v, bool):
         raise HevvalInputError(veh.path, f"[{sec}] '{key}' must be true or false, got {v!r}")
     return 1.0 if v else 0.0
@@ -162,19 +203,19 @@ def _build(veh: Vehicle, calibration: Vehicle | None = None) -> SimSetup:
 
     soc0, dt = 0.6, 0.01  # placeholders, set by _finish
     e, m, b, c, a, body = veh.engine, veh.motor, veh.battery, veh.clutch, veh.amt, veh.body
-    thr_tau = _num(veh, "plant", "throttle_time_constant_s", 0.05, 1e-4)
+    thr_tau = _num(veh, "plant", "throttle_time_constant_s", 1e-4)
     kiss = float(c.torque_curve.x[np.argmax(c.torque_curve.y > 0)] - 1e-9) if np.any(c.torque_curve.y > 0) else 0.0
     kiss = max(kiss - 0.03, 0.0)  # a little short of touching: no torque before phase B
     vals = dict(
-        dt=dt, soc0=soc0, ems_strategy=_strategy(veh), mu_star=_num(veh, "ecms", "mu0", 2.6, 0.1, 20.0), mu_adapt=1.0,
+        dt=dt, soc0=soc0, ems_strategy=_strategy(veh), mu_star=_num(veh, "ecms", "mu0", 0.1, 20.0), mu_adapt=1.0,
         mass=body.mass, wheel_radius=body.wheel_radius, wheel_inertia=body.wheel_inertia,
         rl_a=body.road_load_a, rl_b=body.road_load_b, rl_c=body.road_load_c,
         i0=body.final_drive_ratio, eta0=body.final_drive_efficiency,
         j_e=e.inertia, w_idle=e.idle_speed, w_emax=e.max_speed, lhv=e.fuel_lhv, thr_tau=thr_tau,
-        idle_kp=_num(veh, "plant", "idle_kp_Nm_per_radps", 40.0, 0.0),
-        idle_ki=_num(veh, "plant", "idle_ki_Nm_per_rad", 200.0, 0.0),
-        spd_kp=_num(veh, "plant", "speed_kp_Nm_per_radps", 60.0, 0.0),
-        spd_ki=_num(veh, "plant", "speed_ki_Nm_per_rad", 300.0, 0.0),
+        idle_kp=_num(veh, "plant", "idle_kp_Nm_per_radps", 0.0),
+        idle_ki=_num(veh, "plant", "idle_ki_Nm_per_rad", 0.0),
+        spd_kp=_num(veh, "plant", "speed_kp_Nm_per_radps", 0.0),
+        spd_ki=_num(veh, "plant", "speed_ki_Nm_per_rad", 0.0),
         j_m=m.inertia, tau_m=m.time_constant,
         capacity=b.capacity, eta_c=b.coulombic_efficiency, soc_min=b.soc_min, soc_max=b.soc_max,
         v_min=b.voltage_min, v_max=b.voltage_max, p_aux=b.aux_power,
@@ -182,44 +223,40 @@ def _build(veh: Vehicle, calibration: Vehicle | None = None) -> SimSetup:
         x_max=c.position_max, x_kiss=kiss,
         j_in=a.input_inertia, t_dis=a.disengage_torque_threshold, w_sync=a.sync_speed_window,
         t_speedtest=a.min_speed_testing_time, n_gears=a.n_gears,
-        brake_max=_num(veh, "plant", "brake_max_torque_Nm", 60000.0, 1.0),
-        drv_kp=_num(veh, "driver", "kp_per_s", 1.5, 0.0), drv_ki=_num(veh, "driver", "ki_per_s2", 0.3, 0.0),
-        preview=_num(veh, "driver", "preview_s", 0.3, 0.0, 5.0),
-        smoothing=_num(veh, "driver", "smoothing_s", 1.0, 0.0, 10.0),
-        soft_stop_v=_num(veh, "driver", "soft_stop_kmh", 4.0, 0.1, 30.0) / 3.6,
-        soft_stop_a=_num(veh, "driver", "soft_stop_decel_mps2", 1.0, 0.05, 5.0),
-        regen_pedal=_num(veh, "driver", "regen_pedal_threshold", 0.01, 0.0, 0.5),
-        follow_err=_num(veh, "driver", "follow_error_kmh", 10.0, 0.5),
-        follow_time=_num(veh, "driver", "follow_time_s", 10.0, 0.1),
-        soc_ref=_num(veh, "hcu", "soc_ref", soc0, 0.0, 1.0),
-        mu_kp=_num(veh, "hcu", "mu_kp", 10.0, 0.0), mu_ki=_num(veh, "hcu", "mu_ki", 0.02, 0.0),
-        mu_min=_num(veh, "ecms", "mu_min", 1.0, 0.0), mu_max=_num(veh, "ecms", "mu_max", 5.0, 0.0),
-        coast_regen=_num(veh, "hcu", "coast_regen_torque_Nm", 30.0, 0.0),
-        mode_dwell=_num(veh, "hcu", "mode_dwell_s", 1.0, 0.0),
-        dem_hyst=_num(veh, "hcu", "demand_hysteresis", 0.1, 0.0, 0.9),
-        ramp_down=_num(veh, "hcu", "ramp_down_time_s", 0.6, 0.01), sync_time=_num(veh, "hcu", "sync_time_s", 0.45, 0.01),
-        ramp_up=_num(veh, "hcu", "ramp_up_time_s", 0.6, 0.01),
-        upshift_clutch_open=_flag(veh, "hcu", "upshift_clutch_open", False),
-        sync_kp=_num(veh, "hcu", "sync_kp_Nm_per_radps", 8.0, 0.0),
-        cl_rate=_num(veh, "hcu", "clutch_torque_rate_Nm_per_s", 600.0, 1.0),
-        cl_window=_num(veh, "hcu", "clutch_phase_a_window_rpm", 50.0, 1.0) * RPM,
-        cl_ramp=_num(veh, "hcu", "clutch_ramp_time_s", 0.5, 0.01),
-        slip_tau=_num(veh, "hcu", "slip_time_constant_s", 0.3, 0.01),
-        jerk_max=_num(veh, "hcu", "comfort_jerk_mps3", 1.0, 0.0),
-        accel_max=_num(veh, "hcu", "max_acceleration_mps2", 0.0, 0.0),
-        shift_interval=_num(veh, "shift", "min_interval_s", 3.0, 0.0),
-        v_standstill=_num(veh, "shift", "standstill_kmh", 1.0, 0.0) / 3.6,
+        brake_max=_num(veh, "plant", "brake_max_torque_Nm", 1.0),
+        drv_kp=_num(veh, "driver", "kp_per_s", 0.0), drv_ki=_num(veh, "driver", "ki_per_s2", 0.0),
+        preview=_num(veh, "driver", "preview_s", 0.0, 5.0),
+        smoothing=_num(veh, "driver", "smoothing_s", 0.0, 10.0),
+        soft_stop_v=_num(veh, "driver", "soft_stop_kmh", 0.1, 30.0) / 3.6,
+        soft_stop_a=_num(veh, "driver", "soft_stop_decel_mps2", 0.05, 5.0),
+        regen_pedal=_num(veh, "driver", "regen_pedal_threshold", 0.0, 0.5),
+        follow_err=_num(veh, "driver", "follow_error_kmh", 0.5),
+        follow_time=_num(veh, "driver", "follow_time_s", 0.1),
+        soc_ref=_soc_ref(veh, soc0),
+        mu_kp=_num(veh, "hcu", "mu_kp", 0.0), mu_ki=_num(veh, "hcu", "mu_ki", 0.0),
+        mu_min=_num(veh, "ecms", "mu_min", 0.0), mu_max=_num(veh, "ecms", "mu_max", 0.0),
+        coast_regen=_num(veh, "hcu", "coast_regen_torque_Nm", 0.0),
+        mode_dwell=_num(veh, "hcu", "mode_dwell_s", 0.0),
+        dem_hyst=_num(veh, "hcu", "demand_hysteresis", 0.0, 0.9),
+        ramp_down=_num(veh, "hcu", "ramp_down_time_s", 0.01), sync_time=_num(veh, "hcu", "sync_time_s", 0.01),
+        ramp_up=_num(veh, "hcu", "ramp_up_time_s", 0.01),
+        upshift_clutch_open=_flag(veh, "hcu", "upshift_clutch_open"),
+        sync_kp=_num(veh, "hcu", "sync_kp_Nm_per_radps", 0.0),
+        cl_rate=_num(veh, "hcu", "clutch_torque_rate_Nm_per_s", 1.0),
+        cl_window=_num(veh, "hcu", "clutch_phase_a_window_rpm", 1.0) * RPM,
+        cl_ramp=_num(veh, "hcu", "clutch_ramp_time_s", 0.01),
+        slip_tau=_num(veh, "hcu", "slip_time_constant_s", 0.01),
+        jerk_max=_num(veh, "hcu", "comfort_jerk_mps3", 0.0),
+        accel_max=_num(veh, "hcu", "max_acceleration_mps2", 0.0),
+        shift_interval=_num(veh, "shift", "min_interval_s", 0.0),
+        v_standstill=_num(veh, "shift", "standstill_kmh", 0.0) / 3.6,
     )
     # the soc reference of the mu PI follows the initial SOC (charge sustaining) unless set
     vals["soc_ref_given"] = 1.0 if "soc_ref" in _sec(veh, "hcu") else 0.0
     P = np.array([float(vals[n]) for n in L.PARAMS])
-    sh = _sec(veh, "shift")
-    try:
-        sh_p = np.asarray(sh.get("pedal", [0.0, 1.0]), float)
-        sh_up = np.asarray(sh.get("upshift_rpm", [1300.0, 1800.0]), float) * RPM
-        sh_dn = np.asarray(sh.get("downshift_rpm", [800.0, 1150.0]), float) * RPM
-    except (TypeError, ValueError):
-        raise HevvalInputError(veh.path, "[shift] pedal/upshift_rpm/downshift_rpm must be lists of numbers") from None
+    sh_p = _lines(veh, "shift", "pedal")
+    sh_up = _lines(veh, "shift", "upshift_rpm") * RPM
+    sh_dn = _lines(veh, "shift", "downshift_rpm") * RPM
     if not (sh_p.size == sh_up.size == sh_dn.size >= 2) or np.any(np.diff(sh_p) <= 0) or np.any(sh_dn >= sh_up):
         raise HevvalInputError(veh.path, "[shift] lines need equal lengths >= 2, increasing pedal, downshift below upshift")
     cal = calibration or veh
