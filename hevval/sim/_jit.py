@@ -10,7 +10,8 @@
   function of the package can load from the cache, and drops hevval's cache files when any
   source, codegen setting, version or the CPU changed (``$NUMBA_CACHE_DIR`` honoured).
 
-``kernel`` decorates the helpers; :func:`hevval.sim.loop.run_loop` adds ``nogil``.
+``kernel`` decorates the helpers, ``component`` the components' step functions;
+:func:`hevval.sim.loop.run_loop` adds ``nogil``.
 """
 
 from __future__ import annotations
@@ -24,3 +25,8 @@ _cache.check_jit_cache()
 OPTIONS = dict(cache=True, error_model="numpy", fastmath=True, _nrt=False)
 
 kernel = njit(**OPTIONS)
+
+#: a component's step function (``hevval/sim/{engine,battery,amt,energy}.py``): inlined into
+#: the loop at numba's IR level, so the loop's locals stay in registers across the call and the
+#: tuples it returns cost nothing
+component = njit(inline="always", **OPTIONS)

@@ -31,6 +31,7 @@ import math
 
 from numba import njit
 
+from hevval.sim import amt, battery, energy, engine
 from hevval.sim._jit import OPTIONS, kernel
 from hevval.sim.driver import driver_force, pedals, soft_stop_brake
 from hevval.sim.hcu.coordination import (motor_torque_within_power, ramp_down, ramp_up,
@@ -39,13 +40,11 @@ from hevval.sim.hcu.interface import EmsInput, EmsState, StrategyMaps
 from hevval.sim.hcu.modes import ENGINE_ONLY, EV, HEV, REGEN
 from hevval.sim.hcu.strategy import ems_step
 from hevval.sim.layout import *  # noqa: F403  (index constants)
-from hevval.sim.plant import (battery_ocv, battery_resistance, clutch_capacity, clutch_position_for_torque,
-                              engine_torque, fuel_rate, interp1, lag, motor_limits, motor_power,
-                              road_load, throttle_for_torque, through_efficiency)
+from hevval.sim.engine import ENG_THROTTLE
+from hevval.sim.plant import (clutch_capacity, clutch_position_for_torque, interp1, lag, motor_limits, motor_power,
+                              road_load, through_efficiency)
+from hevval.sim.states import ENGAGED, LOCK, OPEN, SLIP, SPEED_TEST
 
-OPEN, SLIP, LOCK = 0, 1, 2
-ENGAGED, NEUTRAL, SPEED_TEST = 0, 1, 2
-ENG_IDLE, ENG_THROTTLE, ENG_SPEED = 0, 1, 2
 SLIP_MIN = 25.0 * math.pi / 30.0  # [rad/s] slip from which a launch's slip decays to locking
 
 
@@ -193,15 +192,7 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         if P[P_MU_ADAPT] > 0.0:
             mu = P[P_MU_STAR] + P[P_MU_KP] * soc_err + P[P_MU_KI] * i_mu
         mu = min(max(mu, P[P_MU_MIN]), P[P_MU_MAX])
-        voc = battery_ocv(soc, b_soc, b_ocv)
-        r_d = battery_resistance(soc, -1.0, b_soc, b_rd, b_rc)
-        r_c = battery_resistance(soc, 1.0, b_soc, b_rd, b_rc)
-        p_dis = min(P[P_V_MIN] * (voc - P[P_V_MIN]) / r_d, 0.95 * voc * voc / (4.0 * r_d))
-        p_chg = P[P_V_MAX] * (P[P_V_MAX] - voc) / r_c
-        if soc <= P[P_SOC_MIN]:
-            p_dis = 0.0
-        if soc >= P[P_SOC_MAX]:
-            p_chg = 0.0
+        voc, r_d, r_c, p_dis, p_chg = battery.power_limits(soc, P, b_soc, b_ocv, b_rd, b_rc)
         t_m_hi_b = motor_torque_within_power(t_m_hi, w_in, max(p_dis, 0.0) - P[P_P_AUX], mp_x, mp_y, mp_z)
         t_m_lo_b = motor_torque_within_power(t_m_lo, w_in, -max(p_chg, 0.0) - P[P_P_AUX], mp_x, mp_y, mp_z)
 
@@ -473,33 +464,13 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         brake_prev = brake_wheel
 
         # ---------------- plant: engine ECU (1), engine (2)-(3) ------------------------------
-        if eng_speed_mode:
-            ew_err = w_e_ref - w_e
-            t_cmd = spd_ff + P[P_SPD_KP] * ew_err + i_spd
-            i_spd = min(max(i_spd + P[P_SPD_KI] * ew_err * dt, -100.0), t_e_max)
-            thr_cmd = throttle_for_torque(t_cmd, w_e, fl_x, fl_max, fl_mot)
-            eng_mode = ENG_SPEED
-            i_idle = 0.0
-        elif cl_state != LOCK or w_e < w_idle:
-            ew_err = w_idle - w_e
-            t_idle = P[P_IDLE_KP] * ew_err + i_idle
-            i_idle = min(max(i_idle + P[P_IDLE_KI] * ew_err * dt, -50.0), 300.0)
-            t_cmd = t_idle if cl_state != LOCK else max(t_idle, t_e_tgt)
-            thr_cmd = throttle_for_torque(t_cmd, w_e, fl_x, fl_max, fl_mot)
-            eng_mode = ENG_IDLE
-            i_spd = 0.0
-            w_e_ref = w_idle
-        else:
-            thr_cmd = throttle_for_torque(t_e_tgt, w_e, fl_x, fl_max, fl_mot)
-            eng_mode = ENG_THROTTLE
-            i_spd = 0.0
-            i_idle = 0.0
-        thr = lag(thr, thr_cmd, a_thr)
-        t_e = engine_torque(thr, w_e, fl_x, fl_max, fl_mot)
+        thr_cmd, eng_mode, i_idle, i_spd, w_e_ref = engine.ecu(eng_speed_mode, cl_state == LOCK, w_e, w_e_ref, spd_ff,
+                                                               t_e_tgt, t_e_max, w_idle, i_idle, i_spd, P,
+                                                               fl_x, fl_max, fl_mot)
+        thr, t_e, mf = engine.step(thr, thr_cmd, a_thr, w_e, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z)
         t_e_prev = t_e
         tm_tgt_prev = t_m_tgt
         te_tgt_prev = t_e_tgt
-        mf = fuel_rate(t_e, w_e, fm_x, fm_y, fm_z)
 
         # ---------------- plant: motor (4)-(5), clutch actuator (12)-(13), brake ----------
         # the HCU never commands beyond the envelope (4) or the battery's SOC/voltage limits
@@ -511,37 +482,9 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         f_b = brake_wheel / r
 
         # ---------------- plant: AMT state machine (Fig. 5) ---------------------------------
-        if amt_state == ENGAGED:
-            if gear_cmd != gear and abs(t_gi_prev) < P[P_T_DIS]:
-                amt_state = NEUTRAL
-                gear = 0
-        else:
-            w_tgt = ratios[gear_cmd - 1] * w_out
-            inside = abs(w_in - w_tgt) < P[P_W_SYNC]
-            if amt_state == NEUTRAL and inside:
-                amt_state = SPEED_TEST
-                speedtest_t = 0.0
-            elif amt_state == SPEED_TEST:
-                if not inside:
-                    amt_state = NEUTRAL
-                else:
-                    speedtest_t += dt
-                    if speedtest_t >= P[P_T_SPEEDTEST]:
-                        amt_state = ENGAGED
-                        gear = gear_cmd
-                        # the synchroniser absorbs the remaining speed difference: a plastic
-                        # impact of the input shaft with the vehicle (reflected through the new
-                        # gear), momentum kept, the kinetic energy lost booked as synchroniser loss
-                        j_up = j_in + j_m + (j_e if cl_state == LOCK else 0.0)
-                        kk_new = ratios[gear_cmd - 1] * i0 / r
-                        j_v = m_eff / (kk_new * kk_new)
-                        w_c = (j_up * w_in + j_v * w_tgt) / (j_up + j_v)
-                        S[S_E_SYNC_LOSS] += 0.5 * j_up * j_v / (j_up + j_v) * (w_in - w_tgt) ** 2
-                        w_in = w_c
-                        v = w_c / kk_new
-                        w_out = v * i0 / r
-                        if cl_state == LOCK:
-                            w_e = w_c
+        amt_state, gear, speedtest_t, w_in, v, w_out, w_e, e_sync = amt.step(
+            amt_state, gear, gear_cmd, t_gi_prev, w_in, w_out, v, w_e, speedtest_t, cl_state == LOCK, m_eff, ratios, P)
+        S[S_E_SYNC_LOSS] += e_sync
 
         # ---------------- plant: dynamics (14)-(27) -----------------------------------------
         f_rl = road_load(v, P[P_RL_A], P[P_RL_B], P[P_RL_C])
@@ -660,37 +603,12 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         # ---------------- plant: battery (8)-(11) -------------------------------------------
         p_el = motor_power(t_m, w_in0, mp_x, mp_y, mp_z)
         p_term = -(p_el + P[P_P_AUX])
-        # (10) with the V_oc and R of this step's SOC, already looked up by the HCU (the same
-        # arithmetic as plant.battery_current, which the twin test checks against the model)
-        r_b = r_c if p_term > 0.0 else r_d
-        i_b = (-voc + math.sqrt(max(voc * voc + 4.0 * r_b * p_term, 0.0))) / (2.0 * r_b)
-        u_b = voc + r_b * i_b
-        i_eff = P[P_ETA_C] * i_b if i_b > 0.0 else i_b
-        soc += i_eff * dt / P[P_CAPACITY]
+        # (10) with the V_oc and R of this step's SOC, already looked up for the HCU
+        i_b, u_b, r_b, i_eff, soc = battery.step(p_term, voc, r_d, r_c, soc, P)
 
         # ---------------- energy book-keeping (mid-step speeds) ---------------------------
-        v_mid = 0.5 * (v0 + v)
-        we_mid = 0.5 * (w_e0 + w_e)
-        wi_mid = 0.5 * (w_in0 + w_in)
-        S[S_E_FUEL] += mf * P[P_LHV] * dt
-        S[S_FUEL_KG] += mf * dt
-        S[S_E_ENGINE_SHAFT] += t_e * we_mid * dt
-        if cl_state != LOCK:
-            S[S_E_CLUTCH_LOSS] += t_c * (we_mid - wi_mid) * dt
-        S[S_E_MOTOR_MECH] += t_m * wi_mid * dt
-        S[S_E_MOTOR_EL] += p_el * dt
-        S[S_E_AUX] += P[P_P_AUX] * dt
-        S[S_E_BATT_TERMINAL] += u_b * i_b * dt
-        S[S_E_BATT_OHMIC] += r_b * i_b * i_b * dt
-        S[S_E_BATT_COULOMBIC] += voc * (i_b - i_eff) * dt
-        S[S_E_BATT_CHEM] += voc * i_eff * dt
-        if engaged:
-            wo_mid = wi_mid / i_g
-            S[S_E_GEAR_LOSS] += (t_gi * wi_mid - t_go * wo_mid) * dt
-            S[S_E_FD_LOSS] += (t_go * wo_mid - t_w * v_mid / r) * dt
-            S[S_E_WHEEL] += t_w * v_mid / r * dt
-        S[S_E_BRAKE] += f_b_app * v_mid * dt  # the brake's own force, not Newton's remainder
-        S[S_E_ROAD] += f_rl * v_mid * dt
+        energy.book(S, P, mf, t_e, t_c, cl_state != LOCK, t_m, p_el, u_b, i_b, r_b, i_eff, voc, engaged, i_g, t_gi,
+                    t_go, t_w, f_b_app, f_rl, v0, v, w_e0, w_e, w_in0, w_in, r)
 
         # ---------------- tracking statistics and the can-not-follow check ---------------
         e_kmh = abs(cyc_v[k] - v) * 3.6

@@ -1,0 +1,51 @@
+"""AMT component: the gearbox state machine of the paper's Fig. 5 (engaged -> neutral ->
+speed testing -> engaged) and the synchroniser's engagement, eqs. (16)-(22)."""
+
+from __future__ import annotations
+
+from hevval.sim._jit import component
+from hevval.sim.layout import P_DT, P_I0, P_J_E, P_J_IN, P_J_M, P_T_DIS, P_T_SPEEDTEST, P_W_SYNC, P_WHEEL_RADIUS
+from hevval.sim.states import ENGAGED, NEUTRAL, SPEED_TEST
+
+
+@component
+def step(amt_state, gear, gear_cmd, t_gi_prev, w_in, w_out, v, w_e, speedtest_t, cl_locked, m_eff, ratios, P):
+    """One step of Fig. 5.  Engaged: the gear comes out once a new gear is commanded and the
+    gearbox input torque ``t_gi_prev`` [N m] is below the disengage threshold.  Neutral: speed
+    testing starts when the input shaft is within the synchronisation window of the target gear's
+    speed; engaged after the minimum speed-testing time inside it.  At engagement the
+    synchroniser absorbs the remaining speed difference: a plastic impact of the input shaft
+    (with the engine when the clutch is locked) with the vehicle reflected through the new gear,
+    momentum kept.  Returns (state, gear (0 in neutral), speed-testing time [s], w_in [rad/s],
+    V [m/s], w_out [rad/s], w_e [rad/s], the synchroniser's loss [J])."""
+    e_sync = 0.0
+    if amt_state == ENGAGED:
+        if gear_cmd != gear and abs(t_gi_prev) < P[P_T_DIS]:
+            amt_state = NEUTRAL
+            gear = 0
+    else:
+        w_tgt = ratios[gear_cmd - 1] * w_out
+        inside = abs(w_in - w_tgt) < P[P_W_SYNC]
+        if amt_state == NEUTRAL and inside:
+            amt_state = SPEED_TEST
+            speedtest_t = 0.0
+        elif amt_state == SPEED_TEST:
+            if not inside:
+                amt_state = NEUTRAL
+            else:
+                speedtest_t += P[P_DT]
+                if speedtest_t >= P[P_T_SPEEDTEST]:
+                    amt_state = ENGAGED
+                    gear = gear_cmd
+                    i0, r = P[P_I0], P[P_WHEEL_RADIUS]
+                    j_up = P[P_J_IN] + P[P_J_M] + (P[P_J_E] if cl_locked else 0.0)
+                    kk_new = ratios[gear_cmd - 1] * i0 / r
+                    j_v = m_eff / (kk_new * kk_new)
+                    w_c = (j_up * w_in + j_v * w_tgt) / (j_up + j_v)
+                    e_sync = 0.5 * j_up * j_v / (j_up + j_v) * (w_in - w_tgt) ** 2
+                    w_in = w_c
+                    v = w_c / kk_new
+                    w_out = v * i0 / r
+                    if cl_locked:
+                        w_e = w_c
+    return amt_state, gear, speedtest_t, w_in, v, w_out, w_e, e_sync

@@ -1,0 +1,46 @@
+"""Battery component (paper eqs. (8)-(11)): the pack's power limits the HCU sees, and one step.
+
+The scalar twins of :mod:`hevval.models.battery` (open-circuit voltage and the charge /
+discharge resistance (8)-(9)) are in :mod:`hevval.sim.plant`; ``tests/test_sim_twins.py`` and
+``tests/test_sim_directions.py`` hold them and the recorded voltage to the model.  Sign
+convention: current and terminal power positive charging.
+"""
+
+from __future__ import annotations
+
+import math
+
+from hevval.sim._jit import component
+from hevval.sim.layout import P_CAPACITY, P_DT, P_ETA_C, P_SOC_MAX, P_SOC_MIN, P_V_MAX, P_V_MIN
+from hevval.sim.plant import battery_ocv, battery_resistance
+
+
+@component
+def power_limits(soc, P, b_soc, b_ocv, b_rd, b_rc):
+    """(V_oc [V], R_dis, R_chg [ohm], P_dis, P_chg [W]) at ``soc``: the discharge power that keeps
+    the terminal voltage above V_min (and 95 % of the matched-load maximum V_oc^2 / 4R), the charge
+    power that keeps it below V_max; zero beyond the SOC window."""
+    voc = battery_ocv(soc, b_soc, b_ocv)
+    r_d = battery_resistance(soc, -1.0, b_soc, b_rd, b_rc)
+    r_c = battery_resistance(soc, 1.0, b_soc, b_rd, b_rc)
+    p_dis = min(P[P_V_MIN] * (voc - P[P_V_MIN]) / r_d, 0.95 * voc * voc / (4.0 * r_d))
+    p_chg = P[P_V_MAX] * (P[P_V_MAX] - voc) / r_c
+    if soc <= P[P_SOC_MIN]:
+        p_dis = 0.0
+    if soc >= P[P_SOC_MAX]:
+        p_chg = 0.0
+    return voc, r_d, r_c, p_dis, p_chg
+
+
+@component
+def step(p_term, voc, r_d, r_c, soc, P):
+    """One step at terminal power ``p_term`` [W, + charging] with this step's V_oc and R:
+    (I [A], U [V], R used [ohm], I_eff [A] after the coulombic efficiency (11), SOC after the step).
+    Current from (10), I = (-V_oc + sqrt(V_oc^2 + 4 R P)) / 2R (a discharge beyond V_oc^2 / 4R
+    is clipped), the same arithmetic as :func:`hevval.sim.plant.battery_current`."""
+    r_b = r_c if p_term > 0.0 else r_d
+    i_b = (-voc + math.sqrt(max(voc * voc + 4.0 * r_b * p_term, 0.0))) / (2.0 * r_b)
+    u_b = voc + r_b * i_b
+    i_eff = P[P_ETA_C] * i_b if i_b > 0.0 else i_b
+    soc += i_eff * P[P_DT] / P[P_CAPACITY]
+    return i_b, u_b, r_b, i_eff, soc
