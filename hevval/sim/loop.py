@@ -31,9 +31,9 @@ import math
 
 from numba import njit
 
-from hevval.sim import amt, battery, energy, engine
+from hevval.sim import amt, battery, driver, energy, engine
 from hevval.sim._jit import OPTIONS, kernel
-from hevval.sim.driver import driver_force, pedals, soft_stop_brake
+from hevval.sim.hcu import antijerk
 from hevval.sim.hcu.coordination import (motor_torque_within_power, ramp_down, ramp_up,
                                          sync_reference)
 from hevval.sim.hcu.interface import EmsInput, EmsState, StrategyMaps
@@ -165,24 +165,14 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         # ---------------- cycle and driver ----------------------------------------
         v_ref = ref_v[k]
         a_ff = ref_a[k]
-        err = v_ref - v
         g_drv = gear if amt_state == ENGAGED else gear_cmd
         i_g_drv = ratios[g_drv - 1]
         t_m_lo, t_m_hi = motor_limits(w_in, ml_x, ml_max, ml_min)
         w_eng_avail = max(w_in, w_idle)
         t_e_max = interp1(fl_x, fl_max, min(w_eng_avail, P[P_W_EMAX]))
         t_max_in = t_e_max + t_m_hi
-        f_req = driver_force(err, i_drv, a_ff, road_load(v_ref, P[P_RL_A], P[P_RL_B], P[P_RL_C]),
-                             m_eff * 1.05, P[P_DRV_KP], P[P_DRV_KI])
-        if f_req < 0.0 and v < P[P_SOFT_STOP_V]:
-            f_req = max(f_req, -soft_stop_brake(v, m_eff, road_load(v, P[P_RL_A], P[P_RL_B], P[P_RL_C]),
-                                                P[P_SOFT_STOP_V], P[P_SOFT_STOP_A]))
-        accel, brake, sat = pedals(f_req, r, i_g_drv * i0, effs[g_drv - 1] * eta0, t_max_in, P[P_BRAKE_MAX])
-        if v_ref <= 0.0 and v < 1e-3:  # stopped: hold the bus on the brake
-            accel, brake, sat = 0.0, max(brake, 0.3), False
-            i_drv = 0.0
-        elif not sat:
-            i_drv += err * dt
+        accel, brake, i_drv = driver.step(v_ref, a_ff, v, i_drv, m_eff, i_g_drv * i0, effs[g_drv - 1] * eta0,
+                                          t_max_in, P)
 
         # ---------------- HCU: demand, mu (31), battery limits ------------------------
         t_dem = accel * t_max_in
@@ -415,52 +405,11 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
                         S[S_LAUNCH_TIME_SUM] += t - cl_t_start
             cl_tau += dt
 
-        # ---------------- HCU: anti-jerk and acceleration limits ---------------------------
-        # With a gear engaged the set points' sum moves no faster than the rate that gives the
-        # comfort jerk at the wheels, from the engaged solve da/dT = K E / (M + K^2 E J_up), and
-        # (optionally) stays below what gives the largest acceleration a passenger-carrying bus
-        # should make (the engine's share is the clutch torque while it slips, so there the
-        # motor takes all of the correction).  Off in shift phase B (the synchronisation owns
-        # the torque).
-        # The mechanical brake is applied no faster than the same jerk less what the
-        # powertrain's own fall used this step (released freely; at standstill unlimited).
-        t_sum = t_e_tgt + t_m_tgt
-        f_pt_drop = 0.0  # fall of the powertrain's force at the wheels this step [N]
-        m_tot = m_eff
-        if amt_state == ENGAGED and shift_phase != 2:
-            kk_j = ratios[gear - 1] * i0 / r
-            e_j = effs[gear - 1] * eta0
-            j_up_j = j_in + j_m + (j_e if cl_state == LOCK else 0.0)
-            m_tot = m_eff + kk_j * kk_j * e_j * j_up_j
-            t_hi = 1e12
-            if P[P_ACCEL_MAX] > 0.0:
-                f_rl_now = road_load(v, P[P_RL_A], P[P_RL_B], P[P_RL_C])
-                t_hi = (P[P_ACCEL_MAX] * m_tot + f_rl_now) / (kk_j * e_j)
-            rate = P[P_JERK_MAX] * m_tot / (kk_j * e_j) * dt if P[P_JERK_MAX] > 0.0 else 1e12
-            t_lim = min(max(t_sum, t_sum_prev - rate), t_sum_prev + rate, max(t_hi, t_sum_prev - rate))
-            if t_lim != t_sum:
-                # the correction is shared by how far each source's set point moved this step,
-                # so a tip-out ramps the engine down instead of the battery standing in for it
-                d = t_lim - t_sum
-                engine_free = cl_state == LOCK and cl_phase != 2
-                w_e_j = abs(t_e_tgt - te_tgt_prev) if engine_free else 0.0
-                w_m_j = abs(t_m_tgt - tm_tgt_prev)
-                share_e = w_e_j / (w_e_j + w_m_j) if w_e_j + w_m_j > 0.0 else 0.0
-                if engine_free:
-                    t_e_new = min(max(t_e_tgt + share_e * d, 0.0), t_e_max)
-                    d -= t_e_new - t_e_tgt
-                    t_e_tgt = t_e_new
-                t_m_new = min(max(t_m_tgt + d, t_m_lo_b), t_m_hi_b)
-                d -= t_m_new - t_m_tgt
-                t_m_tgt = t_m_new
-                if engine_free:  # what the motor could not take
-                    t_e_tgt = min(max(t_e_tgt + d, 0.0), t_e_max)
-                t_sum = t_e_tgt + t_m_tgt
-            f_pt_drop = max(t_sum_prev - t_sum, 0.0) * kk_j * e_j
-        t_sum_prev = t_sum
-        if P[P_JERK_MAX] > 0.0 and v > 0.05:
-            room = max(P[P_JERK_MAX] * m_tot * dt - f_pt_drop, 0.0) * r
-            brake_wheel = min(brake_wheel, brake_prev + room)
+        # ---------------- HCU: anti-jerk and acceleration limits (hcu/antijerk.py) -----------
+        t_e_tgt, t_m_tgt, t_sum_prev, brake_wheel = antijerk.limit(
+            t_e_tgt, t_m_tgt, t_sum_prev, te_tgt_prev, tm_tgt_prev, brake_wheel, brake_prev,
+            gear if amt_state == ENGAGED else 0, shift_phase == 2, cl_state == LOCK, cl_phase == 2, v, t_e_max,
+            t_m_lo_b, t_m_hi_b, m_eff, ratios, effs, P)
         brake_prev = brake_wheel
 
         # ---------------- plant: engine ECU (1), engine (2)-(3) ------------------------------
