@@ -118,3 +118,17 @@ def test_amt_state_machine_and_synchroniser():
     ke0 = 0.5 * j_up * w_in ** 2 + 0.5 * j_v * w_tgt ** 2
     ke1 = 0.5 * (j_up + j_v) * w_in1 ** 2
     assert e == pytest.approx(ke0 - ke1, rel=1e-9)
+
+
+def test_battery_discharge_limit_where_v_min_binds():
+    """On the bus the matched-load bound is the lower one, so the V_min term never binds (a
+    mutant 'V_oc + V_min' survived cosmic-ray); with V_min at 90 % of V_oc it does: the
+    terminal voltage at the discharge limit is V_min."""
+    soc = 0.6
+    voc = float(mb.open_circuit_voltage(soc, B))
+    P2 = P.copy()
+    P2[L.P_V_MIN] = 0.9 * voc
+    p_dis = battery.power_limits.py_func(soc, P2, *BATT)[3]
+    assert p_dis < 0.95 * voc * voc / (4 * float(mb.internal_resistance(soc, -1.0, B)))
+    i = float(mb.current_from_power(-p_dis, soc, B))
+    assert float(mb.terminal_voltage(i, soc, B)) == pytest.approx(0.9 * voc, rel=1e-9)

@@ -13,7 +13,7 @@ import pytest
 from hevval.models import default_vehicle_dir, load_vehicle
 from hevval.models.vehicle import acceleration, rotating_mass_factor
 from hevval.sim import layout as L
-from hevval.sim import loop
+from hevval.sim import clutch, driveline, loop
 from hevval.sim.cycles import load_cycle
 from hevval.sim.reference import reference
 from hevval.sim.simulate import energy_balance, setup, simulate
@@ -53,13 +53,17 @@ def test_newton_on_recorded_channels(cycle):
 def _python_loop(monkeypatch, road_factor: float):
     """Run ECE-15 through ``run_loop`` as plain Python (its helpers stay compiled), with the
     vehicle's dynamics seeing ``road_factor`` times the road load; returns the accumulators."""
+    # the clutch and driveline components as plain Python too, so that a patched solve reaches them
+    monkeypatch.setattr(driveline, "step", getattr(driveline.step, "py_func", driveline.step))
+    monkeypatch.setattr(clutch, "state_step", getattr(clutch.state_step, "py_func", clutch.state_step))
     if road_factor != 1.0:
-        orig = loop.solve_engaged
+        orig = driveline.solve_engaged
 
         def solve(t_src, j_up, k, eta_g, eta0, f_b, f_rl, m_eff):
             return orig(t_src, j_up, k, eta_g, eta0, f_b, road_factor * f_rl, m_eff)
 
-        monkeypatch.setattr(loop, "solve_engaged", solve)
+        monkeypatch.setattr(driveline, "solve_engaged", solve)
+        monkeypatch.setattr(clutch, "solve_engaged", solve)
     st = setup()
     st = st.with_params(mu_star=2.6)
     cyc = load_cycle("ece15")

@@ -1,5 +1,8 @@
 """The compiled step loop: driver -> HCU -> plant, fixed step, rigid shafts.
 
+The loop sequences the components (driver.py, hcu/, engine.py, amt.py, clutch.py,
+driveline.py, battery.py, energy.py) and records the channels.
+
 Forward-facing (paper Fig. 3): torques go forward from the engine and motor
 through clutch, gearbox and final drive to the wheels; speeds come back from
 the integrated vehicle and shaft dynamics.  The shafts are rigid, so the
@@ -31,54 +34,21 @@ import math
 
 from numba import njit
 
-from hevval.sim import amt, battery, driver, energy, engine
-from hevval.sim._jit import OPTIONS, kernel
-from hevval.sim.hcu import antijerk
-from hevval.sim.hcu.coordination import (motor_torque_within_power, ramp_down, ramp_up,
-                                         sync_reference)
+from hevval.sim import amt, battery, clutch, driveline, driver, energy, engine
+from hevval.sim._jit import OPTIONS
+from hevval.sim.hcu import antijerk, gearshift
+from hevval.sim.hcu.gearshift import ShiftState
+from hevval.sim.hcu.coordination import motor_torque_within_power, ramp_up
 from hevval.sim.hcu.interface import EmsInput, EmsState, StrategyMaps
 from hevval.sim.hcu.modes import ENGINE_ONLY, EV, HEV, REGEN
 from hevval.sim.hcu.strategy import ems_step
 from hevval.sim.layout import *  # noqa: F403  (index constants)
 from hevval.sim.engine import ENG_THROTTLE
 from hevval.sim.plant import (clutch_capacity, clutch_position_for_torque, interp1, lag, motor_limits, motor_power,
-                              road_load, through_efficiency)
-from hevval.sim.states import ENGAGED, LOCK, OPEN, SLIP, SPEED_TEST
+                              road_load)
+from hevval.sim.states import ENGAGED, LOCK, OPEN
 
 SLIP_MIN = 25.0 * math.pi / 30.0  # [rad/s] slip from which a launch's slip decays to locking
-
-
-@kernel
-def solve_engaged(t_src, j_up, k, eta_g, eta0, f_b, f_rl, m_eff):
-    """Vehicle acceleration [m/s^2], gearbox input torque [N m] and efficiency factor E
-    with the gear engaged (rigid input shaft)."""
-    e = eta_g * eta0
-    a = (k * e * t_src - f_b - f_rl) / (m_eff + k * k * e * j_up)
-    t_gi = t_src - j_up * k * a
-    if t_gi < 0.0:
-        e = 1.0 / (eta_g * eta0)
-        a = (k * e * t_src - f_b - f_rl) / (m_eff + k * k * e * j_up)
-        t_gi = t_src - j_up * k * a
-        if t_gi > 0.0:  # on the boundary: no torque through the gears, no loss
-            e = 1.0
-            a = (k * t_src - f_b - f_rl) / (m_eff + k * k * j_up)
-            t_gi = t_src - j_up * k * a
-    return a, t_gi, e
-
-
-@kernel
-def applied_brake_force(f_b, f_stop, stops, at_rest):
-    """The force [N] the mechanical brake applies this step: the commanded ``f_b``; in the step
-    where the vehicle comes to rest, only the ``f_stop`` that stops it (friction gives no more
-    than it needs, never more than commanded); 0 at rest (no motion, no work).
-
-    The energy balance books the brake's work from this force, not as what Newton's law leaves
-    over, so a dynamics error opens the balance instead of reappearing as brake energy."""
-    if at_rest:
-        return 0.0
-    if stops:
-        return min(f_b, max(f_stop, 0.0))
-    return f_b
 
 
 @njit(nogil=True, **OPTIONS)
@@ -100,7 +70,6 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
     a_thr = math.exp(-dt / P[P_THR_TAU])
     a_m = math.exp(-dt / P[P_TAU_M])
     a_c = math.exp(-dt / P[P_TAU_C])
-    gamma = P[P_GAMMA]
 
     # -- state ----------------------------------------------------------------------
     # plant: vehicle speed [m/s] and distance [m], AMT, shaft speeds [rad/s], clutch, lags, SOC
@@ -127,16 +96,9 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
     sid = int(P[P_EMS_STRATEGY])
     maps = StrategyMaps(fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp_x, mp_y, mp_z,
                         ratios, effs, e_mu, e_w, e_tdem, e_tmh, sh_p, sh_up, sh_dn)
+    sh = ShiftState(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.5, 0.0, False, -1e9, 1)  # no shift, first gear commanded
     shift_phase = 0
-    shift_tau = 0.0
-    shift_t_start = 0.0
-    shift_te0 = 0.0
-    shift_tm0 = 0.0
-    sync_w0 = 0.0
-    sync_dur = 0.5
-    sync_t_start = 0.0
     shift_open = False
-    last_shift_t = -1e9
     speedtest_t = 0.0
     cl_phase = 0
     cl_tau = 0.0
@@ -207,98 +169,15 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         if accel <= 0.0 and mode != REGEN:
             brake_wheel = brake * P[P_BRAKE_MAX]
 
-        # ---------------- HCU: shift map and gearshift phases (3.2) --------------------
+        # ---------------- HCU: shift map and gearshift phases (3.2), hcu/gearshift.py ----------
         w_out = v * i0 / r
-        if shift_phase == 0 and cl_phase <= 1 and mode != REGEN and t - last_shift_t >= P[P_SHIFT_INTERVAL]:
-            g_new = gear
-            if v < P[P_V_STANDSTILL] and v_ref < P[P_V_STANDSTILL] and gear != 1:
-                g_new = 1
-            elif v >= P[P_V_STANDSTILL] and amt_state == ENGAGED:
-                g_new = ems_out.gear
-                if cl_state == LOCK and g_new > gear and w_in * ratios[g_new - 1] / ratios[gear - 1] < 1.05 * w_idle:
-                    g_new = gear
-            if g_new != gear and amt_state == ENGAGED:
-                gear_cmd = g_new
-                shift_phase = 1
-                shift_tau = 0.0
-                shift_t_start = t
-                shift_open = False
-                # phase A ramps from the torques the shafts carry now
-                shift_te0 = max(t_e_prev, 0.0) if cl_state == LOCK else 0.0
-                shift_tm0 = t_m
-        eng_speed_mode = False
-        w_e_ref = w_idle
-        spd_ff = 0.0
-        if shift_phase == 1:
-            f = ramp_down(shift_tau, P[P_RAMP_DOWN])
-            t_e_tgt = f * shift_te0
-            t_m_tgt = f * shift_tm0
-            brake_wheel = brake * P[P_BRAKE_MAX]
-            if amt_state != ENGAGED:
-                shift_phase = 2
-                shift_tau = 0.0
-                sync_w0 = w_in
-                sync_t_start = t
-                w_tgt = ratios[gear_cmd - 1] * w_out
-                # an upshift opens the clutch for the synchronisation (the motor then moves only the
-                # input shaft; the engine comes down in speed control and re-engages by slipping)
-                shift_open = P[P_UPSHIFT_CLUTCH_OPEN] > 0.0 and w_tgt < w_in
-                j_sync = j_in + j_m + (j_e if (cl_state == LOCK and not shift_open) else 0.0)
-                # a reference the motor (plus the engine's drag or torque when locked) can follow
-                t_avail = 0.85 * (t_m_hi if w_tgt > w_in else -t_m_lo) + (40.0 if j_sync > j_in + j_m else 0.0)
-                sync_dur = max(P[P_SYNC_TIME], 1.15 * j_sync * abs(w_tgt - w_in) / max(t_avail, 1.0))
-        elif shift_phase == 2:
-            if v < P[P_V_STANDSTILL] and gear_cmd != 1:
-                gear_cmd = 1  # the vehicle stopped during the shift: go for the launch gear
-            w_tgt = ratios[gear_cmd - 1] * w_out
-            w_ref, dw_ref = sync_reference(sync_w0, w_tgt, shift_tau, sync_dur)
-            j_sync = j_in + j_m + (j_e if cl_state == LOCK else 0.0)
-            if shift_open:
-                eng_speed_mode = True
-                w_e_ref = max(w_tgt, w_idle)
-            t_m_tgt = j_sync * dw_ref + P[P_SYNC_KP] * (w_ref - w_in)
-            t_m_tgt = min(max(t_m_tgt, t_m_lo), t_m_hi)
-            t_e_tgt = 0.0
-            if amt_state == SPEED_TEST:
-                # in the window: hold the speed with the motor alone and let the engine's torque
-                # fall to zero, so the gear engages without a torque step at the output
-                t_m_tgt = min(max(P[P_SYNC_KP] * (w_tgt - w_in), t_m_lo), t_m_hi)
-            elif cl_state == LOCK:
-                eng_speed_mode = True
-                w_e_ref = max(w_ref, w_idle)
-            brake_wheel = brake * P[P_BRAKE_MAX]
-            if amt_state == ENGAGED:
-                S[S_SYNC_TIME_SUM] += t - sync_t_start
-                shift_phase = 3
-                shift_tau = 0.0
-        elif shift_phase == 3:
-            f = ramp_up(shift_tau, P[P_RAMP_UP])
-            if mode == REGEN:
-                # the regeneration not yet ramped in is braked mechanically
-                brake_wheel += (1.0 - f) * (-t_m_tgt) * ratios[g_drv - 1] * i0 / (effs[g_drv - 1] * eta0)
-                t_m_tgt = f * t_m_tgt
-            else:
-                if cl_state != LOCK and mode == HEV:
-                    # the engine is not connected yet (a clutch-open upshift): the motor ramps to
-                    # what it can deliver of the demand, which the clutch engagement then takes over
-                    t_m_tgt = min(max(t_dem, t_m_lo_b), t_m_hi_b)
-                    t_e_tgt = 0.0
-                t_e_tgt = f * t_e_tgt
-                t_m_tgt = f * t_m_tgt
-            if f >= 1.0:
-                shift_phase = 0
-                last_shift_t = t
-                S[S_N_SHIFTS] += 1.0
-                S[S_SHIFT_TIME_SUM] += t - shift_t_start
-                after_shift = 5.0  # catch-up after the shift: excluded until the error is back under 1 km/h
-        if shift_phase == 1 or shift_phase == 3:
-            # inside phases A and C no set point moves faster than the ramps, whatever the driver does
-            rate_m = max(t_m_hi, -t_m_lo) * dt / min(P[P_RAMP_DOWN], P[P_RAMP_UP])
-            rate_e = t_e_max * dt / min(P[P_RAMP_DOWN], P[P_RAMP_UP])
-            t_m_tgt = min(max(t_m_tgt, tm_tgt_prev - rate_m), tm_tgt_prev + rate_m)
-            t_e_tgt = min(max(t_e_tgt, te_tgt_prev - rate_e), te_tgt_prev + rate_e)
-        if shift_phase != 0:
-            shift_tau += dt
+        sh, t_e_tgt, t_m_tgt, brake_wheel, eng_speed_mode, w_e_ref, spd_ff, shift_done = gearshift.step(
+            sh, t, v, v_ref, gear, amt_state, cl_state, cl_phase, mode, ems_out.gear, w_in, w_idle, t_e_prev, t_m,
+            brake, t_dem, t_e_tgt, t_m_tgt, brake_wheel, t_m_lo, t_m_hi, t_m_lo_b, t_m_hi_b, t_e_max, g_drv,
+            te_tgt_prev, tm_tgt_prev, ratios, effs, S, P)
+        shift_phase, shift_open, gear_cmd = sh.phase, sh.clutch_open, sh.gear_cmd
+        if shift_done:
+            after_shift = 5.0  # catch-up after the shift: excluded until the error is back under 1 km/h
 
         # ---------------- HCU: clutch intention (28) and engagement phases (3.3) -----------
         # (28): closed in HEV; an engagement starts only where the engine can run at the
@@ -437,10 +316,6 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
 
         # ---------------- plant: dynamics (14)-(27) -----------------------------------------
         f_rl = road_load(v, P[P_RL_A], P[P_RL_B], P[P_RL_C])
-        t_c = 0.0
-        t_gi = 0.0
-        t_go = 0.0
-        e_fac = 1.0
         engaged = amt_state == ENGAGED
         if engaged:
             i_g = ratios[gear - 1]
@@ -450,101 +325,12 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
             i_g = 0.0
             eta_g = 1.0
             kk = 0.0
-        # clutch state (Fig. 4): a locked clutch slips when the torque it must carry exceeds gamma T_c,max
-        if cl_state == LOCK:
-            if engaged:
-                a_v, t_gi_l, e_l = solve_engaged(t_e + t_m, j_e + j_in + j_m, kk, eta_g, eta0, f_b, f_rl, m_eff)
-                t_c_req = t_e - j_e * kk * a_v
-            else:
-                alpha = (t_e + t_m) / (j_e + j_in + j_m)
-                t_c_req = t_e - j_e * alpha
-            if cap <= 0.0:
-                cl_state = OPEN
-            elif abs(t_c_req) > gamma * cap:
-                cl_state = SLIP
-        elif cap <= 0.0:
-            cl_state = OPEN
-        elif cl_state == OPEN:
-            cl_state = SLIP
-        if cl_state == SLIP:
-            # lock when the slip speed is small (or changes sign within the step) and the static
-            # capacity carries the torque of the locked shafts
-            slip = w_e - w_in
-            if engaged:
-                a_l, _tg, _e = solve_engaged(t_e + t_m, j_e + j_in + j_m, kk, eta_g, eta0, f_b, f_rl, m_eff)
-                t_c_req = t_e - j_e * kk * a_l
-            else:
-                t_c_req = t_e - j_e * (t_e + t_m) / (j_e + j_in + j_m)
-            s_dir = 1.0 if slip > 0 else -1.0
-            if slip == 0.0:
-                s_dir = 1.0 if t_c_req >= 0 else -1.0
-            tc_try = s_dir * cap
-            # predicted slip after this step, clutch slipping
-            if engaged:
-                a_s, _tg, _e = solve_engaged(tc_try + t_m, j_in + j_m, kk, eta_g, eta0, f_b, f_rl, m_eff)
-                dw_in = kk * a_s
-            else:
-                dw_in = (tc_try + t_m) / (j_in + j_m)
-            slip_next = slip + dt * ((t_e - tc_try) / j_e - dw_in)
-            if (abs(slip) < P[P_W_LOCK] or slip * slip_next < 0.0) and abs(t_c_req) <= gamma * cap:
-                # locking is a plastic impact of the engine with the rest of the driveline
-                # (momentum kept; the kinetic energy lost is clutch loss)
-                j_rest = j_in + j_m + (m_eff / (kk * kk) if engaged else 0.0)
-                w_c = (j_e * w_e + j_rest * w_in) / (j_e + j_rest)
-                S[S_E_CLUTCH_LOSS] += 0.5 * j_e * j_rest / (j_e + j_rest) * slip * slip
-                w_e = w_c
-                w_in = w_c
-                if engaged:
-                    v = w_c / kk
-                cl_state = LOCK
-            else:
-                t_c = tc_try
-
+        cl_state, t_c, w_e, w_in, v, e_lock = clutch.state_step(cl_state, engaged, t_e, t_m, cap, w_e, w_in, v, kk,
+                                                                eta_g, f_b, f_rl, m_eff, P)
+        S[S_E_CLUTCH_LOSS] += e_lock
         v0, w_in0, w_e0 = v, w_in, w_e
-        if engaged:
-            if cl_state == LOCK:
-                t_src, j_up = t_e + t_m, j_e + j_in + j_m
-            else:
-                t_src, j_up = t_c + t_m, j_in + j_m
-            a_v, t_gi, e_fac = solve_engaged(t_src, j_up, kk, eta_g, eta0, f_b, f_rl, m_eff)
-            if v <= 0.0 and a_v < 0.0:
-                a_v = 0.0
-            v_new = v + a_v * dt
-            stops = v_new < 0.0
-            if stops:
-                v_new = 0.0
-                a_v = -v / dt
-            t_gi = t_src - j_up * kk * a_v
-            t_go = through_efficiency(t_gi, i_g, eta_g)
-            t_w = through_efficiency(t_go, i0, eta0)
-            f_b_app = applied_brake_force(f_b, t_w / r - f_rl - m_eff * a_v, stops, v0 <= 0.0 and v_new <= 0.0)
-            v = v_new
-            w_in = kk * v
-            if cl_state == LOCK:
-                w_e = w_in
-            else:
-                w_e = max(w_e + dt * (t_e - t_c) / j_e, 0.0)
-        else:
-            a_v = (-f_b - f_rl) / m_eff
-            if v <= 0.0 and a_v < 0.0:
-                a_v = 0.0
-            v_new = v + a_v * dt
-            stops = v_new < 0.0
-            if stops:
-                v_new = 0.0
-                a_v = -v / dt
-            f_b_app = applied_brake_force(f_b, -f_rl - m_eff * a_v, stops, v0 <= 0.0 and v_new <= 0.0)
-            t_w = 0.0
-            v = v_new
-            if cl_state == LOCK:
-                w_in = w_in + dt * (t_e + t_m) / (j_e + j_in + j_m)
-                w_e = w_in
-                t_c = t_e - j_e * (t_e + t_m) / (j_e + j_in + j_m)
-            else:
-                w_in = w_in + dt * (t_c + t_m) / (j_in + j_m)
-                w_e = max(w_e + dt * (t_e - t_c) / j_e, 0.0)
-        if cl_state == LOCK and engaged:
-            t_c = t_e - j_e * kk * a_v
+        v, w_in, w_e, a_v, t_c, t_gi, t_go, t_w, f_b_app = driveline.step(
+            engaged, cl_state == LOCK, t_e, t_m, t_c, v, w_in, w_e, kk, i_g, eta_g, f_b, f_rl, m_eff, P)
         t_gi_prev = t_gi
         a_in_prev = (w_in - w_in0) / dt
         x += 0.5 * (v0 + v) * dt
