@@ -34,9 +34,9 @@ import math
 
 from numba import njit
 
-from hevval.sim import amt, battery, clutch, driveline, driver, energy, engine
+from hevval.sim import amt, battery, clutch, driveline, driver, energy, engine, record
 from hevval.sim._jit import OPTIONS
-from hevval.sim.hcu import antijerk, gearshift
+from hevval.sim.hcu import antijerk, braking, gearshift
 from hevval.sim.hcu.gearshift import ShiftState
 from hevval.sim.hcu.coordination import motor_torque_within_power, ramp_up
 from hevval.sim.hcu.interface import EmsInput, EmsState, StrategyMaps
@@ -155,19 +155,8 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         mode = ems_out.mode
         t_e_tgt = ems_out.t_e
         t_m_tgt = ems_out.t_m
-        brake_wheel = 0.0
-        if mode == REGEN:  # regenerative braking: motor first within its limits, mechanical brake for the rest
-            i_tot = ratios[g_drv - 1] * i0
-            b_dem = brake * P[P_BRAKE_MAX] + P[P_COAST_REGEN] * i_tot / (effs[g_drv - 1] * eta0)
-            if amt_state == ENGAGED and (shift_phase == 0 or shift_phase == 3) and v > 1.0:
-                t_regen = -b_dem * effs[g_drv - 1] * eta0 / i_tot
-                t_m_tgt = max(t_regen, t_m_lo_b)
-                brake_wheel = b_dem + t_m_tgt * i_tot / (effs[g_drv - 1] * eta0)
-            else:
-                brake_wheel = brake * P[P_BRAKE_MAX]
-            brake_wheel = max(brake_wheel, 0.0)
-        if accel <= 0.0 and mode != REGEN:
-            brake_wheel = brake * P[P_BRAKE_MAX]
+        t_m_tgt, brake_wheel = braking.blend(mode, accel, brake, v, t_m_tgt, t_m_lo_b, amt_state, shift_phase,
+                                             ratios[g_drv - 1], effs[g_drv - 1], P)
 
         # ---------------- HCU: shift map and gearshift phases (3.2), hcu/gearshift.py ----------
         w_out = v * i0 / r
@@ -347,14 +336,9 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
 
         # ---------------- tracking statistics and the can-not-follow check ---------------
         e_kmh = abs(cyc_v[k] - v) * 3.6
-        S[S_ERR_SQ_SUM_ALL] += e_kmh * e_kmh
-        S[S_ERR_MAX_ALL] = max(S[S_ERR_MAX_ALL], e_kmh)
         # tracking is judged outside gear shifts (and their catch-up) and outside full-accelerator
         # driving, where the error measures the vehicle's power limit, not the model's tracking
-        if shift_phase == 0 and after_shift <= 0.0 and accel < 0.999:
-            S[S_ERR_SQ_SUM] += e_kmh * e_kmh
-            S[S_ERR_N] += 1.0
-            S[S_ERR_MAX] = max(S[S_ERR_MAX], e_kmh)
+        record.track(S, e_kmh, shift_phase == 0 and after_shift <= 0.0 and accel < 0.999)
         after_shift -= dt
         if e_kmh < 1.0:
             after_shift = 0.0
