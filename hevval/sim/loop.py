@@ -1,5 +1,8 @@
 """The compiled step loop: driver -> HCU -> plant, fixed step, rigid shafts.
 
+The loop sequences the components (driver.py, hcu/, engine.py, amt.py, clutch.py,
+driveline.py, battery.py, energy.py) and records the channels.
+
 Forward-facing (paper Fig. 3): torques go forward from the engine and motor
 through clutch, gearbox and final drive to the wheels; speeds come back from
 the integrated vehicle and shaft dynamics.  The shafts are rigid, so the
@@ -19,7 +22,10 @@ M = m + J_w / r^2 (27).  Explicit Euler on the speeds; every energy flow is
 accumulated with mid-step speeds (x_k + x_k+1) / 2, which makes the discrete
 kinetic-energy change equal the work of the step exactly, so the energy
 balance closes up to the book-kept discrete events (clutch lock and gear
-engagement snaps, counted as clutch / synchroniser losses).
+engagement snaps, counted as clutch / synchroniser losses).  Each flow is booked
+from the component that makes it (the brake's applied force, the road load, the
+engine's torque and speed), never as Newton's remainder, so a dynamics error
+shows in the balance.
 """
 
 from __future__ import annotations
@@ -28,40 +34,21 @@ import math
 
 from numba import njit
 
-from hevval.sim._jit import OPTIONS, kernel
-from hevval.sim.driver import driver_force, pedals, soft_stop_brake
-from hevval.sim.hcu.coordination import (motor_torque_within_power, ramp_down, ramp_up,
-                                         sync_reference)
+from hevval.sim import amt, battery, clutch, driveline, driver, energy, engine, record
+from hevval.sim._jit import OPTIONS
+from hevval.sim.hcu import antijerk, braking, gearshift
+from hevval.sim.hcu.gearshift import ShiftState
+from hevval.sim.hcu.coordination import motor_torque_within_power, ramp_up
 from hevval.sim.hcu.interface import EmsInput, EmsState, StrategyMaps
 from hevval.sim.hcu.modes import ENGINE_ONLY, EV, HEV, REGEN
 from hevval.sim.hcu.strategy import ems_step
 from hevval.sim.layout import *  # noqa: F403  (index constants)
-from hevval.sim.plant import (battery_ocv, battery_resistance, clutch_capacity, clutch_position_for_torque,
-                              engine_torque, fuel_rate, interp1, lag, motor_limits, motor_power,
-                              road_load, throttle_for_torque, through_efficiency)
+from hevval.sim.engine import ENG_THROTTLE
+from hevval.sim.plant import (clutch_capacity, clutch_position_for_torque, interp1, lag, motor_limits, motor_power,
+                              road_load)
+from hevval.sim.states import ENGAGED, LOCK, OPEN
 
-OPEN, SLIP, LOCK = 0, 1, 2
-ENGAGED, NEUTRAL, SPEED_TEST = 0, 1, 2
-ENG_IDLE, ENG_THROTTLE, ENG_SPEED = 0, 1, 2
 SLIP_MIN = 25.0 * math.pi / 30.0  # [rad/s] slip from which a launch's slip decays to locking
-
-
-@kernel
-def solve_engaged(t_src, j_up, k, eta_g, eta0, f_b, f_rl, m_eff):
-    """Vehicle acceleration [m/s^2], gearbox input torque [N m] and efficiency factor E
-    with the gear engaged (rigid input shaft)."""
-    e = eta_g * eta0
-    a = (k * e * t_src - f_b - f_rl) / (m_eff + k * k * e * j_up)
-    t_gi = t_src - j_up * k * a
-    if t_gi < 0.0:
-        e = 1.0 / (eta_g * eta0)
-        a = (k * e * t_src - f_b - f_rl) / (m_eff + k * k * e * j_up)
-        t_gi = t_src - j_up * k * a
-        if t_gi > 0.0:  # on the boundary: no torque through the gears, no loss
-            e = 1.0
-            a = (k * t_src - f_b - f_rl) / (m_eff + k * k * j_up)
-            t_gi = t_src - j_up * k * a
-    return a, t_gi, e
 
 
 @njit(nogil=True, **OPTIONS)
@@ -83,7 +70,6 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
     a_thr = math.exp(-dt / P[P_THR_TAU])
     a_m = math.exp(-dt / P[P_TAU_M])
     a_c = math.exp(-dt / P[P_TAU_C])
-    gamma = P[P_GAMMA]
 
     # -- state ----------------------------------------------------------------------
     # plant: vehicle speed [m/s] and distance [m], AMT, shaft speeds [rad/s], clutch, lags, SOC
@@ -110,16 +96,9 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
     sid = int(P[P_EMS_STRATEGY])
     maps = StrategyMaps(fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp_x, mp_y, mp_z,
                         ratios, effs, e_mu, e_w, e_tdem, e_tmh, sh_p, sh_up, sh_dn)
+    sh = ShiftState(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.5, 0.0, False, -1e9, 1)  # no shift, first gear commanded
     shift_phase = 0
-    shift_tau = 0.0
-    shift_t_start = 0.0
-    shift_te0 = 0.0
-    shift_tm0 = 0.0
-    sync_w0 = 0.0
-    sync_dur = 0.5
-    sync_t_start = 0.0
     shift_open = False
-    last_shift_t = -1e9
     speedtest_t = 0.0
     cl_phase = 0
     cl_tau = 0.0
@@ -148,24 +127,14 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         # ---------------- cycle and driver ----------------------------------------
         v_ref = ref_v[k]
         a_ff = ref_a[k]
-        err = v_ref - v
         g_drv = gear if amt_state == ENGAGED else gear_cmd
         i_g_drv = ratios[g_drv - 1]
         t_m_lo, t_m_hi = motor_limits(w_in, ml_x, ml_max, ml_min)
         w_eng_avail = max(w_in, w_idle)
         t_e_max = interp1(fl_x, fl_max, min(w_eng_avail, P[P_W_EMAX]))
         t_max_in = t_e_max + t_m_hi
-        f_req = driver_force(err, i_drv, a_ff, road_load(v_ref, P[P_RL_A], P[P_RL_B], P[P_RL_C]),
-                             m_eff * 1.05, P[P_DRV_KP], P[P_DRV_KI])
-        if f_req < 0.0 and v < P[P_SOFT_STOP_V]:
-            f_req = max(f_req, -soft_stop_brake(v, m_eff, road_load(v, P[P_RL_A], P[P_RL_B], P[P_RL_C]),
-                                                P[P_SOFT_STOP_V], P[P_SOFT_STOP_A]))
-        accel, brake, sat = pedals(f_req, r, i_g_drv * i0, effs[g_drv - 1] * eta0, t_max_in, P[P_BRAKE_MAX])
-        if v_ref <= 0.0 and v < 1e-3:  # stopped: hold the bus on the brake
-            accel, brake, sat = 0.0, max(brake, 0.3), False
-            i_drv = 0.0
-        elif not sat:
-            i_drv += err * dt
+        accel, brake, i_drv = driver.step(v_ref, a_ff, v, i_drv, m_eff, i_g_drv * i0, effs[g_drv - 1] * eta0,
+                                          t_max_in, P)
 
         # ---------------- HCU: demand, mu (31), battery limits ------------------------
         t_dem = accel * t_max_in
@@ -175,15 +144,7 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         if P[P_MU_ADAPT] > 0.0:
             mu = P[P_MU_STAR] + P[P_MU_KP] * soc_err + P[P_MU_KI] * i_mu
         mu = min(max(mu, P[P_MU_MIN]), P[P_MU_MAX])
-        voc = battery_ocv(soc, b_soc, b_ocv)
-        r_d = battery_resistance(soc, -1.0, b_soc, b_rd, b_rc)
-        r_c = battery_resistance(soc, 1.0, b_soc, b_rd, b_rc)
-        p_dis = min(P[P_V_MIN] * (voc - P[P_V_MIN]) / r_d, 0.95 * voc * voc / (4.0 * r_d))
-        p_chg = P[P_V_MAX] * (P[P_V_MAX] - voc) / r_c
-        if soc <= P[P_SOC_MIN]:
-            p_dis = 0.0
-        if soc >= P[P_SOC_MAX]:
-            p_chg = 0.0
+        voc, r_d, r_c, p_dis, p_chg = battery.power_limits(soc, P, b_soc, b_ocv, b_rd, b_rc)
         t_m_hi_b = motor_torque_within_power(t_m_hi, w_in, max(p_dis, 0.0) - P[P_P_AUX], mp_x, mp_y, mp_z)
         t_m_lo_b = motor_torque_within_power(t_m_lo, w_in, -max(p_chg, 0.0) - P[P_P_AUX], mp_x, mp_y, mp_z)
 
@@ -194,112 +155,18 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         mode = ems_out.mode
         t_e_tgt = ems_out.t_e
         t_m_tgt = ems_out.t_m
-        brake_wheel = 0.0
-        if mode == REGEN:  # regenerative braking: motor first within its limits, mechanical brake for the rest
-            i_tot = ratios[g_drv - 1] * i0
-            b_dem = brake * P[P_BRAKE_MAX] + P[P_COAST_REGEN] * i_tot / (effs[g_drv - 1] * eta0)
-            if amt_state == ENGAGED and (shift_phase == 0 or shift_phase == 3) and v > 1.0:
-                t_regen = -b_dem * effs[g_drv - 1] * eta0 / i_tot
-                t_m_tgt = max(t_regen, t_m_lo_b)
-                brake_wheel = b_dem + t_m_tgt * i_tot / (effs[g_drv - 1] * eta0)
-            else:
-                brake_wheel = brake * P[P_BRAKE_MAX]
-            brake_wheel = max(brake_wheel, 0.0)
-        if accel <= 0.0 and mode != REGEN:
-            brake_wheel = brake * P[P_BRAKE_MAX]
+        t_m_tgt, brake_wheel = braking.blend(mode, accel, brake, v, t_m_tgt, t_m_lo_b, amt_state, shift_phase,
+                                             ratios[g_drv - 1], effs[g_drv - 1], P)
 
-        # ---------------- HCU: shift map and gearshift phases (3.2) --------------------
+        # ---------------- HCU: shift map and gearshift phases (3.2), hcu/gearshift.py ----------
         w_out = v * i0 / r
-        if shift_phase == 0 and cl_phase <= 1 and mode != REGEN and t - last_shift_t >= P[P_SHIFT_INTERVAL]:
-            g_new = gear
-            if v < P[P_V_STANDSTILL] and v_ref < P[P_V_STANDSTILL] and gear != 1:
-                g_new = 1
-            elif v >= P[P_V_STANDSTILL] and amt_state == ENGAGED:
-                g_new = ems_out.gear
-                if cl_state == LOCK and g_new > gear and w_in * ratios[g_new - 1] / ratios[gear - 1] < 1.05 * w_idle:
-                    g_new = gear
-            if g_new != gear and amt_state == ENGAGED:
-                gear_cmd = g_new
-                shift_phase = 1
-                shift_tau = 0.0
-                shift_t_start = t
-                shift_open = False
-                # phase A ramps from the torques the shafts carry now
-                shift_te0 = max(t_e_prev, 0.0) if cl_state == LOCK else 0.0
-                shift_tm0 = t_m
-        eng_speed_mode = False
-        w_e_ref = w_idle
-        spd_ff = 0.0
-        if shift_phase == 1:
-            f = ramp_down(shift_tau, P[P_RAMP_DOWN])
-            t_e_tgt = f * shift_te0
-            t_m_tgt = f * shift_tm0
-            brake_wheel = brake * P[P_BRAKE_MAX]
-            if amt_state != ENGAGED:
-                shift_phase = 2
-                shift_tau = 0.0
-                sync_w0 = w_in
-                sync_t_start = t
-                w_tgt = ratios[gear_cmd - 1] * w_out
-                # an upshift opens the clutch for the synchronisation (the motor then moves only the
-                # input shaft; the engine comes down in speed control and re-engages by slipping)
-                shift_open = P[P_UPSHIFT_CLUTCH_OPEN] > 0.0 and w_tgt < w_in
-                j_sync = j_in + j_m + (j_e if (cl_state == LOCK and not shift_open) else 0.0)
-                # a reference the motor (plus the engine's drag or torque when locked) can follow
-                t_avail = 0.85 * (t_m_hi if w_tgt > w_in else -t_m_lo) + (40.0 if j_sync > j_in + j_m else 0.0)
-                sync_dur = max(P[P_SYNC_TIME], 1.15 * j_sync * abs(w_tgt - w_in) / max(t_avail, 1.0))
-        elif shift_phase == 2:
-            if v < P[P_V_STANDSTILL] and gear_cmd != 1:
-                gear_cmd = 1  # the vehicle stopped during the shift: go for the launch gear
-            w_tgt = ratios[gear_cmd - 1] * w_out
-            w_ref, dw_ref = sync_reference(sync_w0, w_tgt, shift_tau, sync_dur)
-            j_sync = j_in + j_m + (j_e if cl_state == LOCK else 0.0)
-            if shift_open:
-                eng_speed_mode = True
-                w_e_ref = max(w_tgt, w_idle)
-            t_m_tgt = j_sync * dw_ref + P[P_SYNC_KP] * (w_ref - w_in)
-            t_m_tgt = min(max(t_m_tgt, t_m_lo), t_m_hi)
-            t_e_tgt = 0.0
-            if amt_state == SPEED_TEST:
-                # in the window: hold the speed with the motor alone and let the engine's torque
-                # fall to zero, so the gear engages without a torque step at the output
-                t_m_tgt = min(max(P[P_SYNC_KP] * (w_tgt - w_in), t_m_lo), t_m_hi)
-            elif cl_state == LOCK:
-                eng_speed_mode = True
-                w_e_ref = max(w_ref, w_idle)
-            brake_wheel = brake * P[P_BRAKE_MAX]
-            if amt_state == ENGAGED:
-                S[S_SYNC_TIME_SUM] += t - sync_t_start
-                shift_phase = 3
-                shift_tau = 0.0
-        elif shift_phase == 3:
-            f = ramp_up(shift_tau, P[P_RAMP_UP])
-            if mode == REGEN:
-                # the regeneration not yet ramped in is braked mechanically
-                brake_wheel += (1.0 - f) * (-t_m_tgt) * ratios[g_drv - 1] * i0 / (effs[g_drv - 1] * eta0)
-                t_m_tgt = f * t_m_tgt
-            else:
-                if cl_state != LOCK and mode == HEV:
-                    # the engine is not connected yet (a clutch-open upshift): the motor ramps to
-                    # what it can deliver of the demand, which the clutch engagement then takes over
-                    t_m_tgt = min(max(t_dem, t_m_lo_b), t_m_hi_b)
-                    t_e_tgt = 0.0
-                t_e_tgt = f * t_e_tgt
-                t_m_tgt = f * t_m_tgt
-            if f >= 1.0:
-                shift_phase = 0
-                last_shift_t = t
-                S[S_N_SHIFTS] += 1.0
-                S[S_SHIFT_TIME_SUM] += t - shift_t_start
-                after_shift = 5.0  # catch-up after the shift: excluded until the error is back under 1 km/h
-        if shift_phase == 1 or shift_phase == 3:
-            # inside phases A and C no set point moves faster than the ramps, whatever the driver does
-            rate_m = max(t_m_hi, -t_m_lo) * dt / min(P[P_RAMP_DOWN], P[P_RAMP_UP])
-            rate_e = t_e_max * dt / min(P[P_RAMP_DOWN], P[P_RAMP_UP])
-            t_m_tgt = min(max(t_m_tgt, tm_tgt_prev - rate_m), tm_tgt_prev + rate_m)
-            t_e_tgt = min(max(t_e_tgt, te_tgt_prev - rate_e), te_tgt_prev + rate_e)
-        if shift_phase != 0:
-            shift_tau += dt
+        sh, t_e_tgt, t_m_tgt, brake_wheel, eng_speed_mode, w_e_ref, spd_ff, shift_done = gearshift.step(
+            sh, t, v, v_ref, gear, amt_state, cl_state, cl_phase, mode, ems_out.gear, w_in, w_idle, t_e_prev, t_m,
+            brake, t_dem, t_e_tgt, t_m_tgt, brake_wheel, t_m_lo, t_m_hi, t_m_lo_b, t_m_hi_b, t_e_max, g_drv,
+            te_tgt_prev, tm_tgt_prev, ratios, effs, S, P)
+        shift_phase, shift_open, gear_cmd = sh.phase, sh.clutch_open, sh.gear_cmd
+        if shift_done:
+            after_shift = 5.0  # catch-up after the shift: excluded until the error is back under 1 km/h
 
         # ---------------- HCU: clutch intention (28) and engagement phases (3.3) -----------
         # (28): closed in HEV; an engagement starts only where the engine can run at the
@@ -406,82 +273,21 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
                         S[S_LAUNCH_TIME_SUM] += t - cl_t_start
             cl_tau += dt
 
-        # ---------------- HCU: anti-jerk and acceleration limits ---------------------------
-        # With a gear engaged the set points' sum moves no faster than the rate that gives the
-        # comfort jerk at the wheels, from the engaged solve da/dT = K E / (M + K^2 E J_up), and
-        # (optionally) stays below what gives the largest acceleration a passenger-carrying bus
-        # should make (the engine's share is the clutch torque while it slips, so there the
-        # motor takes all of the correction).  Off in shift phase B (the synchronisation owns
-        # the torque).
-        # The mechanical brake is applied no faster than the same jerk less what the
-        # powertrain's own fall used this step (released freely; at standstill unlimited).
-        t_sum = t_e_tgt + t_m_tgt
-        f_pt_drop = 0.0  # fall of the powertrain's force at the wheels this step [N]
-        m_tot = m_eff
-        if amt_state == ENGAGED and shift_phase != 2:
-            kk_j = ratios[gear - 1] * i0 / r
-            e_j = effs[gear - 1] * eta0
-            j_up_j = j_in + j_m + (j_e if cl_state == LOCK else 0.0)
-            m_tot = m_eff + kk_j * kk_j * e_j * j_up_j
-            t_hi = 1e12
-            if P[P_ACCEL_MAX] > 0.0:
-                f_rl_now = road_load(v, P[P_RL_A], P[P_RL_B], P[P_RL_C])
-                t_hi = (P[P_ACCEL_MAX] * m_tot + f_rl_now) / (kk_j * e_j)
-            rate = P[P_JERK_MAX] * m_tot / (kk_j * e_j) * dt if P[P_JERK_MAX] > 0.0 else 1e12
-            t_lim = min(max(t_sum, t_sum_prev - rate), t_sum_prev + rate, max(t_hi, t_sum_prev - rate))
-            if t_lim != t_sum:
-                # the correction is shared by how far each source's set point moved this step,
-                # so a tip-out ramps the engine down instead of the battery standing in for it
-                d = t_lim - t_sum
-                engine_free = cl_state == LOCK and cl_phase != 2
-                w_e_j = abs(t_e_tgt - te_tgt_prev) if engine_free else 0.0
-                w_m_j = abs(t_m_tgt - tm_tgt_prev)
-                share_e = w_e_j / (w_e_j + w_m_j) if w_e_j + w_m_j > 0.0 else 0.0
-                if engine_free:
-                    t_e_new = min(max(t_e_tgt + share_e * d, 0.0), t_e_max)
-                    d -= t_e_new - t_e_tgt
-                    t_e_tgt = t_e_new
-                t_m_new = min(max(t_m_tgt + d, t_m_lo_b), t_m_hi_b)
-                d -= t_m_new - t_m_tgt
-                t_m_tgt = t_m_new
-                if engine_free:  # what the motor could not take
-                    t_e_tgt = min(max(t_e_tgt + d, 0.0), t_e_max)
-                t_sum = t_e_tgt + t_m_tgt
-            f_pt_drop = max(t_sum_prev - t_sum, 0.0) * kk_j * e_j
-        t_sum_prev = t_sum
-        if P[P_JERK_MAX] > 0.0 and v > 0.05:
-            room = max(P[P_JERK_MAX] * m_tot * dt - f_pt_drop, 0.0) * r
-            brake_wheel = min(brake_wheel, brake_prev + room)
+        # ---------------- HCU: anti-jerk and acceleration limits (hcu/antijerk.py) -----------
+        t_e_tgt, t_m_tgt, t_sum_prev, brake_wheel = antijerk.limit(
+            t_e_tgt, t_m_tgt, t_sum_prev, te_tgt_prev, tm_tgt_prev, brake_wheel, brake_prev,
+            gear if amt_state == ENGAGED else 0, shift_phase == 2, cl_state == LOCK, cl_phase == 2, v, t_e_max,
+            t_m_lo_b, t_m_hi_b, m_eff, ratios, effs, P)
         brake_prev = brake_wheel
 
         # ---------------- plant: engine ECU (1), engine (2)-(3) ------------------------------
-        if eng_speed_mode:
-            ew_err = w_e_ref - w_e
-            t_cmd = spd_ff + P[P_SPD_KP] * ew_err + i_spd
-            i_spd = min(max(i_spd + P[P_SPD_KI] * ew_err * dt, -100.0), t_e_max)
-            thr_cmd = throttle_for_torque(t_cmd, w_e, fl_x, fl_max, fl_mot)
-            eng_mode = ENG_SPEED
-            i_idle = 0.0
-        elif cl_state != LOCK or w_e < w_idle:
-            ew_err = w_idle - w_e
-            t_idle = P[P_IDLE_KP] * ew_err + i_idle
-            i_idle = min(max(i_idle + P[P_IDLE_KI] * ew_err * dt, -50.0), 300.0)
-            t_cmd = t_idle if cl_state != LOCK else max(t_idle, t_e_tgt)
-            thr_cmd = throttle_for_torque(t_cmd, w_e, fl_x, fl_max, fl_mot)
-            eng_mode = ENG_IDLE
-            i_spd = 0.0
-            w_e_ref = w_idle
-        else:
-            thr_cmd = throttle_for_torque(t_e_tgt, w_e, fl_x, fl_max, fl_mot)
-            eng_mode = ENG_THROTTLE
-            i_spd = 0.0
-            i_idle = 0.0
-        thr = lag(thr, thr_cmd, a_thr)
-        t_e = engine_torque(thr, w_e, fl_x, fl_max, fl_mot)
+        thr_cmd, eng_mode, i_idle, i_spd, w_e_ref = engine.ecu(eng_speed_mode, cl_state == LOCK, w_e, w_e_ref, spd_ff,
+                                                               t_e_tgt, t_e_max, w_idle, i_idle, i_spd, P,
+                                                               fl_x, fl_max, fl_mot)
+        thr, t_e, mf = engine.step(thr, thr_cmd, a_thr, w_e, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z)
         t_e_prev = t_e
         tm_tgt_prev = t_m_tgt
         te_tgt_prev = t_e_tgt
-        mf = fuel_rate(t_e, w_e, fm_x, fm_y, fm_z)
 
         # ---------------- plant: motor (4)-(5), clutch actuator (12)-(13), brake ----------
         # the HCU never commands beyond the envelope (4) or the battery's SOC/voltage limits
@@ -493,44 +299,12 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         f_b = brake_wheel / r
 
         # ---------------- plant: AMT state machine (Fig. 5) ---------------------------------
-        if amt_state == ENGAGED:
-            if gear_cmd != gear and abs(t_gi_prev) < P[P_T_DIS]:
-                amt_state = NEUTRAL
-                gear = 0
-        else:
-            w_tgt = ratios[gear_cmd - 1] * w_out
-            inside = abs(w_in - w_tgt) < P[P_W_SYNC]
-            if amt_state == NEUTRAL and inside:
-                amt_state = SPEED_TEST
-                speedtest_t = 0.0
-            elif amt_state == SPEED_TEST:
-                if not inside:
-                    amt_state = NEUTRAL
-                else:
-                    speedtest_t += dt
-                    if speedtest_t >= P[P_T_SPEEDTEST]:
-                        amt_state = ENGAGED
-                        gear = gear_cmd
-                        # the synchroniser absorbs the remaining speed difference: a plastic
-                        # impact of the input shaft with the vehicle (reflected through the new
-                        # gear), momentum kept, the kinetic energy lost booked as synchroniser loss
-                        j_up = j_in + j_m + (j_e if cl_state == LOCK else 0.0)
-                        kk_new = ratios[gear_cmd - 1] * i0 / r
-                        j_v = m_eff / (kk_new * kk_new)
-                        w_c = (j_up * w_in + j_v * w_tgt) / (j_up + j_v)
-                        S[S_E_SYNC_LOSS] += 0.5 * j_up * j_v / (j_up + j_v) * (w_in - w_tgt) ** 2
-                        w_in = w_c
-                        v = w_c / kk_new
-                        w_out = v * i0 / r
-                        if cl_state == LOCK:
-                            w_e = w_c
+        amt_state, gear, speedtest_t, w_in, v, w_out, w_e, e_sync = amt.step(
+            amt_state, gear, gear_cmd, t_gi_prev, w_in, w_out, v, w_e, speedtest_t, cl_state == LOCK, m_eff, ratios, P)
+        S[S_E_SYNC_LOSS] += e_sync
 
         # ---------------- plant: dynamics (14)-(27) -----------------------------------------
         f_rl = road_load(v, P[P_RL_A], P[P_RL_B], P[P_RL_C])
-        t_c = 0.0
-        t_gi = 0.0
-        t_go = 0.0
-        e_fac = 1.0
         engaged = amt_state == ENGAGED
         if engaged:
             i_g = ratios[gear - 1]
@@ -540,101 +314,12 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
             i_g = 0.0
             eta_g = 1.0
             kk = 0.0
-        # clutch state (Fig. 4): a locked clutch slips when the torque it must carry exceeds gamma T_c,max
-        if cl_state == LOCK:
-            if engaged:
-                a_v, t_gi_l, e_l = solve_engaged(t_e + t_m, j_e + j_in + j_m, kk, eta_g, eta0, f_b, f_rl, m_eff)
-                t_c_req = t_e - j_e * kk * a_v
-            else:
-                alpha = (t_e + t_m) / (j_e + j_in + j_m)
-                t_c_req = t_e - j_e * alpha
-            if cap <= 0.0:
-                cl_state = OPEN
-            elif abs(t_c_req) > gamma * cap:
-                cl_state = SLIP
-        elif cap <= 0.0:
-            cl_state = OPEN
-        elif cl_state == OPEN:
-            cl_state = SLIP
-        if cl_state == SLIP:
-            # lock when the slip speed is small (or changes sign within the step) and the static
-            # capacity carries the torque of the locked shafts
-            slip = w_e - w_in
-            if engaged:
-                a_l, _tg, _e = solve_engaged(t_e + t_m, j_e + j_in + j_m, kk, eta_g, eta0, f_b, f_rl, m_eff)
-                t_c_req = t_e - j_e * kk * a_l
-            else:
-                t_c_req = t_e - j_e * (t_e + t_m) / (j_e + j_in + j_m)
-            s_dir = 1.0 if slip > 0 else -1.0
-            if slip == 0.0:
-                s_dir = 1.0 if t_c_req >= 0 else -1.0
-            tc_try = s_dir * cap
-            # predicted slip after this step, clutch slipping
-            if engaged:
-                a_s, _tg, _e = solve_engaged(tc_try + t_m, j_in + j_m, kk, eta_g, eta0, f_b, f_rl, m_eff)
-                dw_in = kk * a_s
-            else:
-                dw_in = (tc_try + t_m) / (j_in + j_m)
-            slip_next = slip + dt * ((t_e - tc_try) / j_e - dw_in)
-            if (abs(slip) < P[P_W_LOCK] or slip * slip_next < 0.0) and abs(t_c_req) <= gamma * cap:
-                # locking is a plastic impact of the engine with the rest of the driveline
-                # (momentum kept; the kinetic energy lost is clutch loss)
-                j_rest = j_in + j_m + (m_eff / (kk * kk) if engaged else 0.0)
-                w_c = (j_e * w_e + j_rest * w_in) / (j_e + j_rest)
-                S[S_E_CLUTCH_LOSS] += 0.5 * j_e * j_rest / (j_e + j_rest) * slip * slip
-                w_e = w_c
-                w_in = w_c
-                if engaged:
-                    v = w_c / kk
-                cl_state = LOCK
-            else:
-                t_c = tc_try
-
+        cl_state, t_c, w_e, w_in, v, e_lock = clutch.state_step(cl_state, engaged, t_e, t_m, cap, w_e, w_in, v, kk,
+                                                                eta_g, f_b, f_rl, m_eff, P)
+        S[S_E_CLUTCH_LOSS] += e_lock
         v0, w_in0, w_e0 = v, w_in, w_e
-        if engaged:
-            if cl_state == LOCK:
-                t_src, j_up = t_e + t_m, j_e + j_in + j_m
-            else:
-                t_src, j_up = t_c + t_m, j_in + j_m
-            a_v, t_gi, e_fac = solve_engaged(t_src, j_up, kk, eta_g, eta0, f_b, f_rl, m_eff)
-            if v <= 0.0 and a_v < 0.0:
-                a_v = 0.0
-            v_new = v + a_v * dt
-            if v_new < 0.0:
-                v_new = 0.0
-                a_v = -v / dt
-            t_gi = t_src - j_up * kk * a_v
-            t_go = through_efficiency(t_gi, i_g, eta_g)
-            t_w = through_efficiency(t_go, i0, eta0)
-            f_b_eff = t_w / r - f_rl - m_eff * a_v  # equals f_b unless the brake only stopped the vehicle
-            if v0 <= 0.0 and v_new <= 0.0:
-                f_b_eff = 0.0
-            v = v_new
-            w_in = kk * v
-            if cl_state == LOCK:
-                w_e = w_in
-            else:
-                w_e = max(w_e + dt * (t_e - t_c) / j_e, 0.0)
-        else:
-            a_v = (-f_b - f_rl) / m_eff
-            if v <= 0.0 and a_v < 0.0:
-                a_v = 0.0
-            v_new = v + a_v * dt
-            if v_new < 0.0:
-                v_new = 0.0
-                a_v = -v / dt
-            f_b_eff = -f_rl - m_eff * a_v
-            t_w = 0.0
-            v = v_new
-            if cl_state == LOCK:
-                w_in = w_in + dt * (t_e + t_m) / (j_e + j_in + j_m)
-                w_e = w_in
-                t_c = t_e - j_e * (t_e + t_m) / (j_e + j_in + j_m)
-            else:
-                w_in = w_in + dt * (t_c + t_m) / (j_in + j_m)
-                w_e = max(w_e + dt * (t_e - t_c) / j_e, 0.0)
-        if cl_state == LOCK and engaged:
-            t_c = t_e - j_e * kk * a_v
+        v, w_in, w_e, a_v, t_c, t_gi, t_go, t_w, f_b_app = driveline.step(
+            engaged, cl_state == LOCK, t_e, t_m, t_c, v, w_in, w_e, kk, i_g, eta_g, f_b, f_rl, m_eff, P)
         t_gi_prev = t_gi
         a_in_prev = (w_in - w_in0) / dt
         x += 0.5 * (v0 + v) * dt
@@ -642,48 +327,18 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         # ---------------- plant: battery (8)-(11) -------------------------------------------
         p_el = motor_power(t_m, w_in0, mp_x, mp_y, mp_z)
         p_term = -(p_el + P[P_P_AUX])
-        # (10) with the V_oc and R of this step's SOC, already looked up by the HCU (the same
-        # arithmetic as plant.battery_current, which the twin test checks against the model)
-        r_b = r_c if p_term > 0.0 else r_d
-        i_b = (-voc + math.sqrt(max(voc * voc + 4.0 * r_b * p_term, 0.0))) / (2.0 * r_b)
-        u_b = voc + r_b * i_b
-        i_eff = P[P_ETA_C] * i_b if i_b > 0.0 else i_b
-        soc += i_eff * dt / P[P_CAPACITY]
+        # (10) with the V_oc and R of this step's SOC, already looked up for the HCU
+        i_b, u_b, r_b, i_eff, soc = battery.step(p_term, voc, r_d, r_c, soc, P)
 
         # ---------------- energy book-keeping (mid-step speeds) ---------------------------
-        v_mid = 0.5 * (v0 + v)
-        we_mid = 0.5 * (w_e0 + w_e)
-        wi_mid = 0.5 * (w_in0 + w_in)
-        S[S_E_FUEL] += mf * P[P_LHV] * dt
-        S[S_FUEL_KG] += mf * dt
-        S[S_E_ENGINE_SHAFT] += t_e * we_mid * dt
-        if cl_state != LOCK:
-            S[S_E_CLUTCH_LOSS] += t_c * (we_mid - wi_mid) * dt
-        S[S_E_MOTOR_MECH] += t_m * wi_mid * dt
-        S[S_E_MOTOR_EL] += p_el * dt
-        S[S_E_AUX] += P[P_P_AUX] * dt
-        S[S_E_BATT_TERMINAL] += u_b * i_b * dt
-        S[S_E_BATT_OHMIC] += r_b * i_b * i_b * dt
-        S[S_E_BATT_COULOMBIC] += voc * (i_b - i_eff) * dt
-        S[S_E_BATT_CHEM] += voc * i_eff * dt
-        if engaged:
-            wo_mid = wi_mid / i_g
-            S[S_E_GEAR_LOSS] += (t_gi * wi_mid - t_go * wo_mid) * dt
-            S[S_E_FD_LOSS] += (t_go * wo_mid - t_w * v_mid / r) * dt
-            S[S_E_WHEEL] += t_w * v_mid / r * dt
-        S[S_E_BRAKE] += f_b_eff * v_mid * dt
-        S[S_E_ROAD] += f_rl * v_mid * dt
+        energy.book(S, P, mf, t_e, t_c, cl_state != LOCK, t_m, p_el, u_b, i_b, r_b, i_eff, voc, engaged, i_g, t_gi,
+                    t_go, t_w, f_b_app, f_rl, v0, v, w_e0, w_e, w_in0, w_in, r)
 
         # ---------------- tracking statistics and the can-not-follow check ---------------
         e_kmh = abs(cyc_v[k] - v) * 3.6
-        S[S_ERR_SQ_SUM_ALL] += e_kmh * e_kmh
-        S[S_ERR_MAX_ALL] = max(S[S_ERR_MAX_ALL], e_kmh)
         # tracking is judged outside gear shifts (and their catch-up) and outside full-accelerator
         # driving, where the error measures the vehicle's power limit, not the model's tracking
-        if shift_phase == 0 and after_shift <= 0.0 and accel < 0.999:
-            S[S_ERR_SQ_SUM] += e_kmh * e_kmh
-            S[S_ERR_N] += 1.0
-            S[S_ERR_MAX] = max(S[S_ERR_MAX], e_kmh)
+        record.track(S, e_kmh, shift_phase == 0 and after_shift <= 0.0 and accel < 0.999)
         after_shift -= dt
         if e_kmh < 1.0:
             after_shift = 0.0
@@ -729,7 +384,7 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
             o[R_AMT_OUTPUT_SPEED] = v * i0 / r
             o[R_AMT_OUTPUT_TORQUE] = t_go
             o[R_VEHICLE_SPEED] = v
-            o[R_VEHICLE_BRAKE_TORQUE] = f_b_eff * r
+            o[R_VEHICLE_BRAKE_TORQUE] = f_b_app * r
             o[R_VEHICLE_DISTANCE] = x
             o[R_VEHICLE_ACCELERATION] = a_v
             o[R_DRIVER_ACCEL_PEDAL] = accel
