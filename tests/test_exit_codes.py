@@ -33,6 +33,8 @@ LAYERS = {
     "reporter": lambda mod, fn: mod.startswith("hevval.report") or mod == "hevval.compare" and fn == "to_dict",
     "writer": lambda mod, fn: mod == "hevval.atomic" and fn == "atomic_path",
     "simulator": lambda mod, fn: mod.startswith("hevval.sim"),
+    # the first call into hevval.cache raises, so `cache clear` under test never empties the real cache
+    "cache": lambda mod, fn: mod == "hevval.cache",
 }
 
 
@@ -63,6 +65,8 @@ def _invocations(tmp: Path) -> dict[str, tuple[list[str], tuple[str, ...]]]:
                    ("model", "simulator", "writer")),
         "ems compare": (["ems", "compare", "--cycles", "ece15"], ("model", "simulator")),
         "ems maps": (["ems", "maps", "--html", tmp / "maps.html"], ("model", "simulator", "writer")),
+        "cache info": (["cache", "info"], ("cache",)),
+        "cache clear": (["cache", "clear"], ("cache",)),
         "identify battery": (["identify", "battery", BEV / "10_NYCC_1.csv.gz", "--mapping", BEV / "mapping.toml",
                               "--capacity-ah", "150", "--model", "rint", "-o", tmp / "pack", "--json", tmp / "id.json"],
                              ("reader", "model", "writer")),

@@ -56,6 +56,7 @@ def test_the_test_extra_pulls_every_extra_and_the_core_none():
     assert "numba" in core  # the simulator has no pure-Python fallback
     assert any(x.startswith("rerun-sdk") for x in extras["rerun"])
     assert any(x.startswith("asammdf") for x in extras["mdf"])
-    assert extras["all"] == ["hevval[rerun,mdf]"] and "hevval[all]" in extras["test"]
+    assert extras["all"] == ["hevval[rerun,mdf,dask]"] and "hevval[all]" in extras["test"]
+    assert any(x.startswith("dask[distributed]") for x in extras["dask"])
     readme = (ROOT / "README.md").read_text()
     assert 'pip install -e ".[test]" && python -m pytest -q' in readme
