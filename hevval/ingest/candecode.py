@@ -157,6 +157,10 @@ class DbcSet:
     origin: dict  # message name -> DBC path
     #: a name defined at several IDs -> the names its messages carry here, ``Name@0xID``
     aliases: dict = field(default_factory=dict)
+    #: repairs made to load the files (:mod:`hevval.ingest._dbcrepair`), one line each
+    notes: list = field(default_factory=list)
+    #: (message, signal) -> why it cannot be decoded; such signals are not in the messages
+    dropped: dict = field(default_factory=dict)
 
     @property
     def label(self) -> str:
@@ -212,31 +216,30 @@ def load_dbcs(paths: str | os.PathLike | Iterable[str | os.PathLike], j1939: boo
         Treat every extended-ID message as J1939 (PGN matching) even when the
         DBC marks none (by ``VFrameFormat "J1939PG"`` per message or the
         database attribute ``ProtocolType "J1939"``).
-    """
-    import cantools
 
+    A file cantools refuses for a known slip is loaded repaired, and signals
+    no frame can carry are dropped (:mod:`hevval.ingest._dbcrepair`): both
+    are listed in :attr:`DbcSet.notes` and :attr:`DbcSet.dropped`.
+    """
     if isinstance(paths, (str, os.PathLike)):
         paths = [paths]
     paths = [str(p) for p in paths]
     if not paths:
         raise HevvalInputError(None, "no DBC file given")
     messages, by_id, by_pgn, origin = [], {}, {}, {}
+    notes: list[str] = []
+    dropped: dict[tuple[str, str], str] = {}
     for p in paths:
         if not Path(p).is_file():
             raise HevvalInputError(p, "DBC file not found")
-        try:
-            # cantools logs a warning for a name at two IDs: accepted here (see above), not worth a line
-            with _quiet("cantools"):
-                db = cantools.database.load_file(p, database_format="dbc", strict=False)
-        except Exception as e:  # cantools raises parse errors of several libraries
-            msg = " ".join(str(e).split()) or type(e).__name__
-            raise HevvalInputError(p, f"not a readable DBC file: {msg}") from None
+        db = _load_one(p, notes)
         # cantools marks messages J1939 by their VFrameFormat "J1939PG"; a database-wide
         # ProtocolType "J1939" (as Vector's J1939 DBCs carry) means the same for us
         attrs = getattr(getattr(db, "dbc", None), "attributes", None) or {}
         proto = attrs.get("ProtocolType")
         whole_j1939 = j1939 or (proto is not None and str(proto.value).upper() == "J1939")
         for m in db.messages:
+            _drop_undecodable(m, dropped)
             key = (m.frame_id, bool(m.is_extended_frame))
             if m.is_extended_frame and (m.protocol == "j1939" or whole_j1939):
                 by_pgn.setdefault(int(j1939_pgn(m.frame_id)), []).append(m)
@@ -260,7 +263,47 @@ def load_dbcs(paths: str | os.PathLike | Iterable[str | os.PathLike], j1939: boo
             aliases.setdefault(m.name, []).append(new)
             m.name = new
         origin[m.name] = by_obj[id(m)]
-    return DbcSet(paths, messages, by_id, by_pgn, origin, aliases)
+    dropped = {(m.name, n): why for (m, n), why in dropped.items()}  # names as renamed above
+    return DbcSet(paths, messages, by_id, by_pgn, origin, aliases, notes, dropped)
+
+
+def _load_one(path: str, notes: list[str]):
+    """cantools database of one DBC file; a file cantools refuses for a slip
+    :func:`hevval.ingest._dbcrepair.repair_text` fixes is loaded repaired (the
+    fixes appended to ``notes``), anything else is bad input with cantools' reason."""
+    import cantools
+
+    from hevval.ingest._dbcrepair import repair_text
+
+    try:
+        # cantools logs a warning for a name at two IDs: accepted here (see load_dbcs), not worth a line
+        with _quiet("cantools"):
+            return cantools.database.load_file(path, database_format="dbc", strict=False)
+    except Exception as e:  # cantools raises parse errors of several libraries
+        first = e
+    try:
+        with open(path, encoding="cp1252", errors="replace") as f:  # cantools' default DBC encoding
+            text, fixed = repair_text(f.read())
+        if fixed:
+            with _quiet("cantools"):
+                db = cantools.database.load_string(text, database_format="dbc", strict=False)
+            notes += [f"{Path(path).name}: {n}" for n in fixed]
+            return db
+    except Exception as e:
+        first = e
+    msg = " ".join(str(first).split()) or type(first).__name__
+    raise HevvalInputError(path, f"not a readable DBC file: {msg}") from None
+
+
+def _drop_undecodable(msg, dropped: dict) -> None:
+    """Drop the signals of ``msg`` no frame can carry (:func:`hevval.ingest._dbcrepair.undecodable`),
+    recording ``(message, signal name) -> reason`` in ``dropped``: the rest of the message still decodes."""
+    from hevval.ingest._dbcrepair import drop, undecodable
+
+    bad = undecodable(msg)
+    if bad:
+        drop(msg, bad)
+        dropped.update({(msg, n): why for n, why in bad.items()})
 
 
 # ----------------------------------------------------------------------------- results
@@ -688,7 +731,9 @@ def _decode_message(frames: Frames, idx: np.ndarray, msg, wanted, truncated: boo
     bad = np.zeros(m, dtype=bool)
     for s in signals:
         if s.is_multiplexer:
-            ids = sorted({i for c in signals if c.multiplexer_signal == s.name for i in (c.multiplexer_ids or ())})
+            ids = {i for c in signals if c.multiplexer_signal == s.name for i in (c.multiplexer_ids or ())}
+            # a value the multiplexer's value table names is valid with no signals of its own (cantools)
+            ids = sorted(ids | {int(k) for k in (s.choices or {})})
             if ids:
                 bad |= present(s) & ~np.isin(value(s).astype(np.int64), ids)
     if bad.any():
