@@ -3,6 +3,7 @@
 Usage::
 
     pip download --no-deps --no-binary :all: -d /tmp/foreign opendbc cantools canmatrix python-can mcap
+    pip download --no-deps --no-binary asammdf -d /tmp/foreign asammdf   # its build deps as wheels
     (cd /tmp/foreign && for f in *.tar.gz; do tar xzf $f; done)
     python benchmarks/foreign_files.py /tmp/foreign [--frames 16] [--seed 0] [--verbose]
 
@@ -148,10 +149,11 @@ def run_dbcs(paths, n_frames: int, seed: int, verbose: bool) -> dict:
 
     from hevval.errors import HevvalInputError
     from hevval.ingest.candecode import load_dbcs
+    from hevval.units import UnitError, normalize
 
     logging.getLogger("cantools").setLevel(logging.ERROR)
     st = Counter()
-    refused, crashes, diffs = Counter(), [], []
+    refused, crashes, diffs, units_unknown = Counter(), [], [], Counter()
     for p in paths:
         st["files"] += 1
         for strict, key in ((True, "cantools_strict"), (False, "cantools_lenient")):
@@ -175,6 +177,15 @@ def run_dbcs(paths, n_frames: int, seed: int, verbose: bool) -> dict:
                 traceback.print_exc()
             continue
         st["loaded"] += 1
+        for m in dbcs.messages:
+            for sig in m.signals:
+                if sig.unit and sig.unit.strip():
+                    st["units"] += 1
+                    try:
+                        normalize(sig.unit)
+                        st["units_known"] += 1
+                    except UnitError:
+                        units_unknown[sig.unit] += 1
         st["repaired_files"] += bool(getattr(dbcs, "notes", None))
         st["dropped_signals"] += len(getattr(dbcs, "dropped", {}))
         rng = np.random.default_rng([seed, st["files"]])
@@ -192,7 +203,7 @@ def run_dbcs(paths, n_frames: int, seed: int, verbose: bool) -> dict:
             st["differences"] += d
             if d:
                 diffs.append((p, msg.name, d))
-    return {"stats": st, "refused": refused, "crashes": crashes, "diffs": diffs}
+    return {"stats": st, "refused": refused, "crashes": crashes, "diffs": diffs, "units_unknown": units_unknown}
 
 
 # ----------------------------------------------------------------------------- logs
@@ -271,6 +282,8 @@ def main(argv=None) -> int:
           f"differences {s['differences']} in {len(dbc['diffs'])} messages")
     for p, m, d in dbc["diffs"][:20]:
         print(f"  differ: {p} {m}: {d}")
+    print(f"signal units in loaded DBCs {s['units']}: understood {s['units_known']}; most common others: "
+          + ", ".join(f"{u!r} {k}" for u, k in dbc["units_unknown"].most_common(12)))
     ls = logs["stats"]
     print(f"CAN logs {ls['logs']}: inspect exit 0 {ls['inspect_ok']}, clean exit 2 {ls['inspect_exit2']}")
     for why, k in logs["refused"].most_common():

@@ -170,6 +170,10 @@ def inspect_log(path: str | os.PathLike, dbc=None, mapping=None) -> LogReport:
                   "remote_frames", "error_frames", "fd_frames"):
             if k in facts:
                 rep.notes[k] = facts[k]
+        if dbcs.notes:  # repairs made to load a DBC (hevval.ingest._dbcrepair)
+            rep.notes["dbc_repairs"] = "; ".join(dbcs.notes)
+        if dbcs.dropped:
+            rep.notes["undecodable_signals"] = "; ".join(f"{m}.{s} ({why})" for (m, s), why in dbcs.dropped.items())
         from hevval.ingest.candecode import id_label, j1939_pgn
 
         # frames matched per message: decoded plus failed, with times from the decoded ones

@@ -45,6 +45,7 @@ UNITS: dict[str, tuple[str, float]] = {
     "kPa": ("Pa", 1e3),
     "bar": ("Pa", 1e5),
     "mbar": ("Pa", 1e2),
+    "hPa": ("Pa", 1e2),
     # ratio
     "1": ("1", 1.0),
     "-": ("1", 1.0),
@@ -54,6 +55,7 @@ UNITS: dict[str, tuple[str, float]] = {
     "Nm": ("N m", 1.0),
     "N.m": ("N m", 1.0),
     "kN m": ("N m", 1e3),
+    "cN m": ("N m", 1e-2),
     # mass flow
     "kg/s": ("kg/s", 1.0),
     "g/s": ("kg/s", 1e-3),
@@ -81,10 +83,13 @@ UNITS: dict[str, tuple[str, float]] = {
     "ns": ("s", 1e-9),
     "m": ("m", 1.0),
     "km": ("m", 1e3),
+    "cm": ("m", 1e-2),
+    "mm": ("m", 1e-3),
     "m/s^2": ("m/s^2", 1.0),
     "h": ("s", 3600.0),
     "min": ("s", 60.0),
     "kWh": ("J", 3.6e6),
+    "Wh": ("J", 3600.0),
     "J": ("J", 1.0),
 }
 
@@ -106,6 +111,22 @@ ALIASES: dict[str, str] = {
     "m/s2": "m/s^2", "m/s²": "m/s^2", "m/s\u00c2\u00b2": "m/s^2", "m/s/s": "m/s^2",
     "Volt": "V", "volt": "V", "Amp": "A", "amp": "A",
     "sec": "s", "msec": "ms",
+    # spelled out, as opendbc's and Vector's J1939 DBCs write them
+    "meter": "m", "meters": "m", "Meters": "m", "Minutes": "min", "millimeter": "mm", "centimeter": "cm", "kilometer": "km",
+    "deg/sec": "deg/s", "degrees/s": "deg/s", "degK": "K", "watts": "W", "watt": "W",
+    "amps": "A", "ampere": "A", "volts": "V", "millisecond": "ms", "second": "s", "seconds": "s",
+    "minute": "min", "minutes": "min", "hour": "h", "hours": "h", "unitless": "1",
+    # CANdb++ unit names (Vector's unit database, seen in VW DBCs): Unit_<word stems>
+    "Unit_None": "1", "Unit_PerCent": "%", "Unit_Percent": "%", "Unit_NewtoMeter": "N m",
+    "Unit_centiNewtoMeter": "cN m", "Unit_MeterPerSeconSquar": "m/s^2", "Unit_MeterPerSquareSecond": "m/s^2",
+    "Unit_Meter": "m", "Unit_MilliMeter": "mm", "Unit_Centimeter": "cm", "Unit_KiloMeter": "km",
+    "Unit_KiloMeterPerHour": "km/h", "Unit_KilometerPerHour": "km/h", "Unit_MeterPerSecon": "m/s",
+    "Unit_MeterPerSecond": "m/s", "Unit_DegreCelsi": "degC", "Unit_MinutInver": "rpm", "Unit_Secon": "s",
+    "Unit_MilliSecon": "ms", "Unit_Minut": "min", "Unit_Hours": "h", "Unit_DegreOfArc": "deg",
+    "Unit_DegreeOfArc": "deg", "Unit_DegreOfArcPerSecon": "deg/s", "Unit_DegreePerSecond": "deg/s",
+    "Unit_rad": "rad", "Unit_Amper": "A", "Unit_MilliAmper": "mA", "Unit_AmperHour": "Ah", "Unit_Volt": "V",
+    "Unit_MilliVolt": "mV", "Unit_Watt": "W", "Unit_KiloWatt": "kW", "Unit_WattHour": "Wh",
+    "Unit_Bar": "bar", "Unit_MilliBar": "mbar",
 }
 
 

@@ -138,3 +138,53 @@ def test_random_frames_decode_as_cantools(path):
             assert all(float(ref[k]) == mine[k] for k in ref), (m.name, i)
             compared += len(ref)
     assert compared > 0
+
+
+def _issue63_log(tmp_path):
+    from tests._cangen import write_candump
+
+    data = np.random.default_rng(3).integers(0, 256, size=(20, 8), dtype=np.uint8)
+    log = tmp_path / "aft.log"
+    write_candump(log, np.arange(20) * 0.1, np.full(20, 0x18FC8BFE), data, np.full(20, 8), ext=np.ones(20, bool))
+    return log
+
+
+def test_inspect_lists_undecodable_signals_and_decodes_the_rest(tmp_path, cli):
+    log = _issue63_log(tmp_path)
+    code, out, err = cli("inspect", log, "--dbc", DATA / "issue_63.dbc")
+    assert code == 0, err
+    assert "undecodable_signals: AFT1PSI2.MaxRes (overlaps signal 'HtrRes')" in " ".join(out.split())
+    assert "Temp" in out and "decode errors: 0" in out
+
+
+def test_mapping_a_dropped_signal_is_exit_2_naming_it(tmp_path, cli):
+    log = _issue63_log(tmp_path)
+    m = tmp_path / "m.toml"
+    m.write_text('[channels]\n"battery.voltage" = { source = "AFT1PSI2.HtrRes", unit = "V" }\n')
+    code, out, err = cli("inspect", log, "--dbc", DATA / "issue_63.dbc", "--mapping", m)
+    assert code == 2
+    line = " ".join(err.split())
+    assert "signal 'HtrRes' of message 'AFT1PSI2'" in line and "cannot be decoded: overlaps signal 'MaxRes'" in line
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+@pytest.mark.parametrize("spelling, key", [
+    ("Unit_MinutInver", "rpm"), ("Unit_KiloMeterPerHour", "km/h"), ("Unit_DegreCelsi", "degC"),
+    ("Unit_NewtoMeter", "N m"), ("Unit_PerCent", "%"), ("Unit_Amper", "A"), ("Unit_Volt", "V"),
+    ("Unit_Bar", "bar"), ("U/  min", "rpm"), ("Meters", "m"), ("Amps", "A"), ("deg/sec", "deg/s"),
+])
+def test_unit_spellings_of_foreign_dbcs(spelling, key):
+    """CANdb++ unit names (VW DBCs in opendbc) and spelled-out units, as foreign DBCs write them."""
+    from hevval import units
+
+    assert units.normalize(spelling) == key
+
+
+def test_candb_unit_factors_against_closed_form():
+    from hevval import units
+
+    assert units.factor("Unit_MinutInver", "rad/s") == pytest.approx(2 * np.pi / 60)
+    assert units.factor("Unit_centiNewtoMeter", "N m") == pytest.approx(0.01)
+    assert units.to_si(np.array([20.0]), "Unit_DegreCelsi", "K")[0] == pytest.approx(293.15)
+    with pytest.raises(units.UnitError):
+        units.factor("Unit_KiloMeterPerHour", "rad/s")  # a speed is not an angular speed

@@ -159,6 +159,10 @@ def check_mapping(mapping: Mapping | None, dbcs: DbcSet) -> set[tuple[str, str]]
                 raise HevvalInputError(mapping.path, f"channel '{c.channel}': DBC {dbcs.label} has no message "
                                                      f"'{msg}' (for source '{c.source}')")
             names = [s.name for s in m.signals]
+            why = getattr(dbcs, "dropped", {}).get((name, sig))
+            if why:  # in the file, but no frame can carry it (hevval.ingest._dbcrepair)
+                raise HevvalInputError(mapping.path, f"channel '{c.channel}': signal '{sig}' of message '{name}' "
+                                                     f"in DBC {dbcs.label} cannot be decoded: {why}")
             if sig not in names:
                 raise HevvalInputError(mapping.path, f"channel '{c.channel}': message '{name}' in DBC "
                                                      f"{dbcs.label} has no signal '{sig}' (it has: "
