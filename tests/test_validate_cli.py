@@ -92,9 +92,9 @@ def test_mapping_errors(cli, tmp_path):
     m = bad(tmp_path, "m.toml", '[channels]\n"battery.current" = { source = "I_pack", unit = "A" }\n')
     code, _, err = cli("validate", SAMPLE_CSV, "--mapping", m)
     assert code == 2 and "I_pack" in err and str(m) in err
-    m = bad(tmp_path, "m2.toml", '[channels]\n"battery.current" = { source = "battery.current", unit = "amps" }\n')
+    m = bad(tmp_path, "m2.toml", '[channels]\n"battery.current" = { source = "battery.current", unit = "SED" }\n')
     code, _, err = cli("validate", SAMPLE_CSV, "--mapping", m)
-    assert code == 2 and "unknown unit 'amps'" in err and str(m) in err
+    assert code == 2 and "unknown unit 'SED'" in err and str(m) in err
 
 
 def test_broken_vehicle_map(cli, tmp_path):
