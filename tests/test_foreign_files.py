@@ -188,3 +188,72 @@ def test_candb_unit_factors_against_closed_form():
     assert units.to_si(np.array([20.0]), "Unit_DegreCelsi", "K")[0] == pytest.approx(293.15)
     with pytest.raises(units.UnitError):
         units.factor("Unit_KiloMeterPerHour", "rad/s")  # a speed is not an angular speed
+
+
+def test_random_layouts_keep_only_decodable_signals_and_match_cantools(tmp_path):
+    """Property (hypothesis, fixed seed): for random signal layouts written as DBC text, the signals
+    hevval keeps pass cantools' strict layout check (fit in the message, no overlap), every 65+-bit
+    or out-of-frame signal is dropped, and random frames decode as cantools decodes them."""
+    import cantools
+    from hypothesis import HealthCheck, given, seed, settings
+    from hypothesis import strategies as st
+
+    sig = st.tuples(st.integers(0, 71), st.integers(1, 72), st.booleans(), st.booleans())
+
+    @seed(11)
+    @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+    @given(st.lists(sig, min_size=1, max_size=6), st.integers(1, 8), st.integers(0, 2**32 - 1))
+    def check(layout, length, rs):
+        lines = [f"BO_ 100 M: {length} X"]
+        for k, (start, n, little, signed) in enumerate(layout):
+            lines.append(f' SG_ S{k} : {start}|{n}@{1 if little else 0}{"-" if signed else "+"} (1,0) [0|0] "" X')
+        p = tmp_path / "r.dbc"
+        p.write_text('VERSION ""\n\n' + "\n".join(lines) + "\n")
+        try:
+            d = load_dbcs(p)
+        except HevvalInputError:
+            return  # a layout cantools itself cannot place (e.g. big-endian start before bit 0)
+        kept = d.message("M").signals
+        assert {s.name for s in kept} | {s for _, s in d.dropped} == {f"S{k}" for k in range(len(layout))}
+        for (_, name), why in d.dropped.items():
+            k = int(name[1:])
+            assert layout[k][1] <= 64 or "64" in why
+        if not kept:
+            return
+        ref = cantools.database.can.Message(100, "M", length, [s for s in kept], strict=True)  # raises if bad
+        data = np.random.default_rng(rs).integers(0, 256, size=(8, length), dtype=np.uint8)
+        got, errors = _decode_one(d.message("M"), data)
+        assert not errors
+        for i in range(8):
+            exp = ref.decode(bytes(data[i]), decode_choices=False)
+            assert {k: got[k][i] for k in exp} == {k: float(v) for k, v in exp.items()}
+
+    check()
+
+
+def test_repaired_ids_keep_their_references(tmp_path):
+    """Property (hypothesis, fixed seed): IDs of any width written without the flag, each with a value
+    table, a comment and a leftover VAL_ for a missing signal: every message loads at its ID, extended
+    exactly when wider than 11 bits, with its own value table and comment."""
+    from hypothesis import HealthCheck, given, seed, settings
+    from hypothesis import strategies as st
+
+    @seed(5)
+    @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+    @given(st.lists(st.integers(1, 2**29 - 1), min_size=1, max_size=5, unique=True))
+    def check(ids):
+        body, tail = ['VERSION ""', ""], []
+        for k, fid in enumerate(ids):
+            body += [f"BO_ {fid} M{k}: 8 X", f' SG_ S : 0|8@1+ (1,0) [0|255] "" X', ""]
+            tail += [f'CM_ SG_ {fid} S "c{k}";', f'VAL_ {fid} S {k} "v{k}" ;', f'VAL_ {fid} Gone 0 "x" ;']
+        p = tmp_path / "ids.dbc"
+        p.write_text("\n".join(body + tail) + "\n")
+        d = load_dbcs(p)
+        for k, fid in enumerate(ids):
+            m = d.message(f"M{k}")
+            assert (m.frame_id, m.is_extended_frame) == (fid, fid > 0x7FF)
+            s = m.signals[0]
+            assert dict(s.choices) == {k: f"v{k}"} and s.comment == f"c{k}"
+        assert sum("Gone" in n for n in d.notes) == len(ids)
+
+    check()
