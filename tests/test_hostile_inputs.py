@@ -209,10 +209,10 @@ def build_cases(d: Path) -> list[dict]:
     ok_dbc.write_text(dbc(' SG_ S : 0|8@1+ (1,0) [0|0] "" X\n'))
     wc = [["validate", frames, "--dbc", ok_dbc]]
     for name, sig, expect in (
-        ("signal_65_bits", ' SG_ S : 0|65@1+ (1,0) [0|0] "" X\n', "65 bits long"),
-        ("signal_100_bits", ' SG_ S : 0|100@1+ (1,0) [0|0] "" X\n', "100 bits long"),
-        ("far_start_bit", ' SG_ S : 4000000|8@1+ (1,0) [0|0] "" X\n', "starts at bit 4000000"),
-        ("signal_beyond_frame", ' SG_ S : 60|8@1+ (1,0) [0|0] "" X\n', "reaches beyond the message's 8 bytes"),
+        ("signal_65_bits", ' SG_ S : 0|65@1+ (1,0) [0|0] "" X\n', "S: 65 bits wide"),
+        ("signal_100_bits", ' SG_ S : 0|100@1+ (1,0) [0|0] "" X\n', "S: 100 bits wide"),
+        ("far_start_bit", ' SG_ S : 4000000|8@1+ (1,0) [0|0] "" X\n', "S: ends at bit 4000007, beyond the message's 8 bytes"),
+        ("signal_beyond_frame", ' SG_ S : 60|8@1+ (1,0) [0|0] "" X\n', "S: ends at bit 67, beyond the message's 8 bytes"),
         ("overlapping_signals", ' SG_ A : 0|16@1+ (1,0) [0|0] "" X\n SG_ B : 8|16@1+ (1,0) [0|0] "" X\n',
          "overlaps signal 'A'"),
     ):

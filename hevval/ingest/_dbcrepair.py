@@ -92,7 +92,7 @@ def undecodable(msg) -> dict[str, str]:
     bits = {}
     for s in msg.signals:
         if not 1 <= s.length <= 64:
-            bad[s.name] = f"{s.length} bits wide (1 to 64 can be decoded)"
+            bad[s.name] = f"{s.length} bits wide (at most 64)" if s.length > 64 else f"{s.length} bits wide"
             continue
         b = _bits(s)
         if min(b) < 0:

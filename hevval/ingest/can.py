@@ -348,6 +348,10 @@ def rawlog_from_frames(path, frames: Frames, mapping: Mapping | None, dbc, fmt: 
         start_time = t0
     result, dbcs, facts = decode_log(path, frames, mapping, dbc, info)
     signals, units = signals_from_result(path, result, mapping, dbcs)
+    if not signals and getattr(dbcs, "dropped", None):
+        # say why rather than "no channels": every signal the log carried was left out of the DBC
+        why = "; ".join(f"{m}.{s}: {r}" for (m, s), r in list(dbcs.dropped.items())[:5])
+        raise HevvalInputError(path, f"no signal could be decoded: the DBC's signals cannot be read ({why})")
     facts["units"] = units
     return RawLog(signals=signals, start_time=start_time, format=fmt, extra=facts)
 

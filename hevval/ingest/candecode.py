@@ -294,8 +294,10 @@ def _load_one(path: str, notes: list[str]):
         first = e
     from hevval.errors import excerpt
 
-    # at most a short excerpt: the parser's message quotes the offending line of the file
-    msg = " ".join(str(first).split()).split(': "')[0] or type(first).__name__
+    import re
+
+    # line and column, but not the quoted line of the file (it may be any file: /etc/passwd)
+    msg = re.sub(r':\s*"[^"]*>>!<<.*$', "", " ".join(str(first).split())).removeprefix('DBC: "') or type(first).__name__
     raise HevvalInputError(path, f"not a readable DBC file: {excerpt(msg, 80)}") from None
 
 
