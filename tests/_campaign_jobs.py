@@ -34,3 +34,11 @@ def buggy_on_marked_runs(path, settings):
     if "bug" in Path(path).name:
         raise ZeroDivisionError("injected")
     return validate_job(path, settings)
+
+
+def blas_threads(item, settings):
+    """The BLAS thread count a worker runs with (after numpy is imported there)."""
+    import numpy  # noqa: F401
+    from threadpoolctl import threadpool_info
+
+    return [{"run": item, "threads": max(i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas")}]

@@ -345,3 +345,17 @@ def test_a_bug_in_a_task_is_recorded_and_the_campaign_goes_on_then_exits_3(tmp_p
     assert code == 3
     assert "1 passed" in out
     assert err.strip().startswith("hevval hit a bug on 1 run(s), first: hevval hit a bug on") and "ZeroDivisionError" in err
+
+
+def test_workers_share_the_cores_instead_of_each_taking_all(monkeypatch):
+    import _campaign_jobs
+
+    from hevval.campaign import runner
+
+    for var in runner._THREAD_VARS:
+        monkeypatch.delenv(var, raising=False)
+    monkeypatch.setattr(runner, "default_workers", lambda: 4)
+    got = []
+    runner.run_local(["a", "b"], _campaign_jobs.blas_threads, None, lambda item, rows: got.extend(rows),
+                     lambda item, msg: [{"run": item, "threads": msg}], workers=2)
+    assert sorted(r["threads"] for r in got) == [2, 2]  # 4 cores / 2 workers

@@ -34,21 +34,34 @@ def default_workers() -> int:
     return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
 
 
-def _executor():
+_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
+
+
+def _share_cores(threads: int) -> None:
+    """Worker initializer: at most ``threads`` threads for BLAS/OpenMP/numba in this worker, so
+    that N workers on N cores do not each start a thread per core and fight over them (a
+    variable the user set is kept).  Runs before the worker imports numpy."""
+    for var in _THREAD_VARS:
+        os.environ.setdefault(var, str(threads))
+
+
+def _executor(threads: int):
     import multiprocessing
 
     # spawn: a worker starts from a clean interpreter (no inherited threads or locks of the
     # parent's progress bar or Dask client); its imports are paid once per worker
-    return ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+    return ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_share_cores, initargs=(threads,))
 
 
 def run_local(items: list[str], job: Job, settings, on_done, failed: Failed, workers: int | None = None,
               retries: int = 1) -> None:
     """Run ``job(item, settings)`` for every item on ``workers`` local processes."""
     workers = max(1, min(workers or default_workers(), len(items) or 1))
+    threads = max(1, default_workers() // workers)
     queue = list(reversed(items))
     attempts: dict[str, int] = {}
-    slots = [_executor() for _ in range(workers)]
+    slots = [_executor(threads) for _ in range(workers)]
     running: dict = {}  # future -> (slot index, item)
     try:
         while queue or running:
@@ -63,7 +76,7 @@ def run_local(items: list[str], job: Job, settings, on_done, failed: Failed, wor
                     rows = fut.result()
                 except BrokenProcessPool:
                     slots[i].shutdown(wait=False, cancel_futures=True)
-                    slots[i] = _executor()
+                    slots[i] = _executor(threads)
                     attempts[item] = attempts.get(item, 0) + 1
                     if attempts[item] <= retries:
                         queue.append(item)
