@@ -65,7 +65,8 @@ def lag_seconds(x: np.ndarray, y: np.ndarray, dt: float, max_lag_s: float | None
     per lag): the raw correlation shrinks with the overlap and would pull the
     peak of a slow, non-stationary signal (a speed trace) towards zero lag.
     The search is limited to +-``max_lag_s`` so that periodic signals do not
-    pick a far-away peak.
+    pick a far-away peak.  NaN when every overlap of one signal has zero energy
+    (a constant signal): no shift aligns it better than another.
     """
     xc, yc = x - x.mean(), y - y.mean()
     n = x.size
@@ -83,6 +84,8 @@ def lag_seconds(x: np.ndarray, y: np.ndarray, dt: float, max_lag_s: float | None
     ex = np.where(pos, cx[np.clip(n - lags, 0, n)], cx[n] - cx[np.clip(-lags, 0, n)])
     den = np.sqrt(ey * ex)
     c = np.where(den > 0, raw / np.where(den > 0, den, 1.0), -np.inf)
+    if not np.isfinite(c.max()):
+        return math.nan
     # ties (e.g. a constant stretch) go to the smallest |lag|
     best = np.flatnonzero(c >= c.max() - 1e-12)
     return float(lags[best[np.argmin(np.abs(lags[best]))]] * dt)
@@ -127,6 +130,7 @@ def fit_metrics(experiment, simulation, dt: float | None = None, max_lag_s: floa
     else:
         r2 = 1.0 - ss_res / syy
     fit = 100.0 * (1.0 - float(np.linalg.norm(e)) / math.sqrt(sxx))
-    lag = lag_seconds(x, y, dt, max_lag_s) if dt and bool(np.all(ok)) else math.nan
+    # a constant simulation has no lag (0 s would claim perfect alignment)
+    lag = lag_seconds(x, y, dt, max_lag_s) if dt and bool(np.all(ok)) and reason is None else math.nan
     return FitMetrics(n=n, slope=a, offset=b, r2=r2, sdfe=sdfe, rmse=rmse, fit_percent=fit,
                       max_abs_error=max_abs, lag_s=lag, reason=reason)
