@@ -28,11 +28,13 @@ ROOT = Path(__file__).resolve().parents[1]
 #: key -> (module file, test files that exercise it)
 MODULES = {
     "fit": ("hevval/metrics/fit.py", ["tests/test_fit_metrics.py", "tests/test_mutation_kills_fit.py"]),
-    "gates": ("hevval/metrics/gates.py", ["tests/test_checks.py", "tests/test_mutation_kills_gates.py"]),
+    "gates": ("hevval/metrics/gates.py", ["tests/test_checks.py", "tests/test_validate_cli.py",
+                                          "tests/test_partial_validation.py", "tests/test_mutation_kills_gates.py"]),
     "energy": ("hevval/metrics/energy.py", ["tests/test_compare.py", "tests/test_mutation_kills_energy.py"]),
     "drivability": ("hevval/metrics/drivability.py",
                     ["tests/test_drivability.py", "tests/test_mutation_kills_drivability.py"]),
-    "initial": ("hevval/initial.py", ["tests/test_partial_validation.py", "tests/test_mutation_kills_initial.py"]),
+    "initial": ("hevval/initial.py", ["tests/test_partial_validation.py", "tests/test_time_base.py",
+                                      "tests/test_mutation_kills_initial.py"]),
     "checks": ("hevval/checks.py", ["tests/test_checks.py", "tests/test_partial_validation.py",
                                     "tests/test_mutation_kills_checks.py"]),
     "validate": ("hevval/validate.py", ["tests/test_checks.py", "tests/test_partial_validation.py",
