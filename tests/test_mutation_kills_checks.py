@@ -1,0 +1,106 @@
+"""Tests that kill mutants of hevval/checks.py and hevval/validate.py that the other tests let survive:
+check selection, the channels a check needs when an initial value is given, skipping with
+the reason, and which gates a validation evaluates.  References: Table 2 and eq. (8)/(11)
+evaluated directly with the battery model."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from hevval.checks import BY_NAME, CHECKS, Inputs, select
+from hevval.errors import HevvalInputError
+from hevval.metrics.gates import GateSet, load_gates
+from hevval.models import battery
+from hevval.run import Run
+from hevval.validate import DEFAULT_GATES, run_check, validate
+
+
+def test_select_keeps_table_2_order_whatever_the_order_given():
+    assert [c.name for c in select("soc, battery_voltage")] == ["battery_voltage", "soc"]
+    assert [c.name for c in select(["vehicle_speed", " fuel_rate ", ""])] == ["fuel_rate", "vehicle_speed"]
+    assert select("soc,soc") == (BY_NAME["soc"],)
+    assert select([]) == CHECKS and select("") == CHECKS
+
+
+def test_select_names_every_unknown_check_and_the_known_ones():
+    with pytest.raises(HevvalInputError) as e:
+        select("soc,bogus,nope")
+    msg = str(e.value)
+    assert "bogus, nope" in msg and all(c.name in msg for c in CHECKS)
+
+
+def test_channels_needed_with_a_given_initial_value():
+    bv, soc, speed = BY_NAME["battery_voltage"], BY_NAME["soc"], BY_NAME["vehicle_speed"]
+    assert bv.required == ("battery.current", "battery.soc", "battery.voltage")
+    assert bv.channels_needed() == bv.required
+    # the measured SOC is only the initial value of battery_voltage: given, it is not needed
+    assert bv.channels_needed({"battery.soc": 0.5}) == ("battery.current", "battery.voltage")
+    # ... but it stays needed where it is the measured output
+    assert soc.channels_needed({"battery.soc": 0.5}) == ("battery.current", "battery.soc")
+    assert speed.channels_needed({"battery.soc": 0.5}) == speed.required
+
+
+def _battery_run(vehicle, soc0=0.6, n=400, with_soc=True):
+    p = vehicle.battery
+    t = np.arange(n) * 0.05
+    i = 60 * np.sin(t / 3)
+    soc = battery.soc_from_current(t, i, soc0, p)
+    ch = {"battery.current": i, "battery.voltage": battery.terminal_voltage(i, soc, p)}
+    if with_soc:
+        ch["battery.soc"] = soc
+    return Run.from_arrays(t, ch)
+
+
+def test_inputs_prefers_a_given_initial_value_and_refuses_undeclared_ones(vehicle):
+    run = _battery_run(vehicle)
+    x = Inputs(run, ("battery.current",), ("battery.soc",), {"battery.soc": 0.25})
+    assert x.initial("battery.soc") == 0.25 and x.rate == pytest.approx(20.0) and x.t is run.t
+    assert Inputs(run, ("battery.current",), ("battery.soc",)).initial("battery.soc") == pytest.approx(0.6)
+    with pytest.raises(KeyError):
+        x.initial("battery.current")
+    with pytest.raises(KeyError):
+        x["battery.voltage"]
+
+
+def test_run_check_skips_with_the_reason(vehicle):
+    run = _battery_run(vehicle, with_soc=False)
+    r = run_check(BY_NAME["battery_voltage"], run, replace(vehicle, battery=None))
+    assert (r.status, r.reason) == ("skipped", "vehicle has no [battery]")
+    r = run_check(BY_NAME["battery_current"], run, replace(vehicle, battery=None, motor=None))
+    assert r.reason == "vehicle has no [motor], [battery]"
+    r = run_check(BY_NAME["fuel_rate"], run, vehicle)
+    assert r.reason == "missing channel(s): engine.throttle, engine.speed, engine.fuel_rate"
+    assert r.metrics is None and r.unit == "kg/s"
+
+
+def test_run_check_passes_only_the_checks_own_initial_values(vehicle):
+    run = _battery_run(vehicle, soc0=0.6)
+    # a given vehicle.speed is not an initial value of battery_voltage and must be ignored
+    r = run_check(BY_NAME["battery_voltage"], run, vehicle, {"battery.soc": 0.6, "vehicle.speed": 3.0})
+    assert r.status == "ok" and r.metrics.rmse < 1e-9 and r.metrics.lag_s == 0.0
+    # eq. (11) from the given SOC: the simulated SOC is the measured one shifted by the difference
+    r = run_check(BY_NAME["soc"], run, vehicle, {"battery.soc": 0.5})
+    assert r.simulation - r.experiment == pytest.approx(np.full(len(run), -0.1), abs=1e-12)
+
+
+def test_validate_evaluates_the_gates_of_the_chosen_checks_only(vehicle):
+    run = _battery_run(vehicle)
+    gates = load_gates(DEFAULT_GATES, {c.name for c in CHECKS})
+    res = validate(run, vehicle, gates, checks=select("battery_voltage,soc"))
+    assert {g.check for g in res.gates} == {"battery_voltage", "soc"}
+    assert all(g.status == "pass" for g in res.gates) and res.passed
+    assert res.gates_source == str(DEFAULT_GATES)
+    # without gates: no verdicts, no source
+    bare = validate(run, vehicle, None, checks=select("soc"))
+    assert bare.gates == [] and bare.gates_source is None and res.initial == ()
+
+
+def test_drivability_is_computed_only_with_a_speed_of_3_samples_or_more(vehicle):
+    def run_of(n):
+        t = np.arange(n) * 0.05
+        return Run.from_arrays(t, {"vehicle.speed": np.linspace(0, 1, n)})
+
+    assert "drivability" in validate(run_of(3), vehicle, GateSet({}, {}), checks=()).extras
+    assert "drivability" not in validate(run_of(2), vehicle, GateSet({}, {}), checks=()).extras
+    assert "drivability" not in validate(_battery_run(vehicle), vehicle, None, checks=()).extras
