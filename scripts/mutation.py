@@ -99,8 +99,8 @@ def run(key: str, show: bool) -> dict:
     print(f"{module}: {c['mutants']} mutants, {c['killed']} killed, {len(c['survived'])} survived, "
           f"{len(c['no_tests'])} not reached by a test, {len(c['other'])} other {c['other'] or ''}")
     for name in c["survived"] + c["no_tests"]:
-        print("  ", name)
         if show:
+            print("  ", name)
             diff = subprocess.run([sys.executable, "-m", "mutmut", "show", name], cwd=scratch, env=env,
                                   capture_output=True, text=True).stdout
             print("\n".join("      " + line for line in diff.splitlines() if line[:1] in "+-@"))

@@ -42,6 +42,27 @@ def test_lag_of_short_noisy_signals_equals_the_direct_pearson_loop(seed, scale):
     assert lag_seconds(x, y, 0.1, 1.5) == pytest.approx(_direct_lag(x, y, 0.1, 1.5))
 
 
+@pytest.mark.parametrize("seed", range(8))
+def test_a_window_longer_than_the_record_needs_two_samples_of_overlap(seed):
+    rng = np.random.default_rng(100 + seed)
+    x, y = rng.normal(size=10), rng.normal(size=10)
+    want = _direct_lag(x, y, 1.0, 8.0)  # every lag with >= 2 samples of overlap
+    assert lag_seconds(x, y, 1.0, 100.0) == pytest.approx(want)
+    assert lag_seconds(x, y, 1.0, None) == pytest.approx(want)
+
+
+@pytest.mark.parametrize("k", [1e-3, 1.0, 1e3])
+def test_lag_of_a_delayed_speed_trace_at_any_scale(k):
+    # the raw correlation of this slow trace peaks near 0 s; only the per-lag
+    # normalisation finds the 1.5 s delay, whatever the unit of the signal
+    t = np.arange(0, 60, 0.1)
+    v = np.where(t < 30, np.minimum(t, 20) * 0.8, np.maximum(16 - (t - 30) * 0.8, 0))
+    y = np.concatenate([np.zeros(15), v[:-15]])
+    assert lag_seconds(k * v, k * y, 0.1) == pytest.approx(1.5)
+    # the default window is +-10 s
+    assert abs(lag_seconds(v, np.concatenate([np.zeros(105), v[:-105]]), 0.1)) <= 10.0 + 1e-12
+
+
 def test_lag_with_a_zero_energy_overlap():
     # the simulation sits at its own mean for its second half: overlaps with only
     # that part carry no information and must neither win nor raise
@@ -93,6 +114,19 @@ def test_lag_of_a_constant_simulation_is_undefined():
     # no shift aligns a flat line better than another: NaN, so a lag gate fails
     x = np.sin(np.arange(100) * 0.1)
     assert math.isnan(fit_metrics(x, np.full(100, 2.0), dt=0.1).lag_s)
+
+
+def test_shape_mismatch_names_both_shapes():
+    with pytest.raises(ValueError, match=r"experiment has \(3,\) samples, simulation \(4,\)"):
+        fit_metrics(np.zeros(3), np.zeros(4))
+
+
+def test_a_simulation_constant_against_a_zero_mean_experiment():
+    # whole periods of a sine: the experiment's mean is ~0, its amplitude 1; the
+    # simulation's wiggle of 1e-13 is round-off on that scale
+    x = np.sin(2 * np.pi * np.arange(200) / 50)
+    m = fit_metrics(x, 1.0 + 1e-13 * np.cos(np.arange(200.0)))
+    assert "simulation is constant" in m.reason and math.isnan(m.r2)
 
 
 def test_a_nan_in_one_series_drops_the_pair():

@@ -70,7 +70,8 @@ def lag_seconds(x: np.ndarray, y: np.ndarray, dt: float, max_lag_s: float | None
     """
     xc, yc = x - x.mean(), y - y.mean()
     n = x.size
-    k_max = n - 1 if max_lag_s is None else min(n - 2, int(np.floor(max_lag_s / dt + 1e-9)))
+    # at least 2 samples of overlap: a single sample always "correlates" +-1
+    k_max = n - 2 if max_lag_s is None else min(n - 2, int(np.floor(max_lag_s / dt + 1e-9)))
     lags = np.arange(-k_max, k_max + 1)
     # raw correlation r[k] = sum_j y[j + k] x[j] for every lag at once, by FFT
     size = 1 << int(np.ceil(np.log2(2 * n)))
