@@ -101,3 +101,25 @@ def test_unknown_checks_are_accepted_without_a_list_of_known_ones(tmp_path):
     assert g.bounds["socc"]["r2"].min == 0.7 and "default" not in g.bounds
     g = _gates(tmp_path, "[default]\nr2 = { min = 0.5 }\n", {"soc"})  # [default] is never a check
     assert g.default["r2"].min == 0.5
+
+
+def test_every_gate_of_a_skipped_check_is_reported_with_its_bounds(tmp_path):
+    g = _gates(tmp_path, "[soc]\nslope = [0.9, 1.1]\nr2 = { min = 0.6 }\n")
+    rs = evaluate(g, "soc", None, "vehicle has no [battery]")
+    assert [(r.metric, r.min, r.max, r.status) for r in rs] == [("slope", 0.9, 1.1, FAIL), ("r2", 0.6, None, FAIL)]
+
+
+def test_an_evaluated_gate_reports_its_bounds_and_no_unrelated_reason(tmp_path):
+    g = _gates(tmp_path, "[soc]\nslope = { min = 0.9, max = 1.1 }\n")
+    # the reason explains NaN metrics (here R^2); it does not belong to a finite slope
+    (r,) = evaluate(g, "soc", _metrics(slope=1.0, r2=math.nan, reason="simulation is constant: R^2 is undefined"))
+    assert (r.min, r.max, r.status) == (0.9, 1.1, PASS) and r.message == "slope = 1, gate 0.9 <= slope <= 1.1"
+
+
+def test_refusals_list_what_is_known_and_say_what_the_file_is(tmp_path):
+    with pytest.raises(HevvalInputError, match=r"known: slope, offset, r2, sdfe, rmse, fit_percent"):
+        _gates(tmp_path, "[soc]\nbogus = { min = 1 }\n")
+    with pytest.raises(HevvalInputError, match="not a valid TOML gate file"):
+        _gates(tmp_path, "[soc\n")
+    with pytest.raises(HevvalInputError, match="gate file not found"):
+        load_gates(tmp_path / "none.toml")
