@@ -83,3 +83,22 @@ def test_resolve_soc0_ocv_uses_the_first_sample(vehicle):
     got = resolve_soc0(OCV, Run.from_arrays(t, {"battery.current": i, "battery.voltage": v}), vehicle)
     assert got.channel == SOC and got.value == pytest.approx(0.62, abs=1e-10)
     assert "eq. (8)" in got.how
+
+
+def test_refusals_name_the_vehicle_file_and_the_table_range(vehicle):
+    p = vehicle.battery
+    g = battery.terminal_voltage(np.zeros(p.soc.shape), p.soc, p)
+    with pytest.raises(HevvalInputError) as e:
+        soc_from_voltage(float(g[-1]) + 5.0, 0.0, p, "veh/vehicle.toml")
+    assert e.value.path == "veh/vehicle.toml"
+    assert f"{g[0]:.6g}..{g[-1]:.6g} V" in e.value.what
+    flat = replace(p, ocv=np.full_like(p.ocv, 330.0))
+    with pytest.raises(HevvalInputError) as e:
+        soc_from_voltage(330.0, 0.0, flat, "veh/vehicle.toml")
+    assert e.value.path == "veh/vehicle.toml" and "[battery]" in e.value.what
+    # through resolve_soc0 the path is the vehicle's own
+    t = np.arange(0.0, 1.0, 0.05)
+    run = Run.from_arrays(t, {"battery.current": np.zeros(t.size), "battery.voltage": np.full(t.size, 1e4)})
+    with pytest.raises(HevvalInputError) as e:
+        resolve_soc0(OCV, run, vehicle)
+    assert e.value.path == vehicle.path and vehicle.path
