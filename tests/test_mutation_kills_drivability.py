@@ -78,3 +78,71 @@ def test_events_are_sorted_by_start_then_kind():
     keys = [(e.start, e.kind) for e in d.events]
     assert keys == sorted(keys) and {e.kind for e in d.events} == {ACCEL, JERK}
     assert d.as_dict()["duration_s"] == pytest.approx(t[-1])
+
+
+def test_defaults_are_the_documented_ones():
+    d = drivability(np.arange(100) / 20, np.zeros(100))
+    assert (d.rate, d.cutoff, d.order) == (20.0, 4.0, 4)
+    assert d.acceleration_stats.limit == 1.5 and d.jerk_stats.limit == 1.5
+
+
+def test_smallest_valid_settings_are_accepted():
+    t = np.arange(400) / 20
+    v = np.sin(t)
+    assert drivability(t, v, accel_limit=0.5, jerk_limit=0.5).acceleration_stats.limit == 0.5
+    assert drivability(t, v, order=1).order == 1
+    assert drivability(np.arange(200) / 0.8, np.sin(np.arange(200) / 20), rate=0.8, cutoff=0.1).t.size == 200
+    assert drivability(np.array([0.0, 0.05, 0.1]), np.zeros(3)).t.size == 3  # a 3-sample grid is enough
+
+
+def test_the_filter_order_is_used():
+    rng = np.random.default_rng(0)
+    t = np.arange(400) / 20
+    v = np.cumsum(rng.normal(0, 0.05, 400))
+    a2, a6 = drivability(t, v, order=2).acceleration, drivability(t, v, order=6).acceleration
+    assert not np.allclose(a2, a6)
+
+
+def test_integer_flags_are_held_as_booleans_and_named_when_wrong():
+    t = np.arange(100) / 20
+    state = np.where((t > 1) & (t < 2), 2, 0)  # e.g. amt.state 2 while a shift is in progress
+    d = drivability(t, np.zeros(100), shift_active=state, clutch_active=state)
+    assert d.shift_active.dtype == bool and d.clutch_active.dtype == bool
+    np.testing.assert_array_equal(d.shift_active, state > 0)
+    with pytest.raises(ValueError, match="clutch_active"):
+        drivability(t, np.zeros(100), clutch_active=state[:-1])
+
+
+def test_flags_before_the_second_sample_come_from_the_first():
+    t = np.array([0.0, 0.33, 0.5, 1.0])
+    d = drivability(t, np.zeros(4), shift_active=np.array([True, False, False, False]))
+    np.testing.assert_array_equal(d.shift_active[:7], [True] * 7)  # grid 0 .. 0.30 s
+    assert not d.shift_active[7:].any()
+
+
+def test_flags_anywhere_inside_a_stretch_mark_its_event():
+    t = np.arange(6) * 0.5
+    x = np.array([0.0, 2.0, 2.0, 2.0, 0.0, 0.0])
+    last = np.array([0, 0, 0, 1, 0, 0], bool)  # only on the stretch's last sample
+    (e,) = _events(ACCEL, t, x, 1.5, last, last)
+    assert (e.shift, e.clutch) == (True, True)
+
+
+def test_clutch_flags_reach_both_kinds_of_event():
+    t = np.arange(400) / 20
+    v = np.where(t < 10, 0.0, 3.0)
+    d = drivability(t, v, clutch_active=np.ones(400, bool))
+    assert {e.kind for e in d.events} == {ACCEL, JERK}
+    assert all(e.clutch and not e.shift for e in d.events)
+
+
+def test_as_dict_field_names():
+    t = 5.0 + np.arange(400) / 20  # a record that does not start at 0 s
+    d = drivability(t, np.where(t < 15, 0.0, 3.0)).as_dict(arrays=True)
+    assert set(d) == {"method", "rate_hz", "cutoff_hz", "order", "duration_s", "acceleration", "jerk", "events",
+                      "signals"}
+    assert d["duration_s"] == pytest.approx(19.95) and d["rate_hz"] == 20.0
+    assert set(d["signals"]) == {"t", "speed", "acceleration", "jerk"} and len(d["signals"]["t"]) == 400
+    assert set(d["acceleration"]) == set(d["jerk"]) == {"min", "max", "percentiles", "limit", "share_beyond"}
+    assert set(d["jerk"]["percentiles"]) == {"p1", "p5", "p50", "p95", "p99"}
+    assert set(d["events"][0]) == {"kind", "start", "end", "peak", "t_peak", "limit", "shift", "clutch"}
