@@ -104,3 +104,58 @@ def test_drivability_is_computed_only_with_a_speed_of_3_samples_or_more(vehicle)
     assert "drivability" in validate(run_of(3), vehicle, GateSet({}, {}), checks=()).extras
     assert "drivability" not in validate(run_of(2), vehicle, GateSet({}, {}), checks=()).extras
     assert "drivability" not in validate(_battery_run(vehicle), vehicle, None, checks=()).extras
+
+
+def test_a_delayed_measurement_shows_as_a_negative_lag_in_seconds(vehicle):
+    run = _battery_run(vehicle)
+    late = Run.from_arrays(run.t, {"battery.current": run["battery.current"], "battery.soc": run["battery.soc"],
+                                   "battery.voltage": np.concatenate([np.full(4, run["battery.voltage"][0]),
+                                                                      run["battery.voltage"][:-4]])})
+    # the measurement is 4 samples (0.2 s at 20 Hz) late: the simulation leads it
+    assert run_check(BY_NAME["battery_voltage"], late, vehicle).metrics.lag_s == pytest.approx(-0.2)
+
+
+def test_validation_result_carries_the_runs_provenance(vehicle, sample_run):
+    import datetime as dt
+
+    from hevval import __version__
+
+    res = validate(sample_run, vehicle, GateSet({}, {}, on_skipped="fail"), checks=select("soc"))
+    assert (res.source, res.sha256, res.start_time) == (sample_run.meta.source, sample_run.meta.sha256,
+                                                         sample_run.meta.start_time)
+    assert res.source and res.sha256 and res.run is sample_run
+    assert res.hevval_version == __version__ and res.vehicle_path == vehicle.path and vehicle.path
+    assert dt.datetime.fromisoformat(res.created).utcoffset() == dt.timedelta(0)
+    assert res.extras["drivability"].events is not None  # a Drivability, not a placeholder
+
+
+def test_a_skipped_checks_gates_say_why(vehicle):
+    run = _battery_run(vehicle, with_soc=False)
+    gates = load_gates(DEFAULT_GATES, {c.name for c in CHECKS})
+    res = validate(run, vehicle, gates, checks=select("soc"))
+    assert res.gates and all("missing channel(s): battery.soc" in g.message for g in res.gates)
+
+
+def test_validate_file_checks_soc0_and_gates_before_reading(tmp_path):
+    from hevval.validate import validate_file
+
+    missing = tmp_path / "no_such_log.csv"
+    with pytest.raises(HevvalInputError, match="outside"):
+        validate_file(missing, soc0=1.5)
+    with pytest.raises(HevvalInputError, match="outside"):
+        validate_file(missing, soc0=2)  # an int is a number too
+    bad = tmp_path / "g.toml"
+    bad.write_text("[socc]\nr2 = { min = 0.5 }\n")
+    with pytest.raises(HevvalInputError, match=r"unknown check \[socc\]"):
+        validate_file(missing, gates_path=bad)
+
+
+def test_validate_file_applies_a_numeric_soc0_and_the_rate():
+    from conftest import SAMPLE_CSV
+    from hevval.validate import validate_file
+
+    a = validate_file(SAMPLE_CSV, checks="battery_voltage", rate=10.0)
+    b = validate_file(SAMPLE_CSV, checks="battery_voltage", rate=10.0, soc0=0.3)
+    assert a.rate == pytest.approx(10.0) and a.initial == ()
+    assert b.initial[0].value == 0.3
+    assert b.check("battery_voltage").metrics.rmse > a.check("battery_voltage").metrics.rmse
