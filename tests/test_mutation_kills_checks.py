@@ -159,3 +159,38 @@ def test_validate_file_applies_a_numeric_soc0_and_the_rate():
     assert a.rate == pytest.approx(10.0) and a.initial == ()
     assert b.initial[0].value == 0.3
     assert b.check("battery_voltage").metrics.rmse > a.check("battery_voltage").metrics.rmse
+
+
+def test_amt_torque_check_composes_eqs_2_and_13_to_16_with_the_inertial_torques(vehicle):
+    # engine at 60 % throttle, speed rising at a constant 5 rad/s^2, clutch fully closed,
+    # 3rd gear, motor adding 150 N m: locked, so the output torque is
+    # i_g eta (T_e - J_e a + T_m - (J_in + J_m) a), eqs. (2), (13)-(16)
+    p_e, p_c, p_a, p_m = vehicle.engine, vehicle.clutch, vehicle.amt, vehicle.motor
+    t = np.arange(0, 20, 0.05)
+    alpha = 5.0
+    w = 100.0 + alpha * t
+    x = float(p_c.torque_curve.x[np.argmax(p_c.torque_curve.y)])
+    run = Run.from_arrays(t, {"engine.throttle": np.full(t.size, 0.6), "engine.speed": w,
+                              "clutch.position": np.full(t.size, x), "motor.torque": np.full(t.size, 150.0),
+                              "amt.gear": np.full(t.size, 3.0), "amt.output_torque": np.zeros(t.size)})
+    t_e = p_e.motoring(w) + 0.6 * (p_e.full_load(w) - p_e.motoring(w))
+    t_in = t_e - p_e.inertia * alpha + 150.0 - (p_a.input_inertia + p_m.inertia) * alpha
+    k = 2  # gear 3: gears are numbered from 1
+    want = p_a.ratios[k] * p_a.efficiencies[k] * t_in
+    sim = run_check(BY_NAME["amt_torque"], run, vehicle).simulation
+    inner = slice(40, -40)  # away from the ends of the zero-phase derivative filter
+    assert np.all(t_in > 0)
+    np.testing.assert_allclose(sim[inner], want[inner], rtol=1e-6)
+
+
+def test_battery_current_check_draws_the_auxiliaries_from_the_pack(vehicle):
+    # eq. (10) with + = charging: the auxiliaries' power P_aux adds a discharge current -P_aux / V_b
+    t = np.arange(0, 5, 0.05)
+    v_b = 600.0 + 10 * np.sin(t)
+    run = Run.from_arrays(t, {"motor.torque": 200 * np.sin(t), "motor.speed": np.full(t.size, 150.0),
+                              "battery.voltage": v_b, "battery.current": np.zeros(t.size)})
+    def current(aux):
+        veh = replace(vehicle, battery=replace(vehicle.battery, aux_power=aux))
+        return run_check(BY_NAME["battery_current"], run, veh).simulation
+
+    np.testing.assert_allclose(current(3000.0) - current(0.0), -3000.0 / v_b, rtol=1e-12)
