@@ -134,6 +134,8 @@ def test_clutch_flags_reach_both_kinds_of_event():
     d = drivability(t, v, clutch_active=np.ones(400, bool))
     assert {e.kind for e in d.events} == {ACCEL, JERK}
     assert all(e.clutch and not e.shift for e in d.events)
+    d = drivability(t, v, shift_active=np.ones(400, bool))
+    assert {e.kind for e in d.events} == {ACCEL, JERK} and all(e.shift and not e.clutch for e in d.events)
 
 
 def test_as_dict_field_names():
