@@ -65,11 +65,13 @@ def lag_seconds(x: np.ndarray, y: np.ndarray, dt: float, max_lag_s: float | None
     per lag): the raw correlation shrinks with the overlap and would pull the
     peak of a slow, non-stationary signal (a speed trace) towards zero lag.
     The search is limited to +-``max_lag_s`` so that periodic signals do not
-    pick a far-away peak.
+    pick a far-away peak.  NaN when every overlap of one signal has zero energy
+    (a constant signal): no shift aligns it better than another.
     """
     xc, yc = x - x.mean(), y - y.mean()
     n = x.size
-    k_max = n - 1 if max_lag_s is None else min(n - 2, int(np.floor(max_lag_s / dt + 1e-9)))
+    # at least 2 samples of overlap: a single sample always "correlates" +-1
+    k_max = n - 2 if max_lag_s is None else min(n - 2, int(np.floor(max_lag_s / dt + 1e-9)))
     lags = np.arange(-k_max, k_max + 1)
     if n > _BLOCKED_FROM and 4 * k_max < _BLOCK:
         raw, ey, ex = _blocked_correlation(xc, yc, k_max)
@@ -123,6 +125,8 @@ def _blocked_correlation(xc: np.ndarray, yc: np.ndarray, k_max: int):
 def _best_lag(lags, raw, ey, ex, dt: float) -> float:
     den = np.sqrt(ey * ex)
     c = np.where(den > 0, raw / np.where(den > 0, den, 1.0), -np.inf)
+    if not np.isfinite(c.max()):
+        return math.nan
     # ties (e.g. a constant stretch) go to the smallest |lag|
     best = np.flatnonzero(c >= c.max() - 1e-12)
     return float(lags[best[np.argmin(np.abs(lags[best]))]] * dt)
@@ -180,6 +184,7 @@ def fit_metrics(experiment, simulation, dt: float | None = None, max_lag_s: floa
     else:
         r2 = 1.0 - ss_res / syy
     fit = 100.0 * (1.0 - e_norm / math.sqrt(sxx))
-    lag = lag_seconds(x, y, dt, max_lag_s) if dt and all_ok else math.nan
+    # a constant simulation has no lag (0 s would claim perfect alignment)
+    lag = lag_seconds(x, y, dt, max_lag_s) if dt and all_ok and reason is None else math.nan
     return FitMetrics(n=n, slope=a, offset=b, r2=r2, sdfe=sdfe, rmse=rmse, fit_percent=fit,
                       max_abs_error=max_abs, lag_s=lag, reason=reason)
