@@ -109,7 +109,8 @@ def compare(a: Run, b: Run, channels: tuple[str, ...] = (), fuel_density: float 
     if lag_ch is not None:
         n = min(len(a), len(b))
         lag = lag_seconds(a[lag_ch][:n], b[lag_ch][:n], dt, max_lag_s)
-    k = int(round(lag / dt)) if align else 0
+    # no lag where it is undefined (a constant channel): the runs are then compared unshifted
+    k = int(round(lag / dt)) if align and math.isfinite(lag) else 0
     # positive lag: B is late; drop B's first k samples (negative: drop A's)
     ka, kb = (0, k) if k >= 0 else (-k, 0)
     n = min(len(a) - ka, len(b) - kb)
