@@ -120,18 +120,35 @@ def validate_job(path: str, settings: ValidateSettings) -> list[dict]:
     """Validate one run with ``settings`` (resolved, see :meth:`ValidateSettings.resolved`)."""
     from hevval import ingest
     from hevval.errors import HevvalInputError
-    from hevval.run import file_sha256
     from hevval.validate import validate
 
-    sha = None
     try:
         with _local(path) as local:
-            sha = file_sha256(local)
-            vehicle, gates, checks, soc0 = _loaded(settings)
-            run = ingest.read(local, mapping=settings.mapping, dbc=list(settings.dbc) or None, rate=settings.rate)
-            result = validate(run, vehicle, gates, checks=checks, soc0=soc0)
-    except HevvalInputError as e:
-        return [error_row(path, sha, "error: " + " ".join(str(e).split()), settings)]
-    except OSError as e:
-        return [error_row(path, sha, f"error: {path}: {e.strerror or e}", settings)]
+            try:
+                vehicle, gates, checks, soc0 = _loaded(settings)
+                run = ingest.read(local, mapping=settings.mapping, dbc=list(settings.dbc) or None, rate=settings.rate)
+                result = validate(run, vehicle, gates, checks=checks, soc0=soc0)
+            except (HevvalInputError, OSError) as e:
+                # the reader hashed the file already when it could read it; an error row hashes it here
+                return [error_row(path, _sha256_or_none(local), _message(path, e), settings)]
+    except OSError as e:  # fetching a URL into a local file failed
+        return [error_row(path, None, _message(path, e), settings)]
     return result_rows(path, result, settings)
+
+
+def _message(path: str, e: Exception) -> str:
+    """The one line ``hevval validate`` prints for bad input ``e``."""
+    from hevval.errors import HevvalInputError
+
+    if isinstance(e, HevvalInputError):
+        return "error: " + " ".join(str(e).split())
+    return f"error: {path}: {getattr(e, 'strerror', None) or e}"
+
+
+def _sha256_or_none(path: str) -> str | None:
+    from hevval.run import file_sha256
+
+    try:
+        return file_sha256(path)
+    except OSError:
+        return None
