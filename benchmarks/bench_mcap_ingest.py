@@ -75,15 +75,16 @@ def bench_run(minutes: float, seed: int = 1) -> Run:
     return Run.from_arrays(t, data, meta=RunMeta(start_time=1_760_000_000.123456))
 
 
-def mcap_library_frames(path: Path):
-    """The mcap library's own loop: decode every message, one DataFrame per topic."""
+def mcap_library_frames(path: Path, loads=json.loads):
+    """The mcap library's own loop: decode every message (with ``loads``: the standard
+    library's json, or orjson as a fast JSON baseline), one DataFrame per topic."""
     import pandas as pd
     from mcap.decoder import DecoderFactory
     from mcap.reader import make_reader
 
     class JsonDecoderFactory(DecoderFactory):
         def decoder_for(self, message_encoding, schema):
-            return json.loads if message_encoding == "json" else None
+            return loads if message_encoding == "json" else None
 
     rows: dict[str, list] = {}
     times: dict[str, list] = {}
@@ -134,8 +135,12 @@ def main(argv=None) -> int:
         n_fields = len(run.names)
         print(f"log: {args.minutes:g} min at {RATE:g} Hz, {len(FIELDS)} topics, {n_fields} fields, "
               f"{len(run) * len(FIELDS)} messages, {path.stat().st_size / 1e6:.1f} MB (written in {t_write:.1f} s)")
+        import orjson
+
         ta, frames = median_time(lambda: mcap_library_frames(path), args.repeats)
+        tc, frames_o = median_time(lambda: mcap_library_frames(path, orjson.loads), args.repeats)
         tb, got = median_time(lambda: ingest.read(path), args.repeats)
+        assert all(frames[k].equals(frames_o[k]) for k in frames), "json and orjson decode differently"
         ref = frames_to_run(frames)
         assert ref.names == got.names, "different channels"
         assert np.array_equal(ref.t, got.t), "different time base"
@@ -146,9 +151,10 @@ def main(argv=None) -> int:
         for topic, df in frames.items():
             for col in df.columns[1:]:
                 assert np.array_equal(raw[f"{topic.lstrip('/')}.{col}"].v, df[col].to_numpy(float)), col
-    print(f"(a) mcap iter_decoded_messages + DataFrames: median {ta:.3f} s")
-    print(f"(b) hevval.ingest.read:                      median {tb:.3f} s")
-    print(f"ratio (a)/(b): {ta / tb:.1f}x   values identical: yes")
+    print(f"(a) mcap iter_decoded_messages + json + DataFrames:   median {ta:.3f} s")
+    print(f"(c) mcap iter_decoded_messages + orjson + DataFrames: median {tc:.3f} s")
+    print(f"(b) hevval.ingest.read:                               median {tb:.3f} s")
+    print(f"ratio (a)/(b): {ta / tb:.1f}x, (c)/(b): {tc / tb:.1f}x   values identical: yes")
     return 0
 
 
