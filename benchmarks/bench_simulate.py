@@ -16,6 +16,14 @@ Side by side, in one run:
   the cache yet); the same with ``HEVVAL_AOT=0`` (numba's JIT and its
   start-up: import, CPU-target initialisation, cache load) is printed too.
 
+Both tools are also timed the same way *with construction* (FASTSim: vehicle and
+cycle from its resources, ``SimDrive``, ``walk()``; hevval: ``setup()`` of the vehicle
+directory - a warm setup cache - and ``simulate``), and on the *same work*: FASTSim
+on HWFET resampled to 10 ms steps, hevval's step (FASTSim then needs
+``trace_miss_opts = "Allow"``: with its default "Error" its speed solver stops at a
+10 ms trace miss).  ``--cold`` adds the fully cold first process: hevval with an
+empty cache directory (the simulator is compiled), against FASTSim's first process.
+
 FASTSim 3 is installed with ``pip install fastsim``; without it only hevval's
 figures are printed.
 """
@@ -75,15 +83,34 @@ def fastsim_runner():
     go = "run" if hasattr(sd, "run") else "walk"
     getattr(sd, go)()  # warm-up
 
+    import numpy as np
+
+    d = cyc.to_dict()
+    t = np.asarray(d["time_seconds"], float)
+    t10 = np.round(np.arange(0.0, t[-1] + 1e-9, 0.01), 2)
+    cyc10 = fsim.Cycle.from_dict({"time_seconds": t10.tolist(), "grade": [0.0] * t10.size,
+                                  "speed_meters_per_second": np.interp(t10, t, d["speed_meters_per_second"]).tolist()})
+    params = fsim.SimParams.default().to_dict()
+    params["trace_miss_opts"] = "Allow"
+    allow = fsim.SimParams.from_dict(params)
+
     def one():
         t0 = time.perf_counter()
         sd = fsim.SimDrive(veh, cyc)
         t1 = time.perf_counter()
         getattr(sd, go)()
         t2 = time.perf_counter()
-        return t2 - t0, t2 - t1
+        v = fsim.Vehicle.from_resource("2016_TOYOTA_Prius_Two.yaml")  # the same with construction
+        getattr(fsim.SimDrive(v, fsim.Cycle.from_resource("hwfet.csv")), go)()
+        return t2 - t0, t2 - t1, time.perf_counter() - t2
 
-    return {"version": getattr(fsim, "__version__", "?"), "import_s": t_import, "steps": n_steps}, one
+    def same_work():
+        t0 = time.perf_counter()
+        getattr(fsim.SimDrive(veh, cyc10, allow), go)()
+        return time.perf_counter() - t0
+
+    return {"version": getattr(fsim, "__version__", "?"), "import_s": t_import, "steps": n_steps,
+            "same_work": same_work}, one
 
 
 def hevval_runner():
@@ -107,7 +134,9 @@ def hevval_runner():
         simulate(cyc, st, mu=2.6)
         t1 = time.perf_counter()
         _run_compiled(st.with_params(mu_star=2.6), cyc, 1, record=True)
-        return t1 - t0, time.perf_counter() - t1
+        t2 = time.perf_counter()
+        simulate(load_cycle("hwfet"), setup(None, soc0=0.6, dt=0.01), mu=2.6)  # the same with construction
+        return t1 - t0, t2 - t1, time.perf_counter() - t2
 
     facts = {"import_s": t_import, "first_call_s": first, "steps": int(round(cyc.duration / 0.01)) + 1,
              "channels": len(res.run.names),
@@ -116,7 +145,7 @@ def hevval_runner():
     return facts, one
 
 
-def measure(repeat: int, processes: int):
+def measure(repeat: int, processes: int, cold: bool = False):
     """Both tools' figures, their runs interleaved (one FASTSim, one hevval, ...) so that a
     change of the machine's load hits both alike."""
     fs = fastsim_runner()
@@ -127,6 +156,14 @@ def measure(repeat: int, processes: int):
         if fs:
             f_runs.append(fs[1]())
         h_runs.append(hv_one())
+    same = [fs[0]["same_work"]() for _ in range(3)] if fs else []
+    cold_h = cold_f = None
+    if cold:
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as empty:
+            cold_h = _process(HEVVAL_CHILD, dict(env, HEVVAL_CACHE_DIR=empty, NUMBA_CACHE_DIR=empty))
+        cold_f = _process(FASTSIM_CHILD) if fs else None
     for _ in range(processes):
         if fs:
             f_proc.append(_process(FASTSIM_CHILD))
@@ -134,13 +171,15 @@ def measure(repeat: int, processes: int):
         j_proc.append(_process(HEVVAL_CHILD, dict(env, HEVVAL_AOT="0")))
     med = statistics.median
     hv = dict(hv_facts, in_process_s=med(r[0] for r in h_runs), in_process_min_s=min(r[0] for r in h_runs),
-              loop_s=med(r[1] for r in h_runs), process_s=med(p[0] for p in h_proc),
+              loop_s=med(r[1] for r in h_runs), built_s=med(r[2] for r in h_runs), cold=cold_h,
+              process_s=med(p[0] for p in h_proc),
               process_cpu_s=med(p[1] for p in h_proc), process_jit_s=med(p[0] for p in j_proc),
               process_jit_cpu_s=med(p[1] for p in j_proc))
     if not fs:
         return None, hv
     f = dict(fs[0], in_process_s=med(r[0] for r in f_runs), in_process_min_s=min(r[0] for r in f_runs),
-             walk_s=med(r[1] for r in f_runs), process_s=med(p[0] for p in f_proc),
+             walk_s=med(r[1] for r in f_runs), built_s=med(r[2] for r in f_runs), cold=cold_f,
+             same_work_s=med(same), process_s=med(p[0] for p in f_proc),
              process_cpu_s=med(p[1] for p in f_proc))
     return f, hv
 
@@ -149,8 +188,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=15)
     ap.add_argument("--processes", type=int, default=5)
+    ap.add_argument("--cold", action="store_true", help="also the fully cold first process (hevval compiles)")
     args = ap.parse_args(argv)
-    fs, hv = measure(args.repeat, args.processes)
+    fs, hv = measure(args.repeat, args.processes, args.cold)
     print(f"\nHWFET (765 s): hevval bus at 10 ms ({hv['steps']} steps, {hv['channels']} channels recorded)"
           + (f" vs FASTSim {fs['version']} Prius hybrid at 1 s ({fs['steps'] or 766} steps)" if fs else ""))
     print(f"{'':34s}{'hevval':>12s}{'FASTSim':>12s}{'hevval/FASTSim':>16s}")
@@ -163,11 +203,16 @@ def main(argv=None) -> int:
     row("in-process per cycle (median)", hv["in_process_s"], fs["in_process_s"] if fs else None)
     row("in-process per cycle (best)", hv["in_process_min_s"], fs["in_process_min_s"] if fs else None)
     row("  bare loop / run() only (median)", hv["loop_s"], fs["walk_s"] if fs else None)
+    row("with construction (median)", hv["built_s"], fs["built_s"] if fs else None)
+    row("same work: both at 10 ms (median)", hv["in_process_s"], fs["same_work_s"] if fs else None)
     row("whole process, wall (median)", hv["process_s"], fs["process_s"] if fs else None)
     row("whole process, CPU (median)", hv["process_cpu_s"], fs["process_cpu_s"] if fs else None)
     row("  the same with HEVVAL_AOT=0 (JIT), wall", hv["process_jit_s"], fs["process_s"] if fs else None)
     row("  the same with HEVVAL_AOT=0 (JIT), CPU", hv["process_jit_cpu_s"], fs["process_cpu_s"] if fs else None)
     row("package import", hv["import_s"], fs["import_s"] if fs else None)
+    if hv["cold"] is not None:
+        row("fully cold first process, wall", hv["cold"][0], fs["cold"][0] if fs else None)
+        row("fully cold first process, CPU", hv["cold"][1], fs["cold"][1] if fs else None)
     print(f"hevval loop: {hv['loop']}")
     print(f"hevval first call (module build or load, excluded above): {hv['first_call_s'] * 1e3:.0f} ms")
     print(f"machine load average: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores (timings are noisy above 1 per core)")
