@@ -51,6 +51,21 @@ def applied_brake_force(f_b, f_stop, stops, at_rest):
     return f_b
 
 
+@kernel
+def advance_speed(v, a_v, dt):
+    """(speed [m/s] after a step of ``dt`` [s] at ``a_v`` [m/s^2], the acceleration actually
+    taken, whether the bus came to rest within the step): a bus at rest is not pushed
+    backwards, and one that would roll back within the step stops at 0."""
+    if v <= 0.0 and a_v < 0.0:
+        a_v = 0.0
+    v_new = v + a_v * dt
+    stops = v_new < 0.0
+    if stops:
+        v_new = 0.0
+        a_v = -v / dt
+    return v_new, a_v, stops
+
+
 @component
 def step(engaged, locked, t_e, t_m, t_c, v, w_in, w_e, kk, i_g, eta_g, f_b, f_rl, m_eff, P):
     """One step of the shafts and the vehicle with engine torque ``t_e``, motor torque ``t_m``
@@ -71,13 +86,7 @@ def step(engaged, locked, t_e, t_m, t_c, v, w_in, w_e, kk, i_g, eta_g, f_b, f_rl
         else:
             t_src, j_up = t_c + t_m, j_in + j_m
         a_v, t_gi, e_fac = solve_engaged(t_src, j_up, kk, eta_g, eta0, f_b, f_rl, m_eff)
-        if v <= 0.0 and a_v < 0.0:
-            a_v = 0.0
-        v_new = v + a_v * dt
-        stops = v_new < 0.0
-        if stops:
-            v_new = 0.0
-            a_v = -v / dt
+        v_new, a_v, stops = advance_speed(v, a_v, dt)
         t_gi = t_src - j_up * kk * a_v
         t_go = through_efficiency(t_gi, i_g, eta_g)
         t_w = through_efficiency(t_go, i0, eta0)
@@ -90,13 +99,7 @@ def step(engaged, locked, t_e, t_m, t_c, v, w_in, w_e, kk, i_g, eta_g, f_b, f_rl
             w_e = max(w_e + dt * (t_e - t_c) / j_e, 0.0)
     else:
         a_v = (-f_b - f_rl) / m_eff
-        if v <= 0.0 and a_v < 0.0:
-            a_v = 0.0
-        v_new = v + a_v * dt
-        stops = v_new < 0.0
-        if stops:
-            v_new = 0.0
-            a_v = -v / dt
+        v_new, a_v, stops = advance_speed(v, a_v, dt)
         f_b_app = applied_brake_force(f_b, -f_rl - m_eff * a_v, stops, v0 <= 0.0 and v_new <= 0.0)
         t_w = 0.0
         v = v_new
