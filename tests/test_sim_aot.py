@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hevval.sim import aot
-from hevval.sim._aot_build import TABLE_NDIM
+from hevval.sim._aot_build import TABLE_NDIM, arguments, entry
 from hevval.sim.simulate import _run_compiled, loop_function, setup, simulate
 
 
@@ -35,18 +35,33 @@ def test_single_runs_use_it_and_threads_keep_the_jit(compiled):
     assert loop_function(threads=True) is run_loop
 
 
-def test_it_agrees_with_the_jit(compiled):
-    """Same source, two compilers: every recorded channel and accumulator agrees to 1e-7
-    relative (they differ only in floating-point contraction)."""
+@pytest.mark.parametrize("cycle", ["ece15", "ctcbc"])
+def test_it_is_the_jit(compiled, cycle):
+    """The module's entry calls the JIT dispatcher, which numba compiles with the loop's own
+    options (fastmath, error_model="numpy", no NRT) and for the same CPU: the channels are
+    the JIT's to 1e-12 relative (measured: 2e-16; the optimiser may place the callee
+    differently), the accumulators to the bit.  Compiled with pycc's default flags instead
+    (no fastmath), channels differ by far more, so this holds the flags."""
     from hevval.sim.cycles import load_cycle
 
-    st, cyc = setup(), load_cycle("ece15")
+    st, cyc = setup(), load_cycle(cycle)
     rec_a, s_a = _run_compiled(st, cyc, 1)
     rec_j, s_j = _run_compiled(st, cyc, 1, threads=True)
     assert rec_a.shape == rec_j.shape
     scale = np.maximum(np.abs(rec_j).max(axis=0), 1.0)
-    assert np.max(np.abs(rec_a - rec_j) / scale) < 1e-7
-    assert np.allclose(s_a, s_j, rtol=1e-7, atol=1e-6)
+    assert np.max(np.abs(rec_a - rec_j) / scale) < 1e-12
+    assert np.array_equal(s_a, s_j)
+
+
+def test_the_entry_takes_the_loops_arguments():
+    """The exported entry is written out from :func:`_aot_build.arguments`; they must be
+    ``run_loop``'s own names in its order (a table out of place would be passed wrongly)."""
+    import inspect
+
+    from hevval.sim.loop import run_loop
+
+    assert tuple(inspect.signature(run_loop.py_func).parameters) == arguments()
+    assert tuple(inspect.signature(entry()).parameters) == arguments()
 
 
 def test_a_fresh_process_runs_without_numba(compiled):

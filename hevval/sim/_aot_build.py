@@ -13,7 +13,13 @@ from __future__ import annotations
 import sys
 import warnings
 
-from hevval.sim.layout import TABLE_NDIM  # the tables' dimensions, in the loop's argument order
+from hevval.sim.layout import TABLE_NAMES, TABLE_NDIM  # the tables, in the loop's argument order
+
+
+def arguments() -> tuple[str, ...]:
+    """The loop's argument names, in order: the parameter vector, the tables, the cycle arrays,
+    the step count and decimation, the record and the accumulators."""
+    return ("P", *TABLE_NAMES, "cyc_v", "ref_v", "ref_a", "n_steps", "decim", "rec", "S")
 
 
 def signature() -> str:
@@ -29,39 +35,35 @@ def host_cpu() -> str:
     return binding.get_host_cpu_name()
 
 
-def _compile_like_the_jit() -> None:
-    """pycc compiles with default flags; give it the loop's own (``fastmath``,
-    ``error_model="numpy"``, no NRT), so that both compilations make the same code."""
-    import numba.pycc.compiler as pycc_compiler
-    from numba.core import cpu
-    from numba.core.compiler import Flags
+def entry():
+    """The exported function: a call of the JIT dispatcher :func:`hevval.sim.loop.run_loop`
+    with the loop's arguments (:func:`arguments`).
 
-    class LoopFlags(Flags):
-        def __init__(self, *args, **kwargs):
-            super().__init__(*args, **kwargs)
-            self.fastmath = cpu.FastMathOptions(True)
-            self.error_model = "numpy"
+    pycc compiles what it exports with its own default flags, but a dispatcher it calls is
+    compiled with that dispatcher's options, as the JIT compiles it (``fastmath``,
+    ``error_model="numpy"``, no NRT: :mod:`hevval.sim._jit`).  So the module holds the same
+    loop as the JIT without reaching into pycc's internals; the entry only passes the
+    arguments on.  It is written out from the argument names because numba compiles a
+    ``*args`` function against one tuple argument, not against the loop's signature.
+    """
+    from hevval.sim import loop
 
-        def __setattr__(self, name, value):
-            # the loop allocates nothing, so like the JIT (``_nrt=False``) it needs no
-            # reference counting of the arrays it is given (pycc would switch it on)
-            super().__setattr__(name, False if name == "nrt" else value)
-
-    pycc_compiler.Flags = LoopFlags
+    args = ", ".join(arguments())
+    namespace = {"_loop": loop.run_loop}
+    exec(compile(f"def run_loop({args}):\n    return _loop({args})\n", "<hevval aot entry>", "exec"), namespace)
+    return namespace["run_loop"]
 
 
 def main(outdir: str, name: str) -> int:
     warnings.simplefilter("ignore")  # pycc's pending-deprecation notice is not the caller's business
     from numba.pycc import CC
 
-    from hevval.sim import loop
-
-    _compile_like_the_jit()
     cc = CC(name)
     cc.output_dir = outdir
     cc.verbose = False
     cc.target_cpu = host_cpu()
-    cc.export("run_loop", signature())(loop.run_loop.py_func)
+    cc.use_nrt = False  # the loop allocates nothing; pycc's documented switch, as the JIT's ``_nrt=False``
+    cc.export("run_loop", signature())(entry())
     cc.compile()
     return 0
 
