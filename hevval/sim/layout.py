@@ -2,7 +2,7 @@
 
 Numba treats these module-level integers as compile-time constants, so the
 loop reads ``P[P_MASS]`` as cheaply as a local variable while staying
-readable.  ``PARAMS`` (the float parameter vector), ``STATS`` (in-loop
+readable.  ``PARAMS`` (the float parameter vector, from :mod:`hevval.sim.spec`), ``STATS`` (in-loop
 accumulators: energy flows, counters, tracking error) and ``RECORD`` (the
 output channels, in :mod:`hevval.channels` names) are generated from the
 name lists below.
@@ -10,40 +10,11 @@ name lists below.
 
 from __future__ import annotations
 
-PARAMS = (
-    "dt", "soc0", "mu_star", "mu_adapt", "soc_ref_given",
-    # body / driveline
-    "mass", "wheel_radius", "wheel_inertia", "rl_a", "rl_b", "rl_c", "i0", "eta0",
-    # engine
-    "j_e", "w_idle", "w_emax", "lhv", "thr_tau", "idle_kp", "idle_ki", "spd_kp", "spd_ki",
-    # motor
-    "j_m", "tau_m",
-    # battery
-    "capacity", "eta_c", "soc_min", "soc_max", "v_min", "v_max", "p_aux",
-    # clutch
-    "tau_c", "gamma", "w_lock", "x_max", "x_kiss",
-    # amt
-    "j_in", "t_dis", "w_sync", "t_speedtest", "n_gears",
-    # brake, driver
-    "brake_max", "drv_kp", "drv_ki", "preview", "regen_pedal", "follow_err", "follow_time",
-    # hcu
-    "ems_strategy", "soc_ref", "mu_kp", "mu_ki", "mu_min", "mu_max", "coast_regen", "mode_dwell", "dem_hyst",
-    "ramp_down", "sync_time", "ramp_up", "upshift_clutch_open", "sync_kp", "cl_rate", "cl_window", "cl_ramp", "slip_tau",
-    "shift_interval", "v_standstill", "jerk_max", "accel_max",
-    # driver: reference smoothing [s], soft stop below a speed [m/s] with a deceleration [m/s^2]
-    "smoothing", "soft_stop_v", "soft_stop_a",
-    # compliant driveline (hevval/sim/shaft.py): 1 = compliant, 0 = rigid; wheel-side stiffness
-    # [N m/rad], damping [N m s/rad] and half backlash [rad]
-    "drv_compliant", "shaft_k", "shaft_c", "shaft_beta",
-    # RC battery with OCV hysteresis (battery_rc.py): number of RC branches (0 = R-int), their time
-    # constants [s], hysteresis amplitude H [V] (0 = off) and rate kappa [1/C]
-    "n_branches", "tau1", "tau2", "hyst_v", "hyst_rate",
-    # true-plant variants (issue 12 item 7, hevval/sim/engine_delay.py, hevval/sim/clutch_friction.py):
-    # engine transport delay [s]; clutch friction factor: gain at saturation slip [-], saturation slip
-    # [rad/s], fade [1/K] above an onset [degC]; facings' thermal node: capacity [J/K], resistance to
-    # ambient [K/W], ambient [degC]
-    "eng_delay", "cl_slip_gain", "cl_slip_sat", "cl_fade", "cl_fade_onset", "cl_th_cap", "cl_th_res", "cl_t_amb",
-)
+from hevval.sim.spec import param_names
+
+#: the flat parameter vector's names: the records of :data:`hevval.sim.spec.PARAMETERS`, one after
+#: the other (their units and meaning are there)
+PARAMS = param_names()
 
 #: the engine transport delay's limits (hevval/sim/engine_delay.py): at most 1 s, and at most this
 #: many steps (its ring of N + 1 slots lives on the loop's stack)

@@ -20,9 +20,9 @@ All torques [N m], speeds [rad/s], times [s]; the engagement statistics go into 
 from __future__ import annotations
 
 import math
-from collections import namedtuple
 
 from hevval.sim._jit import component
+from hevval.sim._records import EngagementState  # the coordination's memory (hevval/sim/spec.py STATES)
 from hevval.sim.hcu.coordination import ramp_up
 from hevval.sim.hcu.modes import HEV
 from hevval.sim.layout import (P_CL_RAMP, P_CL_RATE, P_CL_WINDOW, P_DT, P_J_E, P_SLIP_TAU, P_T_DIS, P_W_IDLE, P_X_KISS,
@@ -32,11 +32,6 @@ from hevval.sim.plant import clutch_position_for_torque, interp1
 from hevval.sim.states import LOCK
 
 SLIP_MIN = 25.0 * math.pi / 30.0  # [rad/s] slip from which a launch's slip decays to locking
-
-#: The coordination's memory: phase (0 none, 1-3 = A-C), time in the phase [s], start of the
-#: engagement [s], the clutch torque commanded [N m], the engine torque phase C starts from
-#: [N m], the slip reference [rad/s], the ramped clutch torque [N m], and whether it is a launch.
-EngagementState = namedtuple("EngagementState", ["phase", "tau", "t_start", "tc", "te0", "s0", "ramp_tc", "launch"])
 
 IDLE = EngagementState(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, False)
 

@@ -14,22 +14,14 @@ interval, and never an upshift that would take a locked engine below idle.
 
 from __future__ import annotations
 
-from collections import namedtuple
-
 from hevval.sim._jit import kernel
+from hevval.sim._records import ShiftState  # the coordination's memory (hevval/sim/spec.py STATES)
 from hevval.sim.hcu.coordination import ramp_down, ramp_up, sync_reference
 from hevval.sim.hcu.modes import HEV, REGEN
 from hevval.sim.layout import (P_BRAKE_MAX, P_DT, P_ETA0, P_I0, P_J_E, P_J_IN, P_J_M, P_RAMP_DOWN, P_RAMP_UP,
                                P_SHIFT_INTERVAL, P_SYNC_KP, P_SYNC_TIME, P_UPSHIFT_CLUTCH_OPEN, P_V_STANDSTILL,
                                P_WHEEL_RADIUS, S_N_SHIFTS, S_SHIFT_TIME_SUM, S_SYNC_TIME_SUM)
 from hevval.sim.states import ENGAGED, LOCK, SPEED_TEST
-
-#: The coordination's memory: phase (0 none, 1-3 = A-C), time in the phase [s], start of the
-#: shift [s], the engine and motor torques phase A ramps from [N m], the synchronisation's
-#: start speed [rad/s], duration and start [s], whether the clutch is opened for it, the end
-#: of the last shift [s] and the commanded gear.
-ShiftState = namedtuple("ShiftState", ["phase", "tau", "t_start", "te0", "tm0", "sync_w0", "sync_dur",
-                                       "sync_t_start", "clutch_open", "last_t", "gear_cmd"])
 
 
 @kernel

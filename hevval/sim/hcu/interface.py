@@ -22,6 +22,8 @@ from __future__ import annotations
 
 from collections import namedtuple
 
+from hevval.sim._records import EmsState  # the strategy's memory (hevval/sim/spec.py STATES)
+
 #: Inputs of one step.
 #:
 #: * ``t_dem`` [N m]: the driver's demand at the gearbox input, accelerator x (T_e,max + T_m,max);
@@ -50,7 +52,6 @@ EmsOutput = namedtuple("EmsOutput", ["mode", "t_e", "t_m", "gear"])
 #: * ``mode``: the last mode; ``mode_t`` [s]: time since the last EV/HEV/REGEN change (dwell);
 #: * ``mem0``, ``mem1``: two numbers a strategy may keep for itself (e.g. a filtered demand,
 #:   a gear held by hysteresis); WL-ECMS leaves them at zero.
-EmsState = namedtuple("EmsState", ["mode", "mode_t", "mem0", "mem1"])
 
 #: The tables a strategy may read (the vehicle's maps, :func:`hevval.sim.simulate._build`):
 #: engine full load / motoring over ``fl_x`` [rad/s], fuel map over (``fm_x`` speed, ``fm_y``

@@ -1,0 +1,277 @@
+"""The simulator's one spec: every parameter and every state of the compiled loop, by component.
+
+Everything the compiled code is laid out by comes from here:
+
+* :data:`PARAMETERS`: the parameter records, one per component.  Their concatenation is the
+  flat float vector ``P`` the Python side fills by name (:data:`hevval.sim.layout.PARAMS`,
+  ``P[P_MASS]``); inside the loop it becomes the named record ``p = params(P)`` and every
+  component reads ``p.body.mass``;
+* :data:`STATES`: the state records, one per component, each the state its step function
+  takes and returns (the loop keeps one of each and nothing else across steps);
+* the tables, accumulators and recorded channels (:mod:`hevval.sim.layout`);
+* the compiled signature of the loop, JIT and ahead of time (:func:`loop_signature`).
+
+The records and their builders are Python source generated from this spec into
+:mod:`hevval.sim._records` (``python -m hevval.sim.spec`` rewrites it; a test fails when the
+file and the spec differ), because numba caches compiled code per source file: records made
+at import time with ``exec`` could not be cached.
+
+Units are SI; each field's unit is its second entry.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+#: (record, what it is, ((field, unit, meaning), ...)); the flat vector P is their concatenation
+PARAMETERS = (
+    ("run", "the run's settings", (
+        ("dt", "s", "step"),
+        ("soc0", "-", "initial SOC"),
+        ("follow_err", "km/h", "tracking error beyond which the cycle counts as not followed"),
+        ("follow_time", "s", "how long that error may last"),
+    )),
+    ("body", "vehicle body, wheels and brakes, eqs. (24)-(27)", (
+        ("mass", "kg", "vehicle mass"),
+        ("wheel_radius", "m", "dynamic wheel radius"),
+        ("wheel_inertia", "kg m^2", "inertia of all wheels"),
+        ("rl_a", "N", "road load A"),
+        ("rl_b", "N s/m", "road load B"),
+        ("rl_c", "N s^2/m^2", "road load C"),
+        ("brake_max", "N m", "largest wheel brake torque"),
+    )),
+    ("driveline", "final drive and shafts, eq. (23); the compliant shaft of shaft.py", (
+        ("i0", "-", "final-drive ratio"),
+        ("eta0", "-", "final-drive efficiency"),
+        ("j_in", "kg m^2", "gearbox input-shaft inertia"),
+        ("drv_compliant", "-", "1 the compliant shaft with backlash, 0 rigid shafts"),
+        ("shaft_k", "N m/rad", "wheel-side stiffness"),
+        ("shaft_c", "N m s/rad", "wheel-side damping"),
+        ("shaft_beta", "rad", "half backlash"),
+    )),
+    ("engine", "engine and its ECU, eqs. (1)-(3)", (
+        ("j_e", "kg m^2", "engine inertia"),
+        ("w_idle", "rad/s", "idle speed"),
+        ("w_emax", "rad/s", "largest speed"),
+        ("lhv", "J/kg", "fuel lower heating value"),
+        ("thr_tau", "s", "throttle time constant"),
+        ("idle_kp", "N m s/rad", "idle PI proportional gain (1)"),
+        ("idle_ki", "N m/rad", "idle PI integral gain (1)"),
+        ("spd_kp", "N m s/rad", "speed PI proportional gain (1)"),
+        ("spd_ki", "N m/rad", "speed PI integral gain (1)"),
+        ("eng_delay", "s", "transport delay from command to crank torque (engine_delay.py)"),
+    )),
+    ("motor", "PM motor, eqs. (4)-(7)", (
+        ("j_m", "kg m^2", "rotor inertia"),
+        ("tau_m", "s", "torque response time constant"),
+    )),
+    ("battery", "R-int pack, eqs. (8)-(11), with the RC branches and hysteresis of battery_rc.py", (
+        ("capacity", "C", "capacity"),
+        ("eta_c", "-", "coulombic efficiency of charging"),
+        ("soc_min", "-", "lowest SOC"),
+        ("soc_max", "-", "highest SOC"),
+        ("v_min", "V", "lowest terminal voltage"),
+        ("v_max", "V", "highest terminal voltage"),
+        ("p_aux", "W", "auxiliary load"),
+        ("n_branches", "-", "RC branches (0 = R-int)"),
+        ("tau1", "s", "branch 1 time constant"),
+        ("tau2", "s", "branch 2 time constant"),
+        ("hyst_v", "V", "OCV hysteresis amplitude H (0 = off)"),
+        ("hyst_rate", "1/C", "hysteresis rate kappa"),
+    )),
+    ("clutch", "dry clutch, eqs. (12)-(15), and the friction variant of clutch_friction.py", (
+        ("tau_c", "s", "actuator time constant (13)"),
+        ("gamma", "-", "static friction factor (13)"),
+        ("w_lock", "rad/s", "slip below which it locks"),
+        ("x_max", "rad", "actuator travel"),
+        ("x_kiss", "rad", "position a little short of the kiss point"),
+        ("cl_slip_gain", "-", "friction factor gain at saturation slip"),
+        ("cl_slip_sat", "rad/s", "saturation slip"),
+        ("cl_fade", "1/K", "friction fade above the onset"),
+        ("cl_fade_onset", "degC", "fade onset temperature"),
+        ("cl_th_cap", "J/K", "facings' thermal capacity"),
+        ("cl_th_res", "K/W", "facings' thermal resistance to ambient"),
+        ("cl_t_amb", "degC", "ambient temperature"),
+    )),
+    ("amt", "automated manual transmission, eqs. (16)-(22)", (
+        ("t_dis", "N m", "input torque below which a gear comes out"),
+        ("w_sync", "rad/s", "synchronisation window"),
+        ("t_speedtest", "s", "least speed-testing time"),
+        ("n_gears", "-", "number of gears"),
+    )),
+    ("driver", "driver model (driver.py)", (
+        ("drv_kp", "1/s", "speed PI proportional gain"),
+        ("drv_ki", "1/s^2", "speed PI integral gain"),
+        ("preview", "s", "feed-forward preview"),
+        ("smoothing", "s", "reference smoothing"),
+        ("soft_stop_v", "m/s", "speed below which the brake eases off"),
+        ("soft_stop_a", "m/s^2", "deceleration at that speed"),
+        ("regen_pedal", "-", "accelerator below which a released pedal asks for regeneration"),
+    )),
+    ("hcu", "hybrid control unit: modes, ECMS (28)-(31), shift and clutch coordination (3.2, 3.3)", (
+        ("ems_strategy", "-", "energy-management strategy id (hcu/registry.py)"),
+        ("mu_star", "-", "equivalence factor mu* (31)"),
+        ("mu_adapt", "-", "1 adapts mu with the PI (31), 0 holds mu*"),
+        ("soc_ref_given", "-", "1 when [hcu] soc_ref is set, else the initial SOC is the target"),
+        ("soc_ref", "-", "charge-sustaining SOC target (31)"),
+        ("mu_kp", "-", "mu PI proportional gain (31)"),
+        ("mu_ki", "1/s", "mu PI integral gain (31)"),
+        ("mu_min", "-", "lowest mu"),
+        ("mu_max", "-", "highest mu"),
+        ("coast_regen", "N m", "motor torque regenerating while coasting"),
+        ("mode_dwell", "s", "least time in a mode"),
+        ("dem_hyst", "-", "demand hysteresis of the mode switch"),
+        ("ramp_down", "s", "gearshift phase 1: torque ramp-down time"),
+        ("sync_time", "s", "gearshift phase 2: synchronisation time"),
+        ("ramp_up", "s", "gearshift phase 3: torque ramp-up time"),
+        ("upshift_clutch_open", "-", "1 opens the clutch on upshifts"),
+        ("sync_kp", "N m s/rad", "motor speed-synchronisation gain"),
+        ("cl_rate", "N m/s", "clutch torque rate of engagement phase B"),
+        ("cl_window", "rad/s", "slip window of engagement phase A"),
+        ("cl_ramp", "s", "clutch ramp time of engagement phase C"),
+        ("slip_tau", "s", "slip time constant of the engagement"),
+        ("shift_interval", "s", "least time between shifts"),
+        ("v_standstill", "m/s", "speed below which the bus counts as standing"),
+        ("jerk_max", "m/s^3", "comfort jerk limit (anti-jerk)"),
+        ("accel_max", "m/s^2", "largest acceleration"),
+    )),
+)
+
+#: (record, what it is, ((field, type, unit, meaning), ...)): the state each component's step
+#: function takes and returns; type "f8" (float) or "i8" (integer)
+STATES = (
+    ("vehicle", "the vehicle and its shafts, eqs. (14)-(27)", (
+        ("v", "f8", "m/s", "vehicle speed"),
+        ("x", "f8", "m", "distance"),
+        ("w_in", "f8", "rad/s", "gearbox input-shaft (motor) speed"),
+        ("w_e", "f8", "rad/s", "engine speed"),
+        ("twist", "f8", "rad", "compliant shaft's twist (shaft.py)"),
+        ("rel", "f8", "rad/s", "compliant shaft's relative speed"),
+    )),
+    ("engine", "throttle lag, ECU integrators and the transport delay's ring index", (
+        ("thr", "f8", "-", "throttle after its lag"),
+        ("i_idle", "f8", "N m", "idle PI integrator (1)"),
+        ("i_spd", "f8", "N m", "speed PI integrator (1)"),
+        ("ring_i", "i8", "-", "next slot of the delay ring (engine_delay.py)"),
+    )),
+    ("motor", "the torque lag (5)", (
+        ("t_m", "f8", "N m", "motor torque"),
+    )),
+    ("battery", "charge and the RC/hysteresis voltages, eqs. (10)-(11), battery_rc.py", (
+        ("soc", "f8", "-", "state of charge"),
+        ("v1", "f8", "V", "branch 1 voltage"),
+        ("v2", "f8", "V", "branch 2 voltage"),
+        ("h", "f8", "V", "hysteresis voltage"),
+    )),
+    ("clutch", "Fig. 4 state, actuator (13) and facings' temperature (clutch_friction.py)", (
+        ("state", "i8", "-", "OPEN, SLIP or LOCK (states.py)"),
+        ("pos", "f8", "rad", "actuator position"),
+        ("temp", "f8", "degC", "facings' temperature"),
+        ("heat", "f8", "J", "slip heat of the step not yet in the thermal node"),
+    )),
+    ("amt", "Fig. 5 state", (
+        ("state", "i8", "-", "ENGAGED, NEUTRAL or SPEED_TEST (states.py)"),
+        ("gear", "i8", "-", "engaged gear (0 in neutral)"),
+        ("gear_cmd", "i8", "-", "commanded gear"),
+        ("speedtest_t", "f8", "s", "time in speed testing"),
+    )),
+    ("driver", "the driver's PI", (
+        ("i_drv", "f8", "m", "integral of the speed error"),
+    )),
+    ("ems", "the energy management's memory (hcu/interface.py)", (
+        ("mode", "i8", "-", "the last mode: EV, HEV or REGEN (hcu/modes.py)"),
+        ("mode_t", "f8", "s", "time since the last mode change (dwell)"),
+        ("mem0", "f8", "-", "a number the strategy keeps for itself (e.g. a filtered demand)"),
+        ("mem1", "f8", "-", "another (e.g. a gear held by hysteresis)"),
+    )),
+    ("shift", "the gearshift coordination, section 3.2 (hcu/gearshift.py)", (
+        ("phase", "i8", "-", "0 none, 1-3 = A-C"),
+        ("tau", "f8", "s", "time in the phase"),
+        ("t_start", "f8", "s", "start of the shift"),
+        ("te0", "f8", "N m", "engine torque phase A ramps from"),
+        ("tm0", "f8", "N m", "motor torque phase A ramps from"),
+        ("sync_w0", "f8", "rad/s", "the synchronisation's start speed"),
+        ("sync_dur", "f8", "s", "the synchronisation's duration"),
+        ("sync_t_start", "f8", "s", "the synchronisation's start"),
+        ("clutch_open", "b1", "-", "the clutch is opened for it"),
+        ("last_t", "f8", "s", "end of the last shift"),
+        ("gear_cmd", "i8", "-", "the commanded gear"),
+    )),
+    ("engagement", "the clutch engagement coordination, section 3.3 (hcu/engagement.py)", (
+        ("phase", "i8", "-", "0 none, 1-3 = A-C"),
+        ("tau", "f8", "s", "time in the phase"),
+        ("t_start", "f8", "s", "start of the engagement"),
+        ("tc", "f8", "N m", "clutch torque commanded"),
+        ("te0", "f8", "N m", "engine torque phase C starts from"),
+        ("s0", "f8", "rad/s", "slip reference"),
+        ("ramp_tc", "f8", "N m", "ramped clutch torque"),
+        ("launch", "b1", "-", "it is a launch"),
+    )),
+)
+
+STATE_TYPES = {"f8": "float", "i8": "int", "b1": "bool"}
+
+
+def _camel(name: str) -> str:
+    return "".join(w.capitalize() for w in name.split("_"))
+
+
+def param_names() -> tuple[str, ...]:
+    """The flat vector's names, record by record: the field names (the Python side fills
+    ``P[P_MASS]`` and ``with_params(mass=...)`` with the same names the loop reads as
+    ``p.body.mass``; a name is unique across records)."""
+    return tuple(f for _rec, _doc, fields in PARAMETERS for f, _u, _m in fields)
+
+
+def generate() -> str:
+    """The source of :mod:`hevval.sim._records`."""
+    out = ['"""Named parameter and state records of the compiled loop: GENERATED from',
+           ':mod:`hevval.sim.spec` by ``python -m hevval.sim.spec``; do not edit."""', "",
+           "from __future__ import annotations", "", "from collections import namedtuple", "",
+           "from hevval.sim._jit import component", ""]
+    for rec, doc, fields in PARAMETERS:
+        cls = _camel(rec) + "Params"
+        out += ["", f"{cls} = namedtuple({cls!r}, {tuple(f for f, _u, _m in fields)!r})",
+                f'{cls}.__doc__ = """{doc[0].upper() + doc[1:]}:', ""]
+        out += [f"* ``{f}`` [{u}]: {m}" for f, u, m in fields]
+        out += ['"""']
+    recs = tuple(rec for rec, _d, _f in PARAMETERS)
+    out += ["", f"Params = namedtuple('Params', {recs!r})",
+            'Params.__doc__ = """The parameter records, one per component (``p.body.mass``)."""', ""]
+    out += ["", "@component", "def params(P):",
+            '    """The named record of the flat parameter vector ``P`` (:data:`hevval.sim.layout.PARAMS`)."""',
+            "    return Params("]
+    i = 0
+    for rec, _doc, fields in PARAMETERS:
+        vals = []
+        for _f in fields:
+            vals.append(f"P[{i}]")
+            i += 1
+        out.append(f"        {_camel(rec)}Params({', '.join(vals)}),")
+    out += ["    )", ""]
+    for rec, doc, fields in STATES:
+        cls = _camel(rec) + "State"
+        out += ["", f"{cls} = namedtuple({cls!r}, {tuple(f[0] for f in fields)!r})",
+                f'{cls}.__doc__ = """{doc[0].upper() + doc[1:]}:', ""]
+        out += [f"* ``{f}`` ({STATE_TYPES[t]}) [{u}]: {m}" for f, t, u, m in fields]
+        out += ['"""']
+    return "\n".join(out) + "\n"
+
+
+RECORDS_FILE = Path(__file__).with_name("_records.py")
+
+
+def loop_signature() -> str:
+    """The compiled loop's signature (numba's syntax), JIT and ahead of time: the parameter
+    vector, the tables (:data:`hevval.sim.layout.TABLES`, C-contiguous float64), the three
+    per-step cycle arrays, the step count and decimation, the record and the accumulators."""
+    from hevval.sim.layout import TABLE_NDIM
+
+    arr = {1: "f8[::1]", 2: "f8[:, ::1]"}
+    args = ["f8[::1]"] + [arr[n] for n in TABLE_NDIM] + ["f8[::1]"] * 3 + ["i8", "i8", "f8[:, ::1]", "f8[::1]"]
+    return "i8(" + ", ".join(args) + ")"
+
+
+if __name__ == "__main__":
+    RECORDS_FILE.write_text(generate(), encoding="utf-8")
+    print(f"wrote {RECORDS_FILE}")

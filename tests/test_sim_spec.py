@@ -1,0 +1,38 @@
+"""The one spec of the compiled loop (hevval/sim/spec.py) and what is generated from it."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hevval.sim import _records, layout, spec
+
+
+def test_the_generated_records_are_the_specs():
+    """``hevval/sim/_records.py`` is what ``python -m hevval.sim.spec`` writes: a spec edited
+    without regenerating (a field added, renamed or moved) fails here."""
+    assert spec.RECORDS_FILE.read_text(encoding="utf-8") == spec.generate()
+
+
+def test_the_flat_vector_is_the_records_one_after_the_other():
+    names = [f for _r, _d, fields in spec.PARAMETERS for f, _u, _m in fields]
+    assert list(layout.PARAMS) == names and len(set(names)) == len(names)
+
+
+def test_each_field_of_the_parameter_record_reads_its_own_slot():
+    """Every field of ``params(P)``, compiled and as Python, is the slot of its name: a builder
+    that read a neighbour's slot (two parameters swapped) fails."""
+    P = np.arange(layout.N_PARAMS, dtype=float) * 1.5 + 0.25
+    for p in (_records.params(P), _records.params.py_func(P)):
+        assert p._fields == tuple(r for r, _d, _f in spec.PARAMETERS)
+        for rec, _d, fields in spec.PARAMETERS:
+            sub = getattr(p, rec)
+            assert sub._fields == tuple(f for f, _u, _m in fields)
+            for f, _u, _m in fields:
+                assert getattr(sub, f) == P[getattr(layout, "P_" + f.upper())], (rec, f)
+
+
+def test_every_state_record_has_its_specs_fields():
+    for rec, _doc, fields in spec.STATES:
+        cls = getattr(_records, "".join(w.capitalize() for w in rec.split("_")) + "State")
+        assert cls._fields == tuple(f[0] for f in fields)
+        assert all(t in spec.STATE_TYPES for _f, t, _u, _m in fields)
