@@ -20,6 +20,7 @@ from hevval.sim import battery, battery_rc
 from hevval.sim import layout as L
 from hevval.sim.cycles import Cycle
 from hevval.sim.simulate import energy_balance, setup, simulate
+from hevval.sim._records import params
 
 RC = RcBattery()
 NOMINAL = load_vehicle(default_vehicle_dir())
@@ -76,13 +77,13 @@ def _tables(st):
 def _run(st, powers, soc, v1=0.0, v2=0.0, h=0.0):
     """The loop's battery (power_limits then step, as run_loop calls them) over ``powers`` [W]."""
     P, b = st.P, _tables(st)
-    k = battery_rc.coefficients.py_func(P)
+    k = battery_rc.coefficients.py_func(params(P))
     S = np.zeros(L.N_STATS)
     out = []
     for p in powers:
-        voc, r_d, r_c, p_dis, p_chg = battery_rc.power_limits.py_func(soc, h + v1 + v2, P, b[0], b[1],
+        voc, r_d, r_c, p_dis, p_chg = battery_rc.power_limits.py_func(soc, h + v1 + v2, params(P), b[0], b[1],
                                                                     st.table("b_rd"), st.table("b_rc"))
-        i, u, u_r, i_eff, soc1, ocv, v1, v2, h = battery_rc.step.py_func(p, voc, r_d, r_c, soc, v1, v2, h, k, S, P, *b)
+        i, u, u_r, i_eff, soc1, ocv, v1, v2, h = battery_rc.step.py_func(p, voc, r_d, r_c, soc, v1, v2, h, k, S, params(P), *b)
         out.append((i, u, u_r, soc, ocv, v1, v2, h, p_dis))
         soc = soc1
     return np.array(out), S
@@ -158,12 +159,12 @@ def test_the_hcu_discharge_limit_is_lower_after_a_long_discharge(rc_dir):
     soc, v1, v2 = out[-1, 3], out[-1, 5], out[-1, 6]
     assert v1 < -1.0 and v2 < -2.0
     tabs = (st.table("b_soc"), st.table("b_ocv"), st.table("b_rd"), st.table("b_rc"))
-    e_pol, _, _, p_pol, _ = battery_rc.power_limits.py_func(soc, v1 + v2, P, *tabs)
-    e_rest, _, _, p_rest, _ = battery_rc.power_limits.py_func(soc, 0.0, P, *tabs)
+    e_pol, _, _, p_pol, _ = battery_rc.power_limits.py_func(soc, v1 + v2, params(P), *tabs)
+    e_rest, _, _, p_rest, _ = battery_rc.power_limits.py_func(soc, 0.0, params(P), *tabs)
     assert e_pol == pytest.approx(e_rest + v1 + v2, abs=1e-9)
     assert p_pol < 0.97 * p_rest
     # and the R-int limit is the same function of V_oc and R (the rested pack, R_0 = r0_share R)
-    assert battery.power_limits.py_func(soc, P, *tabs)[3] == p_rest
+    assert battery.power_limits.py_func(soc, params(P), *tabs)[3] == p_rest
 
 
 def test_an_rc2_vehicle_sags_more_than_rint_in_a_long_discharge(rc_dir):
@@ -224,15 +225,15 @@ def test_rint_path_is_bit_identical_to_the_rint_battery():
     that needs a run of that commit, so it is not repeated here.)"""
     st = setup()
     P, b = st.P, _tables(st)
-    k = battery_rc.coefficients.py_func(P)
+    k = battery_rc.coefficients.py_func(params(P))
     S = np.zeros(L.N_STATS)
     tabs = (st.table("b_soc"), st.table("b_ocv"), st.table("b_rd"), st.table("b_rc"))
     for soc in (0.31, 0.5, 0.6543, 0.79):
-        lim = battery.power_limits.py_func(soc, P, *tabs)
-        assert battery_rc.power_limits.py_func(soc, 0.0, P, *tabs) == lim
+        lim = battery.power_limits.py_func(soc, params(P), *tabs)
+        assert battery_rc.power_limits.py_func(soc, 0.0, params(P), *tabs) == lim
         for p in (-120e3, -3e3, 0.0, 2.5e3, 80e3):
-            i, u, r, i_eff, soc1 = battery.step(p, lim[0], lim[1], lim[2], soc, P)  # compiled, as delegated to
-            got = battery_rc.step.py_func(p, lim[0], lim[1], lim[2], soc, 0.0, 0.0, 0.0, k, S, P, *b)
+            i, u, r, i_eff, soc1 = battery.step(p, lim[0], lim[1], lim[2], soc, params(P))  # compiled, as delegated to
+            got = battery_rc.step.py_func(p, lim[0], lim[1], lim[2], soc, 0.0, 0.0, 0.0, k, S, params(P), *b)
             assert got == (i, u, r * i, i_eff, soc1, lim[0], 0.0, 0.0, 0.0)
     assert not S.any()
 

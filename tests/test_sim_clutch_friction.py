@@ -17,6 +17,7 @@ from hevval.sim import layout as L
 from hevval.sim.plant import clutch_capacity
 from hevval.sim.simulate import _finish, setup, simulate
 from hevval.sim.states import SLIP
+from hevval.sim._records import params
 
 DT = 0.01
 ST = _finish(setup(), 0.6, DT)
@@ -34,11 +35,11 @@ def test_the_thermal_node_under_constant_power_is_the_closed_form_exponential():
     c, r, amb, p = 12000.0, 0.06, 40.0, 2500.0
     P = _P(cl_th_cap=c, cl_th_res=r, cl_t_amb=amb)
     S = np.zeros(L.N_STATS)
-    temp, booked, b, g, _ = cf.start.py_func(S, P)
+    temp, booked, b, g, _ = cf.start.py_func(S, params(P))
     assert temp == amb and S[L.S_CLUTCH_TEMP_MAX] == amb
     for k in range(1, 200001):  # 2000 s, almost three time constants
         S[L.S_E_CLUTCH_LOSS] += p * DT
-        temp, booked = cf.heat.py_func(temp, booked, b, g, S, P)
+        temp, booked = cf.heat.py_func(temp, booked, b, g, S, params(P))
         if k % 10000 == 0:
             ref = amb + p * r * (1.0 - math.exp(-k * DT / (r * c)))
             assert temp == pytest.approx(ref, rel=1e-10), k
@@ -46,7 +47,7 @@ def test_the_thermal_node_under_constant_power_is_the_closed_form_exponential():
     # and it cools back along exp(-t / (R C)) with no power
     t_hot = temp
     for k in range(1, 72001):
-        temp, booked = cf.heat.py_func(temp, booked, b, g, S, P)
+        temp, booked = cf.heat.py_func(temp, booked, b, g, S, params(P))
     assert temp - amb == pytest.approx((t_hot - amb) * math.exp(-720.0 / (r * c)), rel=1e-10)
     assert S[L.S_CLUTCH_TEMP_MAX] == t_hot
 
@@ -65,25 +66,25 @@ def test_the_factor_is_the_formula_in_slip_and_temperature(k_s, sat_rpm, k_f, on
     rng = np.random.default_rng(7)
     slip = rng.uniform(-80.0, 80.0, 300)  # [rad/s], both directions, inside and beyond saturation
     temp = rng.uniform(-20.0, 600.0, 300)  # [degC], below and above the onset, down to the floor
-    got = np.array([cf.factor(s, t, P) for s, t in zip(slip, temp)])
+    got = np.array([cf.factor(s, t, params(P)) for s, t in zip(slip, temp)])
     assert np.allclose(got, _factor_ref(slip, temp, k_s, sat_rpm * RPM, k_f, onset), rtol=1e-14, atol=0)
     # the directions: mu grows (k_s > 0) with slip up to saturation, then stays; it fades when hot
     cold = onset - 1.0
     if k_s > 0:
-        assert cf.factor(0.0, cold, P) == 1.0 < cf.factor(0.5 * sat_rpm * RPM, cold, P) < cf.factor(sat_rpm * RPM, cold, P)
-        assert cf.factor(sat_rpm * RPM, cold, P) == cf.factor(3 * sat_rpm * RPM, cold, P) == pytest.approx(1 + k_s)
+        assert cf.factor(0.0, cold, params(P)) == 1.0 < cf.factor(0.5 * sat_rpm * RPM, cold, params(P)) < cf.factor(sat_rpm * RPM, cold, params(P))
+        assert cf.factor(sat_rpm * RPM, cold, params(P)) == cf.factor(3 * sat_rpm * RPM, cold, params(P)) == pytest.approx(1 + k_s)
     if k_f > 0:
-        assert cf.factor(0.0, onset + 50.0, P) == pytest.approx(1.0 - 50.0 * k_f)
-        assert cf.factor(0.0, onset + 50.0, P) < cf.factor(0.0, onset + 10.0, P) < cf.factor(0.0, onset, P) == 1.0
+        assert cf.factor(0.0, onset + 50.0, params(P)) == pytest.approx(1.0 - 50.0 * k_f)
+        assert cf.factor(0.0, onset + 50.0, params(P)) < cf.factor(0.0, onset + 10.0, params(P)) < cf.factor(0.0, onset, params(P)) == 1.0
 
 
 def test_the_reference_bus_factor_is_exactly_one():
     for s, t in [(0.0, 40.0), (30.0, 400.0), (-200.0, 1000.0)]:
-        assert cf.factor(s, t, ST.P) == 1.0
+        assert cf.factor(s, t, params(ST.P)) == 1.0
     # and the loop skips it: the nominal capacity does not wait for the slip
-    assert not cf.start.py_func(np.zeros(L.N_STATS), ST.P)[4]
-    assert cf.start.py_func(np.zeros(L.N_STATS), _P(cl_fade=1e-3))[4]
-    assert cf.start.py_func(np.zeros(L.N_STATS), _P(cl_slip_gain=-0.01))[4]
+    assert not cf.start.py_func(np.zeros(L.N_STATS), params(ST.P))[4]
+    assert cf.start.py_func(np.zeros(L.N_STATS), params(_P(cl_fade=1e-3)))[4]
+    assert cf.start.py_func(np.zeros(L.N_STATS), params(_P(cl_slip_gain=-0.01)))[4]
 
 
 def _slipping(run):

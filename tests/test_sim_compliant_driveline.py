@@ -15,6 +15,7 @@ from hevval.models import default_vehicle_dir
 from hevval.sim import layout as L
 from hevval.sim import shaft
 from hevval.sim.simulate import setup, simulate
+from hevval.sim._records import params as record_of
 
 ST = setup()
 P0 = ST.P
@@ -257,13 +258,13 @@ def test_clutch_decides_on_the_upstream_body_loaded_by_the_shaft():
     gamma = P[L.P_GAMMA]
     args = (True, t_e, t_m)
     w = 100.0
-    st_hold = clutch.state_step(LOCK, *args, 1.001 * need / gamma, w, w, w / kk, kk, EFFS[0], 0.0, 0.0, M, t_load, P)
-    st_slip = clutch.state_step(LOCK, *args, 0.999 * need / gamma, w, w, w / kk, kk, EFFS[0], 0.0, 0.0, M, t_load, P)
+    st_hold = clutch.state_step(LOCK, *args, 1.001 * need / gamma, w, w, w / kk, kk, EFFS[0], 0.0, 0.0, M, t_load, record_of(P))
+    st_slip = clutch.state_step(LOCK, *args, 0.999 * need / gamma, w, w, w / kk, kk, EFFS[0], 0.0, 0.0, M, t_load, record_of(P))
     assert st_hold[0] == LOCK and st_slip[0] == SLIP
     slip = 0.5  # below the lock threshold
     v = w / kk
     state, t_c, w_e, w_in, v_new, e_lock = clutch.state_step(SLIP, *args, 2000.0, w + slip, w, v, kk, EFFS[0], 0.0,
-                                                             0.0, M, t_load, P)
+                                                             0.0, M, t_load, record_of(P))
     assert state == LOCK and v_new == v
     j_e = P[L.P_J_E]
     assert w_in == pytest.approx((j_e * (w + slip) + J_OPEN * w) / (j_e + J_OPEN), rel=1e-12)

@@ -16,6 +16,7 @@ from hevval.sim import amt, battery, engine
 from hevval.sim import layout as L
 from hevval.sim.simulate import setup
 from hevval.sim.states import ENGAGED, NEUTRAL, SPEED_TEST
+from hevval.sim._records import params
 
 VEH = load_vehicle(default_vehicle_dir())
 ST = setup()
@@ -29,7 +30,7 @@ BATT = (T["b_soc"], T["b_ocv"], T["b_rd"], T["b_rc"])
 
 @pytest.mark.parametrize("soc", [0.35, 0.5, 0.62, 0.78])
 def test_battery_limits_are_the_voltage_bounds(soc):
-    voc, r_d, r_c, p_dis, p_chg = battery.power_limits.py_func(soc, P, *BATT)
+    voc, r_d, r_c, p_dis, p_chg = battery.power_limits.py_func(soc, params(P), *BATT)
     assert voc == pytest.approx(float(mb.open_circuit_voltage(soc, B)), rel=1e-12)
     assert r_d == pytest.approx(float(mb.internal_resistance(soc, -1.0, B)), rel=1e-12)
     assert r_c == pytest.approx(float(mb.internal_resistance(soc, 1.0, B)), rel=1e-12)
@@ -44,16 +45,16 @@ def test_battery_limits_are_the_voltage_bounds(soc):
 
 
 def test_battery_limits_close_outside_the_soc_window():
-    assert battery.power_limits.py_func(B.soc_min, P, *BATT)[3] == 0.0
-    assert battery.power_limits.py_func(B.soc_max, P, *BATT)[4] == 0.0
-    assert battery.power_limits.py_func(0.5 * (B.soc_min + B.soc_max), P, *BATT)[3] > 0.0
+    assert battery.power_limits.py_func(B.soc_min, params(P), *BATT)[3] == 0.0
+    assert battery.power_limits.py_func(B.soc_max, params(P), *BATT)[4] == 0.0
+    assert battery.power_limits.py_func(0.5 * (B.soc_min + B.soc_max), params(P), *BATT)[3] > 0.0
 
 
 @pytest.mark.parametrize("p_term", [-60e3, -5e3, 0.0, 4e3, 45e3])
 def test_battery_step_is_eqs_8_to_11(p_term):
     soc = 0.6
-    voc, r_d, r_c = battery.power_limits.py_func(soc, P, *BATT)[:3]
-    i_b, u_b, r_b, i_eff, soc1 = battery.step.py_func(p_term, voc, r_d, r_c, soc, P)
+    voc, r_d, r_c = battery.power_limits.py_func(soc, params(P), *BATT)[:3]
+    i_b, u_b, r_b, i_eff, soc1 = battery.step.py_func(p_term, voc, r_d, r_c, soc, params(P))
     i_ref = float(mb.current_from_power(p_term, soc, B))
     assert i_b == pytest.approx(i_ref, rel=1e-12, abs=1e-12)
     assert u_b == pytest.approx(float(mb.terminal_voltage(i_ref, soc, B)), rel=1e-12)
@@ -78,15 +79,15 @@ def test_ecu_modes():
     w_idle = P[L.P_W_IDLE]
     # speed mode: PI on the speed error with feed-forward
     thr, mode, i_idle, i_spd, w_ref = engine.ecu.py_func(True, True, 100.0, 110.0, 50.0, 0.0, 900.0, w_idle,
-                                                        5.0, 7.0, P, *args)
+                                                        5.0, 7.0, params(P), *args)
     assert mode == engine.ENG_SPEED and i_idle == 0.0
     assert i_spd == pytest.approx(7.0 + P[L.P_SPD_KI] * 10.0 * P[L.P_DT])
     # clutch open: idle control, the reference is the idle speed
     thr, mode, i_idle, i_spd, w_ref = engine.ecu.py_func(False, False, w_idle - 5.0, 0.0, 0.0, 300.0, 900.0,
-                                                        w_idle, 0.0, 3.0, P, *args)
+                                                        w_idle, 0.0, 3.0, params(P), *args)
     assert mode == engine.ENG_IDLE and w_ref == w_idle and i_spd == 0.0 and i_idle > 0.0
     # locked above idle: the torque target
-    thr, mode, *_ = engine.ecu.py_func(False, True, 150.0, 0.0, 0.0, 300.0, 900.0, w_idle, 1.0, 1.0, P, *args)
+    thr, mode, *_ = engine.ecu.py_func(False, True, 150.0, 0.0, 0.0, 300.0, 900.0, w_idle, 1.0, 1.0, params(P), *args)
     assert mode == engine.ENG_THROTTLE
     assert float(me.torque(thr, 150.0, VEH.engine)) == pytest.approx(300.0, rel=1e-6)
 
@@ -95,20 +96,20 @@ def test_amt_state_machine_and_synchroniser():
     ratios = T["ratios"]
     m_eff = P[L.P_MASS] + P[L.P_WHEEL_INERTIA] / P[L.P_WHEEL_RADIUS] ** 2
     # engaged, new gear asked, torque above the threshold: stays in
-    out = amt.step.py_func(ENGAGED, 2, 3, 10 * P[L.P_T_DIS], 150.0, 40.0, 8.0, 150.0, 0.0, True, m_eff, ratios, P)
+    out = amt.step.py_func(ENGAGED, 2, 3, 10 * P[L.P_T_DIS], 150.0, 40.0, 8.0, 150.0, 0.0, True, m_eff, ratios, params(P))
     assert out[0] == ENGAGED and out[1] == 2
-    out = amt.step.py_func(ENGAGED, 2, 3, 0.5 * P[L.P_T_DIS], 150.0, 40.0, 8.0, 150.0, 0.0, True, m_eff, ratios, P)
+    out = amt.step.py_func(ENGAGED, 2, 3, 0.5 * P[L.P_T_DIS], 150.0, 40.0, 8.0, 150.0, 0.0, True, m_eff, ratios, params(P))
     assert out[0] == NEUTRAL and out[1] == 0
     w_out = 40.0
     w_tgt = ratios[2] * w_out
     out = amt.step.py_func(NEUTRAL, 0, 3, 0.0, w_tgt + 0.5 * P[L.P_W_SYNC], w_out, 8.0, 150.0, 0.0, False, m_eff,
-                           ratios, P)
+                           ratios, params(P))
     assert out[0] == SPEED_TEST and out[2] == 0.0
     # after the minimum speed-testing time: engaged; momentum kept, the loss is the impact's
     v = w_out * P[L.P_WHEEL_RADIUS] / P[L.P_I0]
     w_in = w_tgt + 0.5 * P[L.P_W_SYNC]
     st, gear, t_st, w_in1, v1, w_out1, w_e1, e = amt.step.py_func(
-        SPEED_TEST, 0, 3, 0.0, w_in, w_out, v, 170.0, P[L.P_T_SPEEDTEST], False, m_eff, ratios, P)
+        SPEED_TEST, 0, 3, 0.0, w_in, w_out, v, 170.0, P[L.P_T_SPEEDTEST], False, m_eff, ratios, params(P))
     assert st == ENGAGED and gear == 3
     kk = ratios[2] * P[L.P_I0] / P[L.P_WHEEL_RADIUS]
     j_up = P[L.P_J_IN] + P[L.P_J_M]
@@ -128,7 +129,7 @@ def test_battery_discharge_limit_where_v_min_binds():
     voc = float(mb.open_circuit_voltage(soc, B))
     P2 = P.copy()
     P2[L.P_V_MIN] = 0.9 * voc
-    p_dis = battery.power_limits.py_func(soc, P2, *BATT)[3]
+    p_dis = battery.power_limits.py_func(soc, params(P2), *BATT)[3]
     assert p_dis < 0.95 * voc * voc / (4 * float(mb.internal_resistance(soc, -1.0, B)))
     i = float(mb.current_from_power(-p_dis, soc, B))
     assert float(mb.terminal_voltage(i, soc, B)) == pytest.approx(0.9 * voc, rel=1e-9)

@@ -17,6 +17,7 @@ from hevval.sim import layout as L
 from hevval.sim.engine import ENG_IDLE
 from hevval.sim.plant import engine_torque
 from hevval.sim.simulate import _finish, setup, simulate
+from hevval.sim._records import params
 
 DT = 0.01
 ST = _finish(setup(), 0.6, DT)
@@ -166,7 +167,7 @@ def _simulate_idle(delay_s, steps, dw0=1.0):
     err = np.empty(steps)
     for k in range(steps):
         cmd, mode, i_idle, _, _ = engine.ecu.py_func(False, False, w, w_idle, 0.0, 0.0, 1000.0, w_idle, i_idle, 0.0,
-                                                     P, fl_x, fl_max, fl_mot)
+                                                     params(P), fl_x, fl_max, fl_mot)
         assert mode == ENG_IDLE and 0.0 < cmd < 1.0  # inside the linear range
         thr, t_e, _ = engine.step.py_func(thr, _push(buf, cmd), a, w, fl_x, fl_max, fl_mot, *fm)
         w = w + DT * (t_e - load) / j_e

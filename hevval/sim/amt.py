@@ -4,12 +4,11 @@ speed testing -> engaged) and the synchroniser's engagement, eqs. (16)-(22)."""
 from __future__ import annotations
 
 from hevval.sim._jit import component
-from hevval.sim.layout import P_DRV_COMPLIANT, P_DT, P_I0, P_J_E, P_J_IN, P_J_M, P_T_DIS, P_T_SPEEDTEST, P_W_SYNC, P_WHEEL_RADIUS
 from hevval.sim.states import ENGAGED, NEUTRAL, SPEED_TEST
 
 
 @component
-def step(amt_state, gear, gear_cmd, t_gi_prev, w_in, w_out, v, w_e, speedtest_t, cl_locked, m_eff, ratios, P):
+def step(amt_state, gear, gear_cmd, t_gi_prev, w_in, w_out, v, w_e, speedtest_t, cl_locked, m_eff, ratios, p):
     """One step of Fig. 5.  Engaged: the gear comes out once a new gear is commanded and the
     gearbox input torque ``t_gi_prev`` [N m] is below the disengage threshold.  Neutral: speed
     testing starts when the input shaft is within the synchronisation window of the target gear's
@@ -22,12 +21,12 @@ def step(amt_state, gear, gear_cmd, t_gi_prev, w_in, w_out, v, w_e, speedtest_t,
     becomes the shaft's relative speed."""
     e_sync = 0.0
     if amt_state == ENGAGED:
-        if gear_cmd != gear and abs(t_gi_prev) < P[P_T_DIS]:
+        if gear_cmd != gear and abs(t_gi_prev) < p.amt.t_dis:
             amt_state = NEUTRAL
             gear = 0
     else:
         w_tgt = ratios[gear_cmd - 1] * w_out
-        inside = abs(w_in - w_tgt) < P[P_W_SYNC]
+        inside = abs(w_in - w_tgt) < p.amt.w_sync
         if amt_state == NEUTRAL and inside:
             amt_state = SPEED_TEST
             speedtest_t = 0.0
@@ -35,13 +34,13 @@ def step(amt_state, gear, gear_cmd, t_gi_prev, w_in, w_out, v, w_e, speedtest_t,
             if not inside:
                 amt_state = NEUTRAL
             else:
-                speedtest_t += P[P_DT]
-                if speedtest_t >= P[P_T_SPEEDTEST]:
+                speedtest_t += p.run.dt
+                if speedtest_t >= p.amt.t_speedtest:
                     amt_state = ENGAGED
                     gear = gear_cmd
-                if amt_state == ENGAGED and P[P_DRV_COMPLIANT] == 0.0:  # compliant: no snap (shaft.py)
-                    i0, r = P[P_I0], P[P_WHEEL_RADIUS]
-                    j_up = P[P_J_IN] + P[P_J_M] + (P[P_J_E] if cl_locked else 0.0)
+                if amt_state == ENGAGED and p.driveline.drv_compliant == 0.0:  # compliant: no snap (shaft.py)
+                    i0, r = p.driveline.i0, p.body.wheel_radius
+                    j_up = p.driveline.j_in + p.motor.j_m + (p.engine.j_e if cl_locked else 0.0)
                     kk_new = ratios[gear_cmd - 1] * i0 / r
                     j_v = m_eff / (kk_new * kk_new)
                     w_c = (j_up * w_in + j_v * w_tgt) / (j_up + j_v)

@@ -53,29 +53,28 @@ import math
 
 from hevval.sim import battery
 from hevval.sim._jit import component
-from hevval.sim.layout import (P_CAPACITY, P_DT, P_ETA_C, P_HYST_RATE, P_HYST_V, P_N_BRANCHES, P_TAU1, P_TAU2,
-                               S_E_BATT_HYST, S_E_BATT_RC_LOSS, S_E_BATT_RC_STORE, S_E_BATT_RC_SWITCH)
+from hevval.sim.layout import S_E_BATT_HYST, S_E_BATT_RC_LOSS, S_E_BATT_RC_STORE, S_E_BATT_RC_SWITCH
 from hevval.sim.plant import battery_ocv, battery_resistance, interp1
 
 
 @component
-def coefficients(P):
-    """(a_1, 1 - a_1, beta_1, a_2, 1 - a_2, beta_2) of the branches at the step ``P[P_DT]``:
+def coefficients(p):
+    """(a_1, 1 - a_1, beta_1, a_2, 1 - a_2, beta_2) of the branches at the step ``p.run.dt``:
     a_k = exp(-dt / tau_k), beta_k = tau_k (1 - a_k) / dt (the step mean's weight of v_k)."""
-    dt = P[P_DT]
-    om1 = -math.expm1(-dt / P[P_TAU1])
-    om2 = -math.expm1(-dt / P[P_TAU2])
-    return 1.0 - om1, om1, P[P_TAU1] * om1 / dt, 1.0 - om2, om2, P[P_TAU2] * om2 / dt
+    dt = p.run.dt
+    om1 = -math.expm1(-dt / p.battery.tau1)
+    om2 = -math.expm1(-dt / p.battery.tau2)
+    return 1.0 - om1, om1, p.battery.tau1 * om1 / dt, 1.0 - om2, om2, p.battery.tau2 * om2 / dt
 
 
 @component
-def power_limits(soc, e_off, P, b_soc, b_ocv, b_rd, b_rc):
+def power_limits(soc, e_off, p, b_soc, b_ocv, b_rd, b_rc):
     """(e [V], R_0,dis, R_0,chg [ohm], P_dis, P_chg [W]): :func:`hevval.sim.battery.power_limits`
     of the source voltage e = V_oc(SOC) + ``e_off`` (e_off = h + v_1 + v_2 [V], zero for R-int)."""
     e = battery_ocv(soc, b_soc, b_ocv) + e_off
     r_d = battery_resistance(soc, -1.0, b_soc, b_rd, b_rc)
     r_c = battery_resistance(soc, 1.0, b_soc, b_rd, b_rc)
-    p_dis, p_chg = battery.limits(e, r_d, r_c, soc, P)
+    p_dis, p_chg = battery.limits(e, r_d, r_c, soc, p)
     return e, r_d, r_c, p_dis, p_chg
 
 
@@ -92,16 +91,16 @@ def _branch(v, i, r, a, om, tau, dt):
 
 
 @component
-def step(p_term, voc, r_d, r_c, soc, v1, v2, h, k, S, P, b_soc, b_ocv, rc_soc, rc_r1c, rc_r1d, rc_r2c, rc_r2d):
+def step(p_term, voc, r_d, r_c, soc, v1, v2, h, k, S, p, b_soc, b_ocv, rc_soc, rc_r1c, rc_r1d, rc_r2c, rc_r2d):
     """One step at terminal power ``p_term`` [W, + charging]: (I [A], U [V, the step's mean], the
     ohmic drop R_0 I [V], I_eff [A] (11), SOC after, V_oc [V] of the step, v_1, v_2, h after [V]).  ``voc``,
     ``r_d``, ``r_c`` are :func:`power_limits`' (e and R_0), ``k`` :func:`coefficients`; the
     branch and hysteresis energies go into ``S``."""
-    n = P[P_N_BRANCHES]
-    if n == 0.0 and P[P_HYST_V] == 0.0:  # R-int, eqs. (8)-(11)
-        i_b, u_b, r_b, i_eff, soc = battery.step(p_term, voc, r_d, r_c, soc, P)
+    n = p.battery.n_branches
+    if n == 0.0 and p.battery.hyst_v == 0.0:  # R-int, eqs. (8)-(11)
+        i_b, u_b, r_b, i_eff, soc = battery.step(p_term, voc, r_d, r_c, soc, p)
         return i_b, u_b, r_b * i_b, i_eff, soc, voc, v1, v2, h
-    dt = P[P_DT]
+    dt = p.run.dt
     a1, om1, be1, a2, om2, be2 = k
     ocv = battery_ocv(soc, b_soc, b_ocv)
     chg = p_term > 0.0
@@ -117,9 +116,9 @@ def step(p_term, voc, r_d, r_c, soc, v1, v2, h, k, S, P, b_soc, b_ocv, rc_soc, r
     i_b = (-e + math.sqrt(max(e * e + 4.0 * r_e * p_term, 0.0))) / (2.0 * r_e)
     u_b = e + r_e * i_b
     if n >= 1.0:
-        v1, loss1, ec0, ec1 = _branch(v1, i_b, r1, a1, om1, P[P_TAU1], dt)
+        v1, loss1, ec0, ec1 = _branch(v1, i_b, r1, a1, om1, p.battery.tau1, dt)
         if n >= 2.0:
-            v2, loss2, ec02, ec12 = _branch(v2, i_b, r2, a2, om2, P[P_TAU2], dt)
+            v2, loss2, ec02, ec12 = _branch(v2, i_b, r2, a2, om2, p.battery.tau2, dt)
             loss1 += loss2
             ec0 += ec02
             ec1 += ec12
@@ -128,8 +127,8 @@ def step(p_term, voc, r_d, r_c, soc, v1, v2, h, k, S, P, b_soc, b_ocv, rc_soc, r
         S[S_E_BATT_RC_STORE] = ec1
     S[S_E_BATT_HYST] += h * i_b * dt
     if i_b != 0.0:
-        ah = math.exp(-P[P_HYST_RATE] * abs(i_b) * dt)
-        h = h * ah + (P[P_HYST_V] if i_b > 0.0 else -P[P_HYST_V]) * (1.0 - ah)
-    i_eff = P[P_ETA_C] * i_b if i_b > 0.0 else i_b
-    soc += i_eff * dt / P[P_CAPACITY]
+        ah = math.exp(-p.battery.hyst_rate * abs(i_b) * dt)
+        h = h * ah + (p.battery.hyst_v if i_b > 0.0 else -p.battery.hyst_v) * (1.0 - ah)
+    i_eff = p.battery.eta_c * i_b if i_b > 0.0 else i_b
+    soc += i_eff * dt / p.battery.capacity
     return i_b, u_b, r0 * i_b, i_eff, soc, ocv, v1, v2, h

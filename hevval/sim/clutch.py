@@ -6,12 +6,11 @@ from __future__ import annotations
 
 from hevval.sim._jit import component
 from hevval.sim.driveline import solve_engaged
-from hevval.sim.layout import P_DRV_COMPLIANT, P_DT, P_ETA0, P_GAMMA, P_J_E, P_J_IN, P_J_M, P_W_LOCK
 from hevval.sim.states import LOCK, OPEN, SLIP
 
 
 @component
-def state_step(cl_state, engaged, t_e, t_m, cap, w_e, w_in, v, kk, eta_g, f_b, f_rl, m_eff, t_load, P):
+def state_step(cl_state, engaged, t_e, t_m, cap, w_e, w_in, v, kk, eta_g, f_b, f_rl, m_eff, t_load, p):
     """The clutch state after this step's torques, and the slipping clutch's torque [N m].
 
     A locked clutch slips when the torque it must carry exceeds gamma T_c,max (static
@@ -25,10 +24,10 @@ def state_step(cl_state, engaged, t_e, t_m, cap, w_e, w_in, v, kk, eta_g, f_b, f
     the upstream body alone (engine, input shaft, motor) loaded by the gearbox input torque
     ``t_load`` [N m] the shaft put on it in the last step, and the lock is an impact with the input
     shaft and motor only (the spring transmits no impulse); the rigid path does not read ``t_load``."""
-    dt = P[P_DT]
-    j_e, j_in, j_m = P[P_J_E], P[P_J_IN], P[P_J_M]
-    shaft = engaged and P[P_DRV_COMPLIANT] != 0.0
-    eta0, gamma = P[P_ETA0], P[P_GAMMA]
+    dt = p.run.dt
+    j_e, j_in, j_m = p.engine.j_e, p.driveline.j_in, p.motor.j_m
+    shaft = engaged and p.driveline.drv_compliant != 0.0
+    eta0, gamma = p.driveline.eta0, p.clutch.gamma
     t_c = 0.0
     e_lock = 0.0
     if cl_state == LOCK:
@@ -70,7 +69,7 @@ def state_step(cl_state, engaged, t_e, t_m, cap, w_e, w_in, v, kk, eta_g, f_b, f
         else:
             dw_in = (tc_try + t_m) / (j_in + j_m)
         slip_next = slip + dt * ((t_e - tc_try) / j_e - dw_in)
-        if (abs(slip) < P[P_W_LOCK] or slip * slip_next < 0.0) and abs(t_c_req) <= gamma * cap:
+        if (abs(slip) < p.clutch.w_lock or slip * slip_next < 0.0) and abs(t_c_req) <= gamma * cap:
             j_rest = j_in + j_m + (m_eff / (kk * kk) if engaged and not shaft else 0.0)
             w_c = (j_e * w_e + j_rest * w_in) / (j_e + j_rest)
             e_lock = 0.5 * j_e * j_rest / (j_e + j_rest) * slip * slip

@@ -45,47 +45,46 @@ from __future__ import annotations
 
 import math
 
-from hevval.sim._jit import component, kernel
+from hevval.sim._jit import component
+from hevval.sim._records import params
 from hevval.sim.plant import clutch_capacity
-from hevval.sim.layout import (P_CL_FADE, P_CL_FADE_ONSET, P_CL_SLIP_GAIN, P_CL_SLIP_SAT, P_CL_T_AMB,
-                               P_CL_TH_CAP, P_CL_TH_RES, P_DT, S_CLUTCH_TEMP_FINAL, S_CLUTCH_TEMP_MAX,
-                               S_E_CLUTCH_LOSS)
+from hevval.sim.layout import S_CLUTCH_TEMP_FINAL, S_CLUTCH_TEMP_MAX, S_E_CLUTCH_LOSS
 
 F_MIN = 0.1  #: the factor's floor [-]
 
 
-@kernel
-def factor(slip, temp, P):
+@component
+def factor(slip, temp, p):
     """f(s, T) [-] of the capacity at slip ``slip`` [rad/s] and facing temperature ``temp`` [degC]."""
     f = 1.0
-    k_s = P[P_CL_SLIP_GAIN]
+    k_s = p.clutch.cl_slip_gain
     if k_s != 0.0:
-        s_sat = P[P_CL_SLIP_SAT]
+        s_sat = p.clutch.cl_slip_sat
         f = 1.0 + k_s * min(abs(slip), s_sat) / s_sat
-    k_f = P[P_CL_FADE]
-    if k_f != 0.0 and temp > P[P_CL_FADE_ONSET]:
-        f *= max(1.0 - k_f * (temp - P[P_CL_FADE_ONSET]), F_MIN)
+    k_f = p.clutch.cl_fade
+    if k_f != 0.0 and temp > p.clutch.cl_fade_onset:
+        f *= max(1.0 - k_f * (temp - p.clutch.cl_fade_onset), F_MIN)
     return f
 
 
 @component
-def start(S, P):
+def start(S, p):
     """(T = T_amb [degC], the loss booked so far [J], b [-], g / dt [K/J], whether the factor
     differs from 1 at all) at the start; the temperature statistics set to T_amb."""
-    r, c = P[P_CL_TH_RES], P[P_CL_TH_CAP]
-    b = -math.expm1(-P[P_DT] / (r * c))
-    t0 = P[P_CL_T_AMB]
+    r, c = p.clutch.cl_th_res, p.clutch.cl_th_cap
+    b = -math.expm1(-p.run.dt / (r * c))
+    t0 = p.clutch.cl_t_amb
     S[S_CLUTCH_TEMP_MAX] = t0
     S[S_CLUTCH_TEMP_FINAL] = t0
-    return t0, S[S_E_CLUTCH_LOSS], b, r * b / P[P_DT], P[P_CL_SLIP_GAIN] != 0.0 or P[P_CL_FADE] != 0.0
+    return t0, S[S_E_CLUTCH_LOSS], b, r * b / p.run.dt, p.clutch.cl_slip_gain != 0.0 or p.clutch.cl_fade != 0.0
 
 
 @component
-def heat(temp, booked, b, g_dt, S, P):
+def heat(temp, booked, b, g_dt, S, p):
     """One exact step of the thermal node with the clutch loss booked since ``booked`` [J]
     (``g_dt`` = g / dt); returns (T [degC], the loss booked now [J])."""
     now = S[S_E_CLUTCH_LOSS]
-    temp = temp + (P[P_CL_T_AMB] - temp) * b + g_dt * (now - booked)
+    temp = temp + (p.clutch.cl_t_amb - temp) * b + g_dt * (now - booked)
     if temp > S[S_CLUTCH_TEMP_MAX]:
         S[S_CLUTCH_TEMP_MAX] = temp
     S[S_CLUTCH_TEMP_FINAL] = temp
@@ -93,11 +92,11 @@ def heat(temp, booked, b, g_dt, S, P):
 
 
 @component
-def capacity(x, c_x, c_t, real, slip, temp, P):
+def capacity(x, c_x, c_t, real, slip, temp, p):
     """The clutch's kinetic capacity [N m] at actuator position ``x`` [rad]: eq. (13), times the
     true plant's friction factor :func:`factor` when ``real`` (the nominal clutch: the curve
     alone, with no dependence on the slip)."""
     cap = clutch_capacity(x, c_x, c_t)
     if real:
-        cap *= factor(slip, temp, P)
+        cap *= factor(slip, temp, p)
     return cap

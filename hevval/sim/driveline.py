@@ -14,7 +14,6 @@ which it comes to rest is clipped at V = 0, where the brake gives only what stop
 from __future__ import annotations
 
 from hevval.sim._jit import component, kernel
-from hevval.sim.layout import P_DT, P_ETA0, P_I0, P_J_E, P_J_IN, P_J_M, P_WHEEL_RADIUS  # noqa: F401
 from hevval.sim.plant import through_efficiency
 
 
@@ -67,16 +66,16 @@ def advance_speed(v, a_v, dt):
 
 
 @component
-def step(engaged, locked, t_e, t_m, t_c, v, w_in, w_e, kk, i_g, eta_g, f_b, f_rl, m_eff, P):
+def step(engaged, locked, t_e, t_m, t_c, v, w_in, w_e, kk, i_g, eta_g, f_b, f_rl, m_eff, p):
     """One step of the shafts and the vehicle with engine torque ``t_e``, motor torque ``t_m``
     and (slipping) clutch torque ``t_c`` [N m], brake force ``f_b`` and road load ``f_rl`` [N]
     evaluated at this step's start; ``kk`` = i_g i_0 / r [1/m] (0 in neutral).  Engaged: one
     speed state (V) with the clutch locked, V and w_e (14)-(15) slipping; neutral: V, w_in and
     (clutch not locked) w_e (18)-(22).  Returns (V, w_in, w_e, dV/dt, clutch torque, gearbox
     input and output torque, wheel torque [N m], the brake force applied [N])."""
-    dt = P[P_DT]
-    j_e, j_in, j_m = P[P_J_E], P[P_J_IN], P[P_J_M]
-    i0, eta0, r = P[P_I0], P[P_ETA0], P[P_WHEEL_RADIUS]
+    dt = p.run.dt
+    j_e, j_in, j_m = p.engine.j_e, p.driveline.j_in, p.motor.j_m
+    i0, eta0, r = p.driveline.i0, p.driveline.eta0, p.body.wheel_radius
     v0 = v
     t_gi = 0.0
     t_go = 0.0
@@ -116,10 +115,10 @@ def step(engaged, locked, t_e, t_m, t_c, v, w_in, w_e, kk, i_g, eta_g, f_b, f_rl
 
 
 @component
-def gear_terms(engaged, gear, ratios, effs, P):
+def gear_terms(engaged, gear, ratios, effs, p):
     """(i_g [-], eta_g [-], K = i_g i_0 / r [1/m]) of the engaged ``gear``; (0, 1, 0) in neutral
     or speed testing (no path from the gearbox to the wheels, eqs. (16), (23))."""
     if engaged:
         i_g = ratios[gear - 1]
-        return i_g, effs[gear - 1], i_g * P[P_I0] / P[P_WHEEL_RADIUS]
+        return i_g, effs[gear - 1], i_g * p.driveline.i0 / p.body.wheel_radius
     return 0.0, 1.0, 0.0

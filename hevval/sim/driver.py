@@ -17,8 +17,6 @@ The speed the driver aims at comes from :func:`hevval.sim.reference.reference`.
 from __future__ import annotations
 
 from hevval.sim._jit import component, kernel
-from hevval.sim.layout import (P_BRAKE_MAX, P_DRV_KI, P_DRV_KP, P_DT, P_RL_A, P_RL_B, P_RL_C, P_SOFT_STOP_A,
-                               P_SOFT_STOP_V, P_WHEEL_RADIUS)
 from hevval.sim.plant import road_load
 
 
@@ -62,7 +60,7 @@ def pedals(force, wheel_radius, i_total, eta_total, t_max_input, brake_max):
 
 
 @component
-def step(v_ref, a_ff, v, i_drv, m_eff, i_tot, eta_tot, t_max_in, P):
+def step(v_ref, a_ff, v, i_drv, m_eff, i_tot, eta_tot, t_max_in, p):
     """One driver step: (accelerator 0..1, brake pedal 0..1, PI integrator [m]) from the reference
     ``v_ref`` [m/s] and feed-forward ``a_ff`` [m/s^2], the vehicle speed ``v`` and the drive
     path the driver feels (total ratio ``i_tot``, efficiency ``eta_tot``, the powertrain's
@@ -70,15 +68,15 @@ def step(v_ref, a_ff, v, i_drv, m_eff, i_tot, eta_tot, t_max_in, P):
     stop; stopped on a stop of the cycle the bus is held on the brake; the integrator is held
     while a pedal saturates (anti-windup)."""
     err = v_ref - v
-    f_req = driver_force(err, i_drv, a_ff, road_load(v_ref, P[P_RL_A], P[P_RL_B], P[P_RL_C]),
-                         m_eff * 1.05, P[P_DRV_KP], P[P_DRV_KI])
-    if f_req < 0.0 and v < P[P_SOFT_STOP_V]:
-        f_req = max(f_req, -soft_stop_brake(v, m_eff, road_load(v, P[P_RL_A], P[P_RL_B], P[P_RL_C]),
-                                            P[P_SOFT_STOP_V], P[P_SOFT_STOP_A]))
-    accel, brake, sat = pedals(f_req, P[P_WHEEL_RADIUS], i_tot, eta_tot, t_max_in, P[P_BRAKE_MAX])
+    f_req = driver_force(err, i_drv, a_ff, road_load(v_ref, p.body.rl_a, p.body.rl_b, p.body.rl_c),
+                         m_eff * 1.05, p.driver.drv_kp, p.driver.drv_ki)
+    if f_req < 0.0 and v < p.driver.soft_stop_v:
+        f_req = max(f_req, -soft_stop_brake(v, m_eff, road_load(v, p.body.rl_a, p.body.rl_b, p.body.rl_c),
+                                            p.driver.soft_stop_v, p.driver.soft_stop_a))
+    accel, brake, sat = pedals(f_req, p.body.wheel_radius, i_tot, eta_tot, t_max_in, p.body.brake_max)
     if v_ref <= 0.0 and v < 1e-3:  # stopped: hold the bus on the brake
         accel, brake, sat = 0.0, max(brake, 0.3), False
         i_drv = 0.0
     elif not sat:
-        i_drv += err * P[P_DT]
+        i_drv += err * p.run.dt
     return accel, brake, i_drv

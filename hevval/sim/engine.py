@@ -4,32 +4,31 @@ engine maps (2)-(3).  Torque twins in :mod:`hevval.sim.plant`."""
 from __future__ import annotations
 
 from hevval.sim._jit import component
-from hevval.sim.layout import P_DT, P_IDLE_KI, P_IDLE_KP, P_SPD_KI, P_SPD_KP
 from hevval.sim.plant import engine_torque, fuel_rate, lag, throttle_for_torque
 
 ENG_IDLE, ENG_THROTTLE, ENG_SPEED = 0, 1, 2
 
 
 @component
-def ecu(speed_mode, cl_locked, w_e, w_e_ref, spd_ff, t_e_tgt, t_e_max, w_idle, i_idle, i_spd, P,
+def ecu(speed_mode, cl_locked, w_e, w_e_ref, spd_ff, t_e_tgt, t_e_max, w_idle, i_idle, i_spd, p,
         fl_x, fl_max, fl_mot):
     """The throttle command (0..1) and the ECU's mode, eq. (1): speed control towards ``w_e_ref``
     [rad/s] with feed-forward ``spd_ff`` [N m] when the HCU asks for it; idle control with the
     clutch not locked or below idle (a locked engine gets at least the HCU's target); else the
     torque target ``t_e_tgt``.  Returns (throttle command, mode, idle and speed PI integrators,
     the speed reference in force)."""
-    dt = P[P_DT]
+    dt = p.run.dt
     if speed_mode:
         ew_err = w_e_ref - w_e
-        t_cmd = spd_ff + P[P_SPD_KP] * ew_err + i_spd
-        i_spd = min(max(i_spd + P[P_SPD_KI] * ew_err * dt, -100.0), t_e_max)
+        t_cmd = spd_ff + p.engine.spd_kp * ew_err + i_spd
+        i_spd = min(max(i_spd + p.engine.spd_ki * ew_err * dt, -100.0), t_e_max)
         thr_cmd = throttle_for_torque(t_cmd, w_e, fl_x, fl_max, fl_mot)
         mode = ENG_SPEED
         i_idle = 0.0
     elif not cl_locked or w_e < w_idle:
         ew_err = w_idle - w_e
-        t_idle = P[P_IDLE_KP] * ew_err + i_idle
-        i_idle = min(max(i_idle + P[P_IDLE_KI] * ew_err * dt, -50.0), 300.0)
+        t_idle = p.engine.idle_kp * ew_err + i_idle
+        i_idle = min(max(i_idle + p.engine.idle_ki * ew_err * dt, -50.0), 300.0)
         t_cmd = t_idle if not cl_locked else max(t_idle, t_e_tgt)
         thr_cmd = throttle_for_torque(t_cmd, w_e, fl_x, fl_max, fl_mot)
         mode = ENG_IDLE

@@ -39,6 +39,7 @@ from numba import njit
 from hevval.sim import (amt, battery_rc, clutch, clutch_friction, driveline, driver, energy, engine, engine_delay,
                         motor, record, shaft)
 from hevval.sim._jit import OPTIONS
+from hevval.sim._records import params
 from hevval.sim.hcu import antijerk, braking, engagement, gearshift, strategy
 from hevval.sim.hcu.gearshift import ShiftState
 from hevval.sim.hcu.coordination import motor_limits_within_battery
@@ -55,15 +56,19 @@ from hevval.sim.states import ENGAGED, LOCK, OPEN
 def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp_x, mp_y, mp_z,
              b_soc, b_ocv, b_rd, b_rc, c_x, c_t, ratios, effs, e_mu, e_w, e_tdem, e_tmh,
              sh_p, sh_up, sh_dn, rc_soc, rc_r1c, rc_r1d, rc_r2c, rc_r2d, cyc_v, ref_v, ref_a, n_steps, decim, rec, S):
-    """Simulate ``n_steps`` steps of ``P[P_DT]`` s of the cycle ``cyc_v`` [m/s] (tracking is judged
-    against it) with the driver's reference ``ref_v`` [m/s] and feed-forward ``ref_a`` [m/s^2]
+    """Simulate ``n_steps`` steps of the cycle ``cyc_v`` [m/s] (tracking is judged against it) with
+    the driver's reference ``ref_v`` [m/s] and feed-forward ``ref_a`` [m/s^2]
     (:func:`hevval.sim.reference.reference`); every ``decim``-th step into ``rec`` (:data:`RECORD`),
-    the accumulators into ``S`` (:data:`STATS`; ``S[S_STATUS]`` 1 when the cycle could not be followed)."""
-    dt, r, i0, eta0 = P[P_DT], P[P_WHEEL_RADIUS], P[P_I0], P[P_ETA0]
-    m_eff = P[P_MASS] + P[P_WHEEL_INERTIA] / (r * r)
-    j_e, j_m, j_in = P[P_J_E], P[P_J_M], P[P_J_IN]
-    w_idle = P[P_W_IDLE]
-    a_thr, a_m, a_c = math.exp(-dt / P[P_THR_TAU]), math.exp(-dt / P[P_TAU_M]), math.exp(-dt / P[P_TAU_C])
+    the accumulators into ``S`` (:data:`STATS`; ``S[S_STATUS]`` 1 when the cycle could not be
+    followed).  ``P`` is the flat parameter vector (:data:`PARAMS`); the components inlined here
+    read it as the named record ``p`` (:mod:`hevval.sim.spec`), the ones compiled as calls open
+    the record themselves (a record of 90 floats passed by value cost 20 % of a step)."""
+    p = params(P)
+    dt, r, i0, eta0 = p.run.dt, p.body.wheel_radius, p.driveline.i0, p.driveline.eta0
+    m_eff = p.body.mass + p.body.wheel_inertia / (r * r)
+    j_e, j_m, j_in = p.engine.j_e, p.motor.j_m, p.driveline.j_in
+    w_idle = p.engine.w_idle
+    a_thr, a_m, a_c = math.exp(-dt / p.engine.thr_tau), math.exp(-dt / p.motor.tau_m), math.exp(-dt / p.clutch.tau_c)
 
     # -- state ----------------------------------------------------------------------
     # plant: vehicle speed [m/s] and distance [m], AMT, shaft speeds [rad/s], clutch, lags, SOC
@@ -72,16 +77,16 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
     amt_state, speedtest_t = ENGAGED, 0.0
     w_in = ratios[0] * i0 * v / r
     w_e = max(w_idle, w_in)
-    cl_state, cl_pos, thr, t_m, soc = OPEN, 0.0, 0.0, 0.0, P[P_SOC0]
+    cl_state, cl_pos, thr, t_m, soc = OPEN, 0.0, 0.0, 0.0, p.run.soc0
     eng_buf = engine_delay.stack_buffer()  # the transport delay's ring buffer, on this function's stack
-    eng_ring, eng_i = engine_delay.start(eng_buf, P[P_ENG_DELAY], dt)
-    comp, th, rel = P[P_DRV_COMPLIANT] != 0.0, 0.0, 0.0  # compliant driveline: twist [rad], rel. speed (shaft.py)
+    eng_ring, eng_i = engine_delay.start(eng_buf, p.engine.eng_delay, dt)
+    comp, th, rel = p.driveline.drv_compliant != 0.0, 0.0, 0.0  # compliant driveline: twist [rad], rel. speed (shaft.py)
     v1 = v2 = h = 0.0  # battery RC-branch voltages and hysteresis [V] (battery_rc.py)
-    rc_k = battery_rc.coefficients(P)
+    rc_k = battery_rc.coefficients(p)
     # integrators of the idle and speed PIs (1), the driver and the mu adaptation (31)
     i_idle = i_spd = i_drv = i_mu = 0.0
     # HCU: energy-management mode, gearshift phases (3.2), clutch engagement phases (3.3)
-    mode, ems_st, sid = EV, EmsState(EV, 0.0, 0.0, 0.0), int(P[P_EMS_STRATEGY])
+    mode, ems_st, sid = EV, EmsState(EV, 0.0, 0.0, 0.0), int(p.hcu.ems_strategy)
     maps = StrategyMaps(fl_x=fl_x, fl_max=fl_max, fl_mot=fl_mot, fm_x=fm_x, fm_y=fm_y, fm_z=fm_z, ml_x=ml_x,
                         ml_max=ml_max, ml_min=ml_min, mp_x=mp_x, mp_y=mp_y, mp_z=mp_z, ratios=ratios, effs=effs,
                         e_mu=e_mu, e_w=e_w, e_tdem=e_tdem, e_tmh=e_tmh, sh_p=sh_p, sh_up=sh_up, sh_dn=sh_dn)
@@ -91,7 +96,7 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
     a_in_prev = t_gi_prev = t_e_prev = tm_tgt_prev = te_tgt_prev = t_sum_prev = brake_prev = 0.0
     follow_t = after_shift = 0.0
     S[S_KE0] = 0.5 * m_eff * v * v + 0.5 * (j_in + j_m) * w_in * w_in + 0.5 * j_e * w_e * w_e
-    cl_temp, cl_heat, th_b, th_gdt, cl_fric = clutch_friction.start(S, P)  # facing temperature [degC]
+    cl_temp, cl_heat, th_b, th_gdt, cl_fric = clutch_friction.start(S, p)  # facing temperature [degC]
     row = 0
     for k in range(n_steps):
         t = k * dt
@@ -99,16 +104,16 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         v_ref = ref_v[k]
         g_drv = gear if amt_state == ENGAGED else gear_cmd
         t_m_lo, t_m_hi = motor_limits(w_in, ml_x, ml_max, ml_min)
-        t_e_max = interp1(fl_x, fl_max, min(max(w_in, w_idle), P[P_W_EMAX]))
+        t_e_max = interp1(fl_x, fl_max, min(max(w_in, w_idle), p.engine.w_emax))
         t_max_in = t_e_max + t_m_hi
         accel, brake, i_drv = driver.step(v_ref, ref_a[k], v, i_drv, m_eff, ratios[g_drv - 1] * i0,
-                                          effs[g_drv - 1] * eta0, t_max_in, P)
+                                          effs[g_drv - 1] * eta0, t_max_in, p)
 
         # ---------------- HCU: demand, mu (31), battery limits ------------------------
         t_dem = accel * t_max_in
-        mu, i_mu = strategy.equivalence_factor(soc, i_mu, P)
-        voc, r_d, r_c, p_dis, p_chg = battery_rc.power_limits(soc, h + v1 + v2, P, b_soc, b_ocv, b_rd, b_rc)
-        t_m_lo_b, t_m_hi_b = motor_limits_within_battery(t_m_lo, t_m_hi, w_in, p_dis, p_chg, mp_x, mp_y, mp_z, P)
+        mu, i_mu = strategy.equivalence_factor(soc, i_mu, p)
+        voc, r_d, r_c, p_dis, p_chg = battery_rc.power_limits(soc, h + v1 + v2, p, b_soc, b_ocv, b_rd, b_rc)
+        t_m_lo_b, t_m_hi_b = motor_limits_within_battery(t_m_lo, t_m_hi, w_in, p_dis, p_chg, mp_x, mp_y, mp_z, p)
 
         # ---------------- HCU: energy management (pluggable, hcu/strategy.py) ---------------
         ems_in = EmsInput(t_dem, accel, v, w_in, gear if amt_state == ENGAGED else 0, soc, mu, t_e_max,
@@ -116,7 +121,7 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         ems_out, ems_st = ems_step(sid, ems_in, ems_st, P, maps)
         mode, t_e_tgt, t_m_tgt = ems_out.mode, ems_out.t_e, ems_out.t_m
         t_m_tgt, brake_wheel = braking.blend(mode, accel, brake, v, t_m_tgt, t_m_lo_b, amt_state, shift_phase,
-                                             ratios[g_drv - 1], effs[g_drv - 1], P)
+                                             ratios[g_drv - 1], effs[g_drv - 1], p)
 
         # ---------------- HCU: shift map and gearshift phases (3.2), hcu/gearshift.py ----------
         w_out = v * i0 / r
@@ -130,19 +135,19 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         # ---------------- HCU: clutch intention (28) and engagement phases (3.3), hcu/engagement.py ----
         eng_st, cl_pos_cmd, t_e_tgt, t_m_tgt, eng_speed_mode, w_e_ref, spd_ff, t_sum_prev = engagement.step(
             eng_st, sh, t, mode, cl_state, gear, w_in, w_e, w_out, te_tgt_prev, t_e_prev, t_dem, t_e_tgt, t_m_tgt,
-            t_m_lo_b, t_m_hi_b, eng_speed_mode, w_e_ref, spd_ff, a_in_prev, t_sum_prev, maps, c_x, c_t, S, P)
+            t_m_lo_b, t_m_hi_b, eng_speed_mode, w_e_ref, spd_ff, a_in_prev, t_sum_prev, maps, c_x, c_t, S, p)
         cl_phase = eng_st.phase
 
         # ---------------- HCU: anti-jerk and acceleration limits (hcu/antijerk.py) -----------
         t_e_tgt, t_m_tgt, t_sum_prev, brake_wheel = antijerk.limit(
             t_e_tgt, t_m_tgt, t_sum_prev, te_tgt_prev, tm_tgt_prev, brake_wheel, brake_prev,
             gear if amt_state == ENGAGED else 0, shift_phase == 2, cl_state == LOCK, cl_phase == 2, v, t_e_max,
-            t_m_lo_b, t_m_hi_b, m_eff, ratios, effs, P)
+            t_m_lo_b, t_m_hi_b, m_eff, ratios, effs, p)
         brake_prev = brake_wheel
 
         # ---------------- plant: engine ECU (1), engine (2)-(3) ------------------------------
         thr_cmd, eng_mode, i_idle, i_spd, w_e_ref = engine.ecu(eng_speed_mode, cl_state == LOCK, w_e, w_e_ref, spd_ff,
-                                                               t_e_tgt, t_e_max, w_idle, i_idle, i_spd, P,
+                                                               t_e_tgt, t_e_max, w_idle, i_idle, i_spd, p,
                                                                fl_x, fl_max, fl_mot)
         thr_cmd_d, eng_i = engine_delay.step(eng_buf, eng_ring, eng_i, thr_cmd)
         thr, t_e, mf = engine.step(thr, thr_cmd_d, a_thr, w_e, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z)
@@ -151,20 +156,20 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         # ---------------- plant: motor (4)-(5), clutch actuator (12)-(13), brake ----------
         t_m_cmd, t_m = motor.step(t_m, t_m_tgt, t_m_lo_b, t_m_hi_b, t_m_lo, t_m_hi, a_m)
         cl_pos = lag(cl_pos, cl_pos_cmd, a_c)
-        cap = clutch_friction.capacity(cl_pos, c_x, c_t, cl_fric, w_e - w_in, cl_temp, P)
+        cap = clutch_friction.capacity(cl_pos, c_x, c_t, cl_fric, w_e - w_in, cl_temp, p)
         f_b = brake_wheel / r
 
         # ---------------- plant: AMT state machine (Fig. 5) ---------------------------------
         amt_state, gear, speedtest_t, w_in, v, w_out, w_e, e_sync = amt.step(
-            amt_state, gear, gear_cmd, t_gi_prev, w_in, w_out, v, w_e, speedtest_t, cl_state == LOCK, m_eff, ratios, P)
+            amt_state, gear, gear_cmd, t_gi_prev, w_in, w_out, v, w_e, speedtest_t, cl_state == LOCK, m_eff, ratios, p)
         S[S_E_SYNC_LOSS] += e_sync  # the synchroniser's and the clutch's impacts (below) as losses
 
         # ---------------- plant: dynamics (14)-(27) -----------------------------------------
-        f_rl = road_load(v, P[P_RL_A], P[P_RL_B], P[P_RL_C])
+        f_rl = road_load(v, p.body.rl_a, p.body.rl_b, p.body.rl_c)
         engaged = amt_state == ENGAGED
-        i_g, eta_g, kk = driveline.gear_terms(engaged, gear, ratios, effs, P)
+        i_g, eta_g, kk = driveline.gear_terms(engaged, gear, ratios, effs, p)
         cl_state, t_c, w_e, w_in, v, e_lock = clutch.state_step(cl_state, engaged, t_e, t_m, cap, w_e, w_in, v, kk,
-                                                                eta_g, f_b, f_rl, m_eff, t_gi_prev, P)
+                                                                eta_g, f_b, f_rl, m_eff, t_gi_prev, p)
         S[S_E_CLUTCH_LOSS] += e_lock
         v0, w_in0, w_e0 = v, w_in, w_e
         v, w_in, w_e, a_v, t_c, t_gi, t_go, t_w, f_b_app, th, rel = shaft.advance(
@@ -175,20 +180,20 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
 
         # ---------------- plant: battery (8)-(11), RC branches and hysteresis (battery_rc.py) --
         p_el = motor_power(t_m, w_in0, mp_x, mp_y, mp_z)
-        p_term = -(p_el + P[P_P_AUX])
+        p_term = -(p_el + p.battery.p_aux)
         # (10) with the V_oc (source voltage) and R of this step's SOC, already looked up for the HCU
-        i_b, u_b, u_r, i_eff, soc, ocv, v1, v2, h = battery_rc.step(p_term, voc, r_d, r_c, soc, v1, v2, h, rc_k, S, P,
+        i_b, u_b, u_r, i_eff, soc, ocv, v1, v2, h = battery_rc.step(p_term, voc, r_d, r_c, soc, v1, v2, h, rc_k, S, p,
                                                                     b_soc, b_ocv, rc_soc, rc_r1c, rc_r1d, rc_r2c, rc_r2d)
 
         # ---------------- energy book-keeping (mid-step speeds) ---------------------------
-        energy.book(S, P, mf, t_e, t_c, cl_state != LOCK, t_m, p_el, u_b, i_b, u_r, i_eff, ocv, engaged, i_g, t_gi,
+        energy.book(S, p, mf, t_e, t_c, cl_state != LOCK, t_m, p_el, u_b, i_b, u_r, i_eff, ocv, engaged, i_g, t_gi,
                     t_go, t_w, f_b_app, f_rl, v0, v, w_e0, w_e, w_in0, w_in, r, rel)
-        cl_temp, cl_heat = clutch_friction.heat(cl_temp, cl_heat, th_b, th_gdt, S, P)
+        cl_temp, cl_heat = clutch_friction.heat(cl_temp, cl_heat, th_b, th_gdt, S, p)
 
         # ---------------- tracking statistics and the can-not-follow check (record.py) -------
         after_shift, follow_t = record.follow(S, cyc_v[k], v, shift_phase == 0 and accel < 0.999, after_shift,
-                                              follow_t, P)
-        if follow_t > P[P_FOLLOW_TIME]:
+                                              follow_t, p)
+        if follow_t > p.run.follow_time:
             record.failed(S, k, t, v, cyc_v[k])
             return row
 

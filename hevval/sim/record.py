@@ -77,7 +77,7 @@ def write_row(o, engine, motor, battery, clutch, amt, vehicle, driver, hcu):
 
 
 @component
-def follow(S, v_cycle, v, judged, after_shift, follow_t, P):
+def follow(S, v_cycle, v, judged, after_shift, follow_t, p):
     """Book a step's tracking error (:func:`track`) and time the lag behind the cycle: returns
     (catch-up time left after a shift [s], time the vehicle has lagged by more than
     ``follow_error_kmh`` [s]).  Tracking is judged outside gear shifts and their catch-up (until
@@ -85,11 +85,11 @@ def follow(S, v_cycle, v, judged, after_shift, follow_t, P):
     where the error measures the vehicle's power limit, not the model's tracking."""
     e_kmh = abs(v_cycle - v) * 3.6
     track(S, e_kmh, judged and after_shift <= 0.0)
-    after_shift -= P[P_DT]
+    after_shift -= p.run.dt
     if e_kmh < 1.0:
         after_shift = 0.0
-    if (v_cycle - v) * 3.6 > P[P_FOLLOW_ERR]:
-        follow_t += P[P_DT]
+    if (v_cycle - v) * 3.6 > p.run.follow_err:
+        follow_t += p.run.dt
     else:
         follow_t = 0.0
     return after_shift, follow_t

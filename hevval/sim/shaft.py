@@ -85,8 +85,8 @@ import math
 
 from hevval.sim import driveline
 from hevval.sim._jit import component, kernel
-from hevval.sim.layout import (P_DT, P_ETA0, P_I0, P_J_E, P_J_IN, P_J_M, P_SHAFT_BETA, P_SHAFT_C, P_SHAFT_K,
-                               P_WHEEL_RADIUS, S_E_SHAFT_DAMP, S_E_SHAFT_NUM, S_E_SHAFT_PE)
+from hevval.sim._records import params
+from hevval.sim.layout import S_E_SHAFT_DAMP, S_E_SHAFT_NUM, S_E_SHAFT_PE
 
 
 @kernel
@@ -181,8 +181,9 @@ def step(engaged, locked, t_e, t_m, t_c, v, w_in, w_e, th, kk, i_g, eta_g, f_b, 
     :func:`hevval.sim.driveline.step` (the wheel torque is the shaft torque), then the twist [rad]
     and the shaft's relative speed at mid-step [rad/s] (final-drive output minus V / r).  Books the
     spring's potential-energy change and the damper's loss into ``S``."""
-    dt = P[P_DT]
-    k, c, beta = P[P_SHAFT_K], P[P_SHAFT_C], P[P_SHAFT_BETA]
+    p = params(P)  # a call, not inlined: the record is opened here (only the fields read are loaded)
+    dt = p.run.dt
+    k, c, beta = p.driveline.shaft_k, p.driveline.shaft_c, p.driveline.shaft_beta
     if not engaged:
         dz0 = dead_zone(th, beta)
         if dz0 != 0.0:  # the shaft relaxes into the gap: its energy goes into the damper
@@ -191,10 +192,10 @@ def step(engaged, locked, t_e, t_m, t_c, v, w_in, w_e, th, kk, i_g, eta_g, f_b, 
             S[S_E_SHAFT_DAMP] += pe
             th -= dz0
         v, w_in, w_e, a_v, t_c, t_gi, t_go, t_w, f_b_app = driveline.step(
-            False, locked, t_e, t_m, t_c, v, w_in, w_e, kk, i_g, eta_g, f_b, f_rl, m_eff, P)
+            False, locked, t_e, t_m, t_c, v, w_in, w_e, kk, i_g, eta_g, f_b, f_rl, m_eff, p)
         return v, w_in, w_e, a_v, t_c, t_gi, t_go, t_w, f_b_app, th, 0.0
-    j_e, j_in, j_m = P[P_J_E], P[P_J_IN], P[P_J_M]
-    i0, eta0, r = P[P_I0], P[P_ETA0], P[P_WHEEL_RADIUS]
+    j_e, j_in, j_m = p.engine.j_e, p.driveline.j_in, p.motor.j_m
+    i0, eta0, r = p.driveline.i0, p.driveline.eta0, p.body.wheel_radius
     g = i_g * i0
     if locked:
         t_src, j_up = t_e + t_m, j_e + j_in + j_m
@@ -247,5 +248,5 @@ def advance(compliant, engaged, locked, t_e, t_m, t_c, v, w_in, w_e, th, kk, i_g
     if compliant:
         return step(engaged, locked, t_e, t_m, t_c, v, w_in, w_e, th, kk, i_g, eta_g, f_b, f_rl, m_eff, S, P)
     v, w_in, w_e, a_v, t_c, t_gi, t_go, t_w, f_b_app = driveline.step(
-        engaged, locked, t_e, t_m, t_c, v, w_in, w_e, kk, i_g, eta_g, f_b, f_rl, m_eff, P)
+        engaged, locked, t_e, t_m, t_c, v, w_in, w_e, kk, i_g, eta_g, f_b, f_rl, m_eff, params(P))
     return v, w_in, w_e, a_v, t_c, t_gi, t_go, t_w, f_b_app, th, 0.0

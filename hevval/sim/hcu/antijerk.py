@@ -13,32 +13,30 @@ this step (released freely; at standstill unlimited).
 from __future__ import annotations
 
 from hevval.sim._jit import component
-from hevval.sim.layout import (P_ACCEL_MAX, P_DT, P_ETA0, P_I0, P_J_E, P_J_IN, P_J_M, P_JERK_MAX, P_RL_A,
-                               P_RL_B, P_RL_C, P_WHEEL_RADIUS)
 from hevval.sim.plant import road_load
 
 @component
 def limit(t_e_tgt, t_m_tgt, t_sum_prev, te_tgt_prev, tm_tgt_prev, brake_wheel, brake_prev, engaged_gear,
-          sync_phase, cl_locked, cl_slip_phase, v, t_e_max, t_m_lo, t_m_hi, m_eff, ratios, effs, P):
+          sync_phase, cl_locked, cl_slip_phase, v, t_e_max, t_m_lo, t_m_hi, m_eff, ratios, effs, p):
     """(engine target, motor target [N m], their sum for the next step, brake torque at the
     wheels [N m]) after the limits.  ``engaged_gear``: the gear, or 0 when the AMT is not
     engaged; ``sync_phase``: shift phase B is running; ``cl_slip_phase``: clutch phase B
     (the engine's torque is the clutch's); ``t_m_lo``/``t_m_hi``: the battery-limited motor range."""
-    dt = P[P_DT]
-    r = P[P_WHEEL_RADIUS]
+    dt = p.run.dt
+    r = p.body.wheel_radius
     t_sum = t_e_tgt + t_m_tgt
     f_pt_drop = 0.0  # fall of the powertrain's force at the wheels this step [N]
     m_tot = m_eff
     if engaged_gear > 0 and not sync_phase:
-        kk_j = ratios[engaged_gear - 1] * P[P_I0] / r
-        e_j = effs[engaged_gear - 1] * P[P_ETA0]
-        j_up_j = P[P_J_IN] + P[P_J_M] + (P[P_J_E] if cl_locked else 0.0)
+        kk_j = ratios[engaged_gear - 1] * p.driveline.i0 / r
+        e_j = effs[engaged_gear - 1] * p.driveline.eta0
+        j_up_j = p.driveline.j_in + p.motor.j_m + (p.engine.j_e if cl_locked else 0.0)
         m_tot = m_eff + kk_j * kk_j * e_j * j_up_j
         t_hi = 1e12
-        if P[P_ACCEL_MAX] > 0.0:
-            f_rl_now = road_load(v, P[P_RL_A], P[P_RL_B], P[P_RL_C])
-            t_hi = (P[P_ACCEL_MAX] * m_tot + f_rl_now) / (kk_j * e_j)
-        rate = P[P_JERK_MAX] * m_tot / (kk_j * e_j) * dt if P[P_JERK_MAX] > 0.0 else 1e12
+        if p.hcu.accel_max > 0.0:
+            f_rl_now = road_load(v, p.body.rl_a, p.body.rl_b, p.body.rl_c)
+            t_hi = (p.hcu.accel_max * m_tot + f_rl_now) / (kk_j * e_j)
+        rate = p.hcu.jerk_max * m_tot / (kk_j * e_j) * dt if p.hcu.jerk_max > 0.0 else 1e12
         t_lim = min(max(t_sum, t_sum_prev - rate), t_sum_prev + rate, max(t_hi, t_sum_prev - rate))
         if t_lim != t_sum:
             # the correction is shared by how far each source's set point moved this step,
@@ -59,7 +57,7 @@ def limit(t_e_tgt, t_m_tgt, t_sum_prev, te_tgt_prev, tm_tgt_prev, brake_wheel, b
                 t_e_tgt = min(max(t_e_tgt + d, 0.0), t_e_max)
             t_sum = t_e_tgt + t_m_tgt
         f_pt_drop = max(t_sum_prev - t_sum, 0.0) * kk_j * e_j
-    if P[P_JERK_MAX] > 0.0 and v > 0.05:
-        room = max(P[P_JERK_MAX] * m_tot * dt - f_pt_drop, 0.0) * r
+    if p.hcu.jerk_max > 0.0 and v > 0.05:
+        room = max(p.hcu.jerk_max * m_tot * dt - f_pt_drop, 0.0) * r
         brake_wheel = min(brake_wheel, brake_prev + room)
     return t_e_tgt, t_m_tgt, t_sum, brake_wheel

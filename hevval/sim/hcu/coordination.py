@@ -14,7 +14,6 @@ Clutch:     A  engine speed control to max(w_idle, w_c);
 from __future__ import annotations
 
 from hevval.sim._jit import component, kernel
-from hevval.sim.layout import P_P_AUX
 from hevval.sim.plant import _bilinear, _cell
 
 NONE, PHASE_A, PHASE_B, PHASE_C = 0, 1, 2, 3
@@ -97,10 +96,10 @@ def motor_torque_within_power(t_lim, w, p_el_limit, mp_x, mp_y, mp_z):
 
 
 @component
-def motor_limits_within_battery(t_lo, t_hi, w, p_dis, p_chg, mp_x, mp_y, mp_z, P):
+def motor_limits_within_battery(t_lo, t_hi, w, p_dis, p_chg, mp_x, mp_y, mp_z, p):
     """(lowest, highest) motor torque [N m] within the envelope (``t_lo``, ``t_hi``, eq. (4)) whose
     electric power (6) keeps the pack within its charge ``p_chg`` and discharge ``p_dis`` limits
     [W, both >= 0 when available] after the auxiliaries' draw."""
-    hi = motor_torque_within_power(t_hi, w, max(p_dis, 0.0) - P[P_P_AUX], mp_x, mp_y, mp_z)
-    lo = motor_torque_within_power(t_lo, w, -max(p_chg, 0.0) - P[P_P_AUX], mp_x, mp_y, mp_z)
+    hi = motor_torque_within_power(t_hi, w, max(p_dis, 0.0) - p.battery.p_aux, mp_x, mp_y, mp_z)
+    lo = motor_torque_within_power(t_lo, w, -max(p_chg, 0.0) - p.battery.p_aux, mp_x, mp_y, mp_z)
     return lo, hi

@@ -25,9 +25,7 @@ from hevval.sim._jit import component
 from hevval.sim._records import EngagementState  # the coordination's memory (hevval/sim/spec.py STATES)
 from hevval.sim.hcu.coordination import ramp_up
 from hevval.sim.hcu.modes import HEV
-from hevval.sim.layout import (P_CL_RAMP, P_CL_RATE, P_CL_WINDOW, P_DT, P_J_E, P_SLIP_TAU, P_T_DIS, P_W_IDLE, P_X_KISS,
-                               P_X_MAX,
-                               S_ENGAGE_TIME_SUM, S_LAUNCH_TIME_SUM, S_N_ENGAGEMENTS, S_N_LAUNCHES)
+from hevval.sim.layout import S_ENGAGE_TIME_SUM, S_LAUNCH_TIME_SUM, S_N_ENGAGEMENTS, S_N_LAUNCHES
 from hevval.sim.plant import clutch_position_for_torque, interp1
 from hevval.sim.states import LOCK
 
@@ -38,16 +36,16 @@ IDLE = EngagementState(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, False)
 
 @component
 def step(es, sh, t, mode, cl_state, gear, w_in, w_e, w_out, te_tgt_prev, t_e_prev, t_dem, t_e_tgt, t_m_tgt,
-         t_m_lo_b, t_m_hi_b, eng_speed_mode, w_e_ref, spd_ff, a_in_prev, t_sum_prev, maps, c_x, c_t, S, P):
+         t_m_lo_b, t_m_hi_b, eng_speed_mode, w_e_ref, spd_ff, a_in_prev, t_sum_prev, maps, c_x, c_t, S, p):
     """One step: (state, clutch position command [rad], engine and motor targets [N m], engine
     speed control on, its reference [rad/s] and feed-forward [N m], the anti-jerk limiter's
     last powertrain torque [N m]).  ``sh`` is the gearshift coordination's state
     (:class:`hevval.sim.hcu.gearshift.ShiftState`), ``maps`` the HCU's tables
     (:class:`hevval.sim.hcu.interface.StrategyMaps`).  At most 30 arguments: a call with more
     is compiled as ``f(*args)``, which numba cannot inline."""
-    dt = P[P_DT]
-    j_e = P[P_J_E]
-    w_idle = P[P_W_IDLE]
+    dt = p.run.dt
+    j_e = p.engine.j_e
+    w_idle = p.engine.w_idle
     shift_phase, shift_open, gear_cmd = sh.phase, sh.clutch_open, sh.gear_cmd
     ratios, fl_x, fl_max, fl_mot = maps.ratios, maps.fl_x, maps.fl_max, maps.fl_mot
     phase, tau, t_start, tc, te0, s0, ramp_tc, launch = es
@@ -58,11 +56,11 @@ def step(es, sh, t, mode, cl_state, gear, w_in, w_e, w_out, te_tgt_prev, t_e_pre
                 and w_e >= 0.95 * w_idle)
         if shift_open and shift_phase >= 2:
             keep = False
-        cl_pos_cmd = P[P_X_MAX] if keep else 0.0
+        cl_pos_cmd = p.clutch.x_max if keep else 0.0
         phase = 0
-    elif not want_closed and cl_state == LOCK and te_tgt_prev > P[P_T_DIS] and w_in >= 0.95 * w_idle:
+    elif not want_closed and cl_state == LOCK and te_tgt_prev > p.amt.t_dis and w_in >= 0.95 * w_idle:
         phase = 0
-        cl_pos_cmd = P[P_X_MAX]
+        cl_pos_cmd = p.clutch.x_max
         t_e_tgt = 0.0
     elif not want_closed:
         phase = 0
@@ -71,7 +69,7 @@ def step(es, sh, t, mode, cl_state, gear, w_in, w_e, w_out, te_tgt_prev, t_e_pre
             t_m_tgt = min(max(t_dem, t_m_lo_b), t_m_hi_b)
             t_e_tgt = 0.0
     elif cl_state == LOCK and phase == 0:
-        cl_pos_cmd = P[P_X_MAX]
+        cl_pos_cmd = p.clutch.x_max
         if w_in < 0.95 * w_idle:  # the engine would stall: open and drive electrically
             cl_pos_cmd = 0.0
             t_m_tgt = min(max(t_dem, t_m_lo_b), t_m_hi_b)
@@ -86,11 +84,11 @@ def step(es, sh, t, mode, cl_state, gear, w_in, w_e, w_out, te_tgt_prev, t_e_pre
         w_e_ref = max(w_idle, w_in)
         if phase == 1:
             eng_speed_mode = True
-            cl_pos_cmd = P[P_X_KISS]
+            cl_pos_cmd = p.clutch.x_kiss
             t_m_tgt = min(max(t_dem, t_m_lo_b), t_m_hi_b)
             t_e_tgt = 0.0
             # an engine above the target may start slipping at once: the clutch load slows it
-            if w_e > w_e_ref - P[P_CL_WINDOW] and tau > 0.05:
+            if w_e > w_e_ref - p.hcu.cl_window and tau > 0.05:
                 phase = 2
                 tau = 0.0
                 s0 = max(w_e - w_in, 0.0)
@@ -101,13 +99,13 @@ def step(es, sh, t, mode, cl_state, gear, w_in, w_e, w_out, te_tgt_prev, t_e_pre
             # below idle), so at locking the engine already accelerates with the driveline and
             # the lock adds no torque step (held at w_idle - w_c while the idle speed limits the
             # reference, and at least SLIP_MIN there, so a launch also ends accelerating)
-            s_next = s0 * math.exp(-dt / P[P_SLIP_TAU])
+            s_next = s0 * math.exp(-dt / p.hcu.slip_tau)
             if w_in + s_next <= w_idle:
                 s0 = max(w_idle - w_in, SLIP_MIN)
                 dw_ref = 0.0
             else:
                 s0 = s_next
-                dw_ref = a_in_prev - s0 / P[P_SLIP_TAU]
+                dw_ref = a_in_prev - s0 / p.hcu.slip_tau
             w_e_ref = max(w_idle, w_in + s0)
             # (36)-(37): the clutch torque ramps at a fixed rate towards the engine's share, and is
             # at least what slows an engine above the reference along it (an engine can only
@@ -115,9 +113,9 @@ def step(es, sh, t, mode, cl_state, gear, w_in, w_e, w_out, te_tgt_prev, t_e_pre
             # when it brakes the engine: a step would reach the wheels as a jerk
             t_emax_now = interp1(fl_x, fl_max, w_e)
             tc_goal = min(max(t_e_tgt, 30.0), 0.9 * t_emax_now)
-            ramp_tc = min(ramp_tc + P[P_CL_RATE] * dt, tc_goal)
+            ramp_tc = min(ramp_tc + p.hcu.cl_rate * dt, tc_goal)
             t_brake_e = interp1(fl_x, fl_mot, w_e) - j_e * dw_ref
-            tc = min(max(ramp_tc, t_brake_e, 0.0), 0.9 * t_emax_now, tc + P[P_CL_RATE] * dt)
+            tc = min(max(ramp_tc, t_brake_e, 0.0), 0.9 * t_emax_now, tc + p.hcu.cl_rate * dt)
             spd_ff = tc + j_e * dw_ref
             cl_pos_cmd = clutch_position_for_torque(tc, c_x, c_t)
             # (38): the motor makes up the difference to the demand
@@ -132,8 +130,8 @@ def step(es, sh, t, mode, cl_state, gear, w_in, w_e, w_out, te_tgt_prev, t_e_pre
                 te0 = max(t_e_prev, 0.0)
                 t_sum_prev += j_e * a_in_prev
         if phase == 3:
-            cl_pos_cmd = P[P_X_MAX]
-            f = ramp_up(tau, P[P_CL_RAMP])
+            cl_pos_cmd = p.clutch.x_max
+            f = ramp_up(tau, p.hcu.cl_ramp)
             t_e_tgt = te0 + f * (t_e_tgt - te0)
             t_m_tgt = min(max(t_dem - t_e_tgt, t_m_lo_b), t_m_hi_b)
             if f >= 1.0:

@@ -15,12 +15,11 @@ interval, and never an upshift that would take a locked engine below idle.
 from __future__ import annotations
 
 from hevval.sim._jit import kernel
+from hevval.sim._records import params
 from hevval.sim._records import ShiftState  # the coordination's memory (hevval/sim/spec.py STATES)
 from hevval.sim.hcu.coordination import ramp_down, ramp_up, sync_reference
 from hevval.sim.hcu.modes import HEV, REGEN
-from hevval.sim.layout import (P_BRAKE_MAX, P_DT, P_ETA0, P_I0, P_J_E, P_J_IN, P_J_M, P_RAMP_DOWN, P_RAMP_UP,
-                               P_SHIFT_INTERVAL, P_SYNC_KP, P_SYNC_TIME, P_UPSHIFT_CLUTCH_OPEN, P_V_STANDSTILL,
-                               P_WHEEL_RADIUS, S_N_SHIFTS, S_SHIFT_TIME_SUM, S_SYNC_TIME_SUM)
+from hevval.sim.layout import S_N_SHIFTS, S_SHIFT_TIME_SUM, S_SYNC_TIME_SUM
 from hevval.sim.states import ENGAGED, LOCK, SPEED_TEST
 
 
@@ -31,18 +30,19 @@ def step(sh, t, v, v_ref, gear, amt_state, cl_state, cl_phase, mode, g_req, w_in
     """One step: (state, engine and motor targets [N m], wheel brake torque [N m], engine speed
     control on, its reference [rad/s] and feed-forward [N m], a shift ended this step).
     The shift statistics go into ``S``."""
-    dt = P[P_DT]
-    i0, eta0 = P[P_I0], P[P_ETA0]
-    j_e, j_in, j_m = P[P_J_E], P[P_J_IN], P[P_J_M]
+    p = params(P)
+    dt = p.run.dt
+    i0, eta0 = p.driveline.i0, p.driveline.eta0
+    j_e, j_in, j_m = p.engine.j_e, p.driveline.j_in, p.motor.j_m
     phase, tau, t_start, te0, tm0 = sh.phase, sh.tau, sh.t_start, sh.te0, sh.tm0
     sync_w0, sync_dur, sync_t_start = sh.sync_w0, sh.sync_dur, sh.sync_t_start
     clutch_open, last_t, gear_cmd = sh.clutch_open, sh.last_t, sh.gear_cmd
-    w_out = v * i0 / P[P_WHEEL_RADIUS]
-    if phase == 0 and cl_phase <= 1 and mode != REGEN and t - last_t >= P[P_SHIFT_INTERVAL]:
+    w_out = v * i0 / p.body.wheel_radius
+    if phase == 0 and cl_phase <= 1 and mode != REGEN and t - last_t >= p.hcu.shift_interval:
         g_new = gear
-        if v < P[P_V_STANDSTILL] and v_ref < P[P_V_STANDSTILL] and gear != 1:
+        if v < p.hcu.v_standstill and v_ref < p.hcu.v_standstill and gear != 1:
             g_new = 1
-        elif v >= P[P_V_STANDSTILL] and amt_state == ENGAGED:
+        elif v >= p.hcu.v_standstill and amt_state == ENGAGED:
             g_new = g_req
             if cl_state == LOCK and g_new > gear and w_in * ratios[g_new - 1] / ratios[gear - 1] < 1.05 * w_idle:
                 g_new = gear
@@ -60,10 +60,10 @@ def step(sh, t, v, v_ref, gear, amt_state, cl_state, cl_phase, mode, g_req, w_in
     spd_ff = 0.0
     done = False
     if phase == 1:
-        f = ramp_down(tau, P[P_RAMP_DOWN])
+        f = ramp_down(tau, p.hcu.ramp_down)
         t_e_tgt = f * te0
         t_m_tgt = f * tm0
-        brake_wheel = brake * P[P_BRAKE_MAX]
+        brake_wheel = brake * p.body.brake_max
         if amt_state != ENGAGED:
             phase = 2
             tau = 0.0
@@ -72,13 +72,13 @@ def step(sh, t, v, v_ref, gear, amt_state, cl_state, cl_phase, mode, g_req, w_in
             w_tgt = ratios[gear_cmd - 1] * w_out
             # an upshift opens the clutch for the synchronisation (the motor then moves only the
             # input shaft; the engine comes down in speed control and re-engages by slipping)
-            clutch_open = P[P_UPSHIFT_CLUTCH_OPEN] > 0.0 and w_tgt < w_in
+            clutch_open = p.hcu.upshift_clutch_open > 0.0 and w_tgt < w_in
             j_sync = j_in + j_m + (j_e if (cl_state == LOCK and not clutch_open) else 0.0)
             # a reference the motor (plus the engine's drag or torque when locked) can follow
             t_avail = 0.85 * (t_m_hi if w_tgt > w_in else -t_m_lo) + (40.0 if j_sync > j_in + j_m else 0.0)
-            sync_dur = max(P[P_SYNC_TIME], 1.15 * j_sync * abs(w_tgt - w_in) / max(t_avail, 1.0))
+            sync_dur = max(p.hcu.sync_time, 1.15 * j_sync * abs(w_tgt - w_in) / max(t_avail, 1.0))
     elif phase == 2:
-        if v < P[P_V_STANDSTILL] and gear_cmd != 1:
+        if v < p.hcu.v_standstill and gear_cmd != 1:
             gear_cmd = 1  # the vehicle stopped during the shift: go for the launch gear
         w_tgt = ratios[gear_cmd - 1] * w_out
         w_ref, dw_ref = sync_reference(sync_w0, w_tgt, tau, sync_dur)
@@ -86,23 +86,23 @@ def step(sh, t, v, v_ref, gear, amt_state, cl_state, cl_phase, mode, g_req, w_in
         if clutch_open:
             speed_mode = True
             w_e_ref = max(w_tgt, w_idle)
-        t_m_tgt = j_sync * dw_ref + P[P_SYNC_KP] * (w_ref - w_in)
+        t_m_tgt = j_sync * dw_ref + p.hcu.sync_kp * (w_ref - w_in)
         t_m_tgt = min(max(t_m_tgt, t_m_lo), t_m_hi)
         t_e_tgt = 0.0
         if amt_state == SPEED_TEST:
             # in the window: hold the speed with the motor alone and let the engine's torque
             # fall to zero, so the gear engages without a torque step at the output
-            t_m_tgt = min(max(P[P_SYNC_KP] * (w_tgt - w_in), t_m_lo), t_m_hi)
+            t_m_tgt = min(max(p.hcu.sync_kp * (w_tgt - w_in), t_m_lo), t_m_hi)
         elif cl_state == LOCK:
             speed_mode = True
             w_e_ref = max(w_ref, w_idle)
-        brake_wheel = brake * P[P_BRAKE_MAX]
+        brake_wheel = brake * p.body.brake_max
         if amt_state == ENGAGED:
             S[S_SYNC_TIME_SUM] += t - sync_t_start
             phase = 3
             tau = 0.0
     elif phase == 3:
-        f = ramp_up(tau, P[P_RAMP_UP])
+        f = ramp_up(tau, p.hcu.ramp_up)
         if mode == REGEN:
             # the regeneration not yet ramped in is braked mechanically
             brake_wheel += (1.0 - f) * (-t_m_tgt) * ratios[g_drv - 1] * i0 / (effs[g_drv - 1] * eta0)
@@ -123,8 +123,8 @@ def step(sh, t, v, v_ref, gear, amt_state, cl_state, cl_phase, mode, g_req, w_in
             done = True
     if phase == 1 or phase == 3:
         # inside phases A and C no set point moves faster than the ramps, whatever the driver does
-        rate_m = max(t_m_hi, -t_m_lo) * dt / min(P[P_RAMP_DOWN], P[P_RAMP_UP])
-        rate_e = t_e_max * dt / min(P[P_RAMP_DOWN], P[P_RAMP_UP])
+        rate_m = max(t_m_hi, -t_m_lo) * dt / min(p.hcu.ramp_down, p.hcu.ramp_up)
+        rate_e = t_e_max * dt / min(p.hcu.ramp_down, p.hcu.ramp_up)
         t_m_tgt = min(max(t_m_tgt, tm_tgt_prev - rate_m), tm_tgt_prev + rate_m)
         t_e_tgt = min(max(t_e_tgt, te_tgt_prev - rate_e), te_tgt_prev + rate_e)
     if phase != 0:

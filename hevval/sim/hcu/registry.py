@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from hevval.errors import HevvalInputError
 
-#: strategy name -> the id the compiled loop dispatches on (``P[P_EMS_STRATEGY]``)
+#: strategy name -> the id the compiled loop dispatches on (``p.hcu.ems_strategy``)
 STRATEGIES = {"wl-ecms": 0, "t-ecms": 1, "rule": 2, "t-ecms-map": 3}
 DEFAULT = "wl-ecms"
 

@@ -20,11 +20,11 @@ following keeps the engine at higher torque and needs no SOC thresholds of its o
 from __future__ import annotations
 
 from hevval.sim._jit import kernel
+from hevval.sim._records import params
 from hevval.sim.hcu.interface import EmsOutput, EmsState
 from hevval.sim.hcu.modes import EV, HEV
 from hevval.sim.hcu.shift import shift_decision
 from hevval.sim.hcu.wl_ecms import threshold_mode
-from hevval.sim.layout import P_MU_MAX, P_MU_MIN, P_W_EMAX
 
 
 @kernel
@@ -41,7 +41,8 @@ def rule_step(t_dem, mu, mu_min, mu_max, t_m_lo_b, t_m_hi_b, t_e_max):
 def step(inp, st, P, maps):
     """One rule step behind the strategy interface: the mode by the threshold t_ev with
     WL-ECMS's hysteresis and dwell, the gear by the regulated shift map, as WL-ECMS."""
-    t_ev, t_mh = rule_step(inp.t_dem, inp.mu, P[P_MU_MIN], P[P_MU_MAX], inp.t_m_lo, inp.t_m_hi, inp.t_e_max)
+    p = params(P)  # a call, not inlined: the record is opened here (only the fields read are loaded)
+    t_ev, t_mh = rule_step(inp.t_dem, inp.mu, p.hcu.mu_min, p.hcu.mu_max, inp.t_m_lo, inp.t_m_hi, inp.t_e_max)
     mode, mode_t = threshold_mode(st.mode, st.mode_t, inp, t_ev, P)
     t_e = 0.0
     t_m = 0.0
@@ -54,5 +55,5 @@ def step(inp, st, P, maps):
     gear = inp.gear
     if gear >= 1:
         gear = shift_decision(gear, inp.w_in, inp.accel, maps.sh_p, maps.sh_up, maps.sh_dn, maps.ratios,
-                              P[P_W_EMAX])
+                              p.engine.w_emax)
     return EmsOutput(mode, t_e, t_m, gear), EmsState(mode, mode_t, st.mem0, st.mem1)

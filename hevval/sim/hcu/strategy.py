@@ -1,8 +1,8 @@
 """Pluggable energy management: the registry of strategies and the one dispatch the loop calls.
 
 The compiled loop calls :func:`ems_step` once per step with the strategy's id
-(``P[P_EMS_STRATEGY]``), an :class:`~hevval.sim.hcu.interface.EmsInput`, the
-strategy's :class:`~hevval.sim.hcu.interface.EmsState`, the parameter vector
+(``p.hcu.ems_strategy``), an :class:`~hevval.sim.hcu.interface.EmsInput`, the
+strategy's :class:`~hevval.sim.hcu.interface.EmsState`, the parameter vector ``P``
 and the :class:`~hevval.sim.hcu.interface.StrategyMaps`; it gets back an
 :class:`~hevval.sim.hcu.interface.EmsOutput` (mode, engine and motor torque
 targets, gear request) and the new state.  A run selects its strategy by name:
@@ -16,15 +16,17 @@ and ``rule`` (:mod:`hevval.sim.hcu.rule`).
 Adding a strategy (the loop is not touched):
 
 1. write ``hevval/sim/hcu/<name>.py`` with a ``@kernel`` function
-   ``step(inp, st, P, maps) -> (EmsOutput, EmsState)`` (it may reuse
+   ``step(inp, st, P, maps) -> (EmsOutput, EmsState)`` that reads its parameters from the
+   named record ``p = params(P)`` (:mod:`hevval.sim._records`; it may reuse
    :func:`hevval.sim.hcu.wl_ecms.threshold_mode` for the mode hysteresis and
    dwell, and :func:`hevval.sim.hcu.shift.shift_decision` for the regulated gear);
 2. give it the next id in :data:`hevval.sim.hcu.registry.STRATEGIES` (plain Python, so the
    ahead-of-time path picks a strategy without numba) and a branch in :func:`ems_step`
    (``if sid == 1: return t_ecms.step(inp, st, P, maps)``; every branch returns the same
    named-tuple types);
-3. new parameters: a name in :data:`hevval.sim.layout.PARAMS`, read in
-   :func:`hevval.sim.simulate._build` from ``vehicle.toml``;
+3. new parameters: a field of the ``hcu`` record in :data:`hevval.sim.spec.PARAMETERS`
+   (then ``python -m hevval.sim.spec``), read in :func:`hevval.sim.simulate._build` from
+   ``vehicle.toml`` and defaulted in the reference bus's ``vehicle.toml``;
 4. a test against an independent reference (a dense numpy search, say).
 
 Every ``.py`` under ``hevval/sim`` is part of the compiled loop's fingerprint, so
@@ -38,7 +40,6 @@ from numba import njit
 from hevval.sim._jit import OPTIONS
 from hevval.sim.hcu import rule, t_ecms, wl_ecms
 from hevval.sim.hcu.registry import DEFAULT, STRATEGIES, strategy_id, strategy_name  # noqa: F401
-from hevval.sim.layout import P_DT, P_MU_ADAPT, P_MU_KI, P_MU_KP, P_MU_MAX, P_MU_MIN, P_MU_STAR, P_SOC_REF
 
 
 @njit(inline="always", **OPTIONS)
@@ -56,13 +57,13 @@ def ems_step(sid, inp, st, P, maps):
 
 
 @njit(inline="always", **OPTIONS)
-def equivalence_factor(soc, i_mu, P):
+def equivalence_factor(soc, i_mu, p):
     """(mu [-], the integral of the SOC error after the step [s]): eq. (31), the PI adaptation
     mu = mu* + K_p (SOC_ref - SOC) + K_i int (SOC_ref - SOC) dt when ``mu_adapt`` is set (else
     the constant mu*), within [mu_min, mu_max]; the integral runs either way."""
-    soc_err = P[P_SOC_REF] - soc
-    i_mu += soc_err * P[P_DT]
-    mu = P[P_MU_STAR]
-    if P[P_MU_ADAPT] > 0.0:
-        mu = P[P_MU_STAR] + P[P_MU_KP] * soc_err + P[P_MU_KI] * i_mu
-    return min(max(mu, P[P_MU_MIN]), P[P_MU_MAX]), i_mu
+    soc_err = p.hcu.soc_ref - soc
+    i_mu += soc_err * p.run.dt
+    mu = p.hcu.mu_star
+    if p.hcu.mu_adapt > 0.0:
+        mu = p.hcu.mu_star + p.hcu.mu_kp * soc_err + p.hcu.mu_ki * i_mu
+    return min(max(mu, p.hcu.mu_min), p.hcu.mu_max), i_mu

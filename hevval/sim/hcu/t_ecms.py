@@ -30,13 +30,12 @@ from __future__ import annotations
 import math
 
 from hevval.sim._jit import kernel
+from hevval.sim._records import params
 from hevval.sim.hcu.coordination import motor_torque_within_power
 from hevval.sim.hcu.interface import EmsOutput, EmsState
 from hevval.sim.hcu.modes import EV, HEV
 from hevval.sim.hcu.shift import shift_decision
 from hevval.sim.hcu.wl_ecms import threshold_mode
-from hevval.sim.layout import (P_DEM_HYST, P_ETA_C, P_I0, P_LHV, P_P_AUX, P_W_EMAX, P_W_IDLE,
-                               P_WHEEL_RADIUS)
 from hevval.sim.plant import fuel_rate, interp1, motor_limits, motor_power
 
 #: motor-torque grid of the search [N m]: the fuel map's torque step (a finer grid changes
@@ -126,30 +125,33 @@ def t_ecms_step(t_dem, g_ref, w_out, mu, voc, r_d, r_c, eta_c, p_dis, p_chg, p_a
 
 @kernel
 def _step(inp, st, P, maps, regulated):
+    p = params(P)  # a call, not inlined: the record is opened here (only the fields read are loaded)
     g = inp.gear
     want_hev = st.mode == HEV
     t_m_c = inp.t_dem
     if g >= 1 and inp.accel > 0.0:
-        w_out = inp.v * P[P_I0] / P[P_WHEEL_RADIUS]
+        w_out = inp.v * p.driveline.i0 / p.body.wheel_radius
         p_dis, p_chg = max(inp.p_dis, 0.0), max(inp.p_chg, 0.0)
         g_best = g
         if regulated:
             g_best = shift_decision(g, inp.w_in, inp.accel, maps.sh_p, maps.sh_up, maps.sh_dn, maps.ratios,
-                                    P[P_W_EMAX])
+                                    p.engine.w_emax)
         else:
             g_best, want_hev, t_m_c, _h = t_ecms_step(
-                inp.t_dem, g, w_out, inp.mu, inp.voc, inp.r_dis, inp.r_chg, P[P_ETA_C], p_dis, p_chg, P[P_P_AUX],
-                P[P_W_IDLE], P[P_W_EMAX], P[P_LHV], TORQUE_STEP, GEAR_HYSTERESIS, maps.fl_x, maps.fl_max,
+                inp.t_dem, g, w_out, inp.mu, inp.voc, inp.r_dis, inp.r_chg, p.battery.eta_c, p_dis, p_chg,
+                p.battery.p_aux, p.engine.w_idle, p.engine.w_emax, p.engine.lhv, TORQUE_STEP, GEAR_HYSTERESIS,
+                maps.fl_x, maps.fl_max,
                 maps.fm_x, maps.fm_y, maps.fm_z, maps.ml_x, maps.ml_max, maps.ml_min, maps.mp_x, maps.mp_y,
                 maps.mp_z, maps.ratios, maps.effs, False)
         if regulated or g_best != g:
             _g, want_hev, t_m_c, _h = t_ecms_step(
-                inp.t_dem, g, w_out, inp.mu, inp.voc, inp.r_dis, inp.r_chg, P[P_ETA_C], p_dis, p_chg, P[P_P_AUX],
-                P[P_W_IDLE], P[P_W_EMAX], P[P_LHV], TORQUE_STEP, GEAR_HYSTERESIS, maps.fl_x, maps.fl_max,
+                inp.t_dem, g, w_out, inp.mu, inp.voc, inp.r_dis, inp.r_chg, p.battery.eta_c, p_dis, p_chg,
+                p.battery.p_aux, p.engine.w_idle, p.engine.w_emax, p.engine.lhv, TORQUE_STEP, GEAR_HYSTERESIS,
+                maps.fl_x, maps.fl_max,
                 maps.fm_x, maps.fm_y, maps.fm_z, maps.ml_x, maps.ml_max, maps.ml_min, maps.mp_x, maps.mp_y,
                 maps.mp_z, maps.ratios, maps.effs, True)
         g = g_best
-    t_star = 0.0 if want_hev else inp.t_dem / (1.0 - P[P_DEM_HYST]) + 10.0
+    t_star = 0.0 if want_hev else inp.t_dem / (1.0 - p.hcu.dem_hyst) + 10.0
     mode, mode_t = threshold_mode(st.mode, st.mode_t, inp, t_star, P)
     t_e = 0.0
     t_m = 0.0

@@ -9,10 +9,10 @@ from T*_m,HEV(mu, w), and the gear of the regulated shift map
 from __future__ import annotations
 
 from hevval.sim._jit import kernel
+from hevval.sim._records import params
 from hevval.sim.hcu.interface import EmsOutput, EmsState
 from hevval.sim.hcu.modes import ENGINE_ONLY, EV, HEV, REGEN
 from hevval.sim.hcu.shift import shift_decision
-from hevval.sim.layout import (P_DEM_HYST, P_MODE_DWELL, P_REGEN_PEDAL, P_W_EMAX, P_W_IDLE)
 from hevval.sim.plant import interp2_pair
 
 
@@ -26,8 +26,9 @@ def threshold_mode(mode, mode_t, inp, t_star, P):
     t_star (1 - h); a change between EV and HEV waits ``mode_dwell_s`` unless the motor cannot
     carry the demand.  A released accelerator while moving is regeneration; leaving it needs a
     clear press (3x the threshold) so a pedal hovering at the threshold does not chatter."""
+    p = params(P)  # a call, not inlined: the record is opened here (only the fields read are loaded)
     mode_t += inp.dt
-    braking = inp.accel < P[P_REGEN_PEDAL] * (3.0 if mode == REGEN else 1.0) and inp.v > 0.3
+    braking = inp.accel < p.driver.regen_pedal * (3.0 if mode == REGEN else 1.0) and inp.v > 0.3
     new_mode = mode
     if braking:
         new_mode = REGEN
@@ -35,13 +36,13 @@ def threshold_mode(mode, mode_t, inp, t_star, P):
         new_mode = EV
     else:
         t_dem = inp.t_dem
-        want_hev = t_dem > t_star * (1.0 + P[P_DEM_HYST]) + 5.0 or t_dem > 0.98 * inp.t_m_hi
-        want_ev = t_dem < t_star * (1.0 - P[P_DEM_HYST]) and t_dem < 0.9 * inp.t_m_hi
+        want_hev = t_dem > t_star * (1.0 + p.hcu.dem_hyst) + 5.0 or t_dem > 0.98 * inp.t_m_hi
+        want_ev = t_dem < t_star * (1.0 - p.hcu.dem_hyst) and t_dem < 0.9 * inp.t_m_hi
         if mode == REGEN:
             new_mode = HEV if want_hev else EV
-        elif mode == EV and want_hev and (mode_t >= P[P_MODE_DWELL] or t_dem > 0.98 * inp.t_m_hi):
+        elif mode == EV and want_hev and (mode_t >= p.hcu.mode_dwell or t_dem > 0.98 * inp.t_m_hi):
             new_mode = HEV
-        elif (mode == HEV or mode == ENGINE_ONLY) and want_ev and mode_t >= P[P_MODE_DWELL]:
+        elif (mode == HEV or mode == ENGINE_ONLY) and want_ev and mode_t >= p.hcu.mode_dwell:
             new_mode = EV
     if new_mode == ENGINE_ONLY:
         new_mode = HEV
@@ -53,7 +54,8 @@ def threshold_mode(mode, mode_t, inp, t_star, P):
 @kernel
 def step(inp, st, P, maps):
     """One WL-ECMS step: (:class:`EmsOutput`, :class:`EmsState`) from the step's input and state."""
-    w_tab = max(inp.w_in, P[P_W_IDLE])
+    p = params(P)  # a call, not inlined: the record is opened here (only the fields read are loaded)
+    w_tab = max(inp.w_in, p.engine.w_idle)
     t_star, t_mh = interp2_pair(maps.e_mu, maps.e_w, maps.e_tdem, maps.e_tmh, inp.mu, w_tab)
     mode, mode_t = threshold_mode(st.mode, st.mode_t, inp, t_star, P)
     t_e = 0.0
@@ -67,5 +69,5 @@ def step(inp, st, P, maps):
     gear = inp.gear
     if gear >= 1:
         gear = shift_decision(gear, inp.w_in, inp.accel, maps.sh_p, maps.sh_up, maps.sh_dn, maps.ratios,
-                              P[P_W_EMAX])
+                              p.engine.w_emax)
     return EmsOutput(mode, t_e, t_m, gear), EmsState(mode, mode_t, st.mem0, st.mem1)
