@@ -57,6 +57,7 @@ def _python_loop(monkeypatch, road_factor: float):
     monkeypatch.setattr(driveline, "step", getattr(driveline.step, "py_func", driveline.step))
     monkeypatch.setattr(shaft, "advance", getattr(shaft.advance, "py_func", shaft.advance))
     monkeypatch.setattr(clutch, "state_step", getattr(clutch.state_step, "py_func", clutch.state_step))
+    monkeypatch.setattr(clutch, "advance", getattr(clutch.advance, "py_func", clutch.advance))
     if road_factor != 1.0:
         orig = driveline.solve_engaged
 

@@ -213,12 +213,11 @@ ClutchState.__doc__ = """Fig. 4 state, actuator (13) and facings' temperature (c
 * ``heat`` (float) [J]: slip heat of the step not yet in the thermal node
 """
 
-AmtState = namedtuple('AmtState', ('state', 'gear', 'gear_cmd', 'speedtest_t'))
-AmtState.__doc__ = """Fig. 5 state:
+AmtState = namedtuple('AmtState', ('state', 'gear', 'speedtest_t'))
+AmtState.__doc__ = """Fig. 5 state (the commanded gear is the HCU's, ShiftState.gear_cmd):
 
 * ``state`` (int) [-]: ENGAGED, NEUTRAL or SPEED_TEST (states.py)
 * ``gear`` (int) [-]: engaged gear (0 in neutral)
-* ``gear_cmd`` (int) [-]: commanded gear
 * ``speedtest_t`` (float) [s]: time in speed testing
 """
 
@@ -226,6 +225,31 @@ DriverState = namedtuple('DriverState', ('i_drv',))
 DriverState.__doc__ = """The driver's PI:
 
 * ``i_drv`` (float) [m]: integral of the speed error
+"""
+
+MuState = namedtuple('MuState', ('i_mu',))
+MuState.__doc__ = """The equivalence factor's PI adaptation (31):
+
+* ``i_mu`` (float) [s]: integral of the SOC error
+"""
+
+SignalsState = namedtuple('SignalsState', ('a_in', 't_gi', 't_e', 'te_tgt', 'tm_tgt', 't_sum', 'brake'))
+SignalsState.__doc__ = """The last step's values the controllers and state machines read (the loop's one-step delay):
+
+* ``a_in`` (float) [rad/s^2]: input-shaft acceleration
+* ``t_gi`` (float) [N m]: gearbox input torque
+* ``t_e`` (float) [N m]: engine torque
+* ``te_tgt`` (float) [N m]: engine torque target
+* ``tm_tgt`` (float) [N m]: motor torque target
+* ``t_sum`` (float) [N m]: summed torque target after the anti-jerk limit
+* ``brake`` (float) [N m]: wheel brake torque commanded
+"""
+
+WatchState = namedtuple('WatchState', ('follow_t', 'after_shift'))
+WatchState.__doc__ = """The can-not-follow watch (record.py):
+
+* ``follow_t`` (float) [s]: how long the tracking error has been beyond the bound
+* ``after_shift`` (float) [s]: catch-up time left after a shift (not judged)
 """
 
 EmsState = namedtuple('EmsState', ('mode', 'mode_t', 'mem0', 'mem1'))

@@ -4,6 +4,7 @@ speed testing -> engaged) and the synchroniser's engagement, eqs. (16)-(22)."""
 from __future__ import annotations
 
 from hevval.sim._jit import component
+from hevval.sim._records import AmtState, VehicleState
 from hevval.sim.states import ENGAGED, NEUTRAL, SPEED_TEST
 
 
@@ -51,3 +52,13 @@ def step(amt_state, gear, gear_cmd, t_gi_prev, w_in, w_out, v, w_e, speedtest_t,
                     if cl_locked:
                         w_e = w_c
     return amt_state, gear, speedtest_t, w_in, v, w_out, w_e, e_sync
+
+
+@component
+def advance(ams, gear_cmd, t_gi_prev, veh, w_out, cl_locked, m_eff, ratios, p):
+    """:func:`step` over the records: the AMT's state ``ams`` (:class:`~hevval.sim._records.AmtState`)
+    and the vehicle's ``veh`` (:class:`~hevval.sim._records.VehicleState`) after the step, the
+    gearbox output speed [rad/s] and the synchroniser's loss [J]."""
+    state, gear, t_st, w_in, v, w_out, w_e, e_sync = step(ams.state, ams.gear, gear_cmd, t_gi_prev, veh.w_in, w_out,
+                                                          veh.v, veh.w_e, ams.speedtest_t, cl_locked, m_eff, ratios, p)
+    return AmtState(state, gear, t_st), VehicleState(v, veh.x, w_in, w_e, veh.twist, veh.rel), w_out, e_sync

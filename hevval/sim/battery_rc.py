@@ -53,6 +53,7 @@ import math
 
 from hevval.sim import battery
 from hevval.sim._jit import component
+from hevval.sim._records import BatteryState
 from hevval.sim.layout import S_E_BATT_HYST, S_E_BATT_RC_LOSS, S_E_BATT_RC_STORE, S_E_BATT_RC_SWITCH
 from hevval.sim.plant import battery_ocv, battery_resistance, interp1
 
@@ -132,3 +133,19 @@ def step(p_term, voc, r_d, r_c, soc, v1, v2, h, k, S, p, b_soc, b_ocv, rc_soc, r
     i_eff = p.battery.eta_c * i_b if i_b > 0.0 else i_b
     soc += i_eff * dt / p.battery.capacity
     return i_b, u_b, r0 * i_b, i_eff, soc, ocv, v1, v2, h
+
+
+@component
+def limits(bs, p, b_soc, b_ocv, b_rd, b_rc):
+    """:func:`power_limits` of the state ``bs`` (:class:`~hevval.sim._records.BatteryState`): the
+    source voltage includes the hysteresis and the branch voltages."""
+    return power_limits(bs.soc, bs.h + bs.v1 + bs.v2, p, b_soc, b_ocv, b_rd, b_rc)
+
+
+@component
+def advance(bs, p_term, voc, r_d, r_c, k, S, p, b_soc, b_ocv, rc_soc, rc_r1c, rc_r1d, rc_r2c, rc_r2d):
+    """:func:`step` over the state record ``bs``: (state after, I [A], U [V], R_0 I [V], I_eff [A],
+    V_oc [V])."""
+    i_b, u_b, u_r, i_eff, soc, ocv, v1, v2, h = step(p_term, voc, r_d, r_c, bs.soc, bs.v1, bs.v2, bs.h, k, S, p,
+                                                     b_soc, b_ocv, rc_soc, rc_r1c, rc_r1d, rc_r2c, rc_r2d)
+    return BatteryState(soc, v1, v2, h), i_b, u_b, u_r, i_eff, ocv

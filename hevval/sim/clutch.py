@@ -4,8 +4,11 @@ in :mod:`hevval.sim.plant`."""
 
 from __future__ import annotations
 
+from hevval.sim import clutch_friction
 from hevval.sim._jit import component
+from hevval.sim._records import ClutchState, VehicleState
 from hevval.sim.driveline import solve_engaged
+from hevval.sim.plant import lag
 from hevval.sim.states import LOCK, OPEN, SLIP
 
 
@@ -81,3 +84,23 @@ def state_step(cl_state, engaged, t_e, t_m, cap, w_e, w_in, v, kk, eta_g, f_b, f
         else:
             t_c = tc_try
     return cl_state, t_c, w_e, w_in, v, e_lock
+
+
+@component
+def actuate(cs, x_cmd, a_c, c_x, c_t, real, slip, p):
+    """The actuator's first-order lag (13) from the state ``cs`` (:class:`~hevval.sim._records.ClutchState`)
+    towards ``x_cmd`` [rad] (``a_c`` = exp(-dt / tau_c)) and the kinetic capacity there [N m]
+    (:func:`hevval.sim.clutch_friction.capacity` at slip ``slip`` [rad/s] and the facings'
+    temperature of the state): (state after, capacity)."""
+    pos = lag(cs.pos, x_cmd, a_c)
+    return ClutchState(cs.state, pos, cs.temp, cs.heat), clutch_friction.capacity(pos, c_x, c_t, real, slip, cs.temp, p)
+
+
+@component
+def advance(cs, engaged, t_e, t_m, cap, veh, kk, eta_g, f_b, f_rl, m_eff, t_load, p):
+    """:func:`state_step` over the records: (clutch state after, clutch torque [N m], the vehicle
+    state ``veh`` (:class:`~hevval.sim._records.VehicleState`) after a lock's impact, the kinetic
+    energy the lock dissipated [J])."""
+    state, t_c, w_e, w_in, v, e_lock = state_step(cs.state, engaged, t_e, t_m, cap, veh.w_e, veh.w_in, veh.v, kk,
+                                                  eta_g, f_b, f_rl, m_eff, t_load, p)
+    return ClutchState(state, cs.pos, cs.temp, cs.heat), t_c, VehicleState(v, veh.x, w_in, w_e, veh.twist, veh.rel), e_lock

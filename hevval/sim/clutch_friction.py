@@ -46,9 +46,9 @@ from __future__ import annotations
 import math
 
 from hevval.sim._jit import component
-from hevval.sim._records import params
-from hevval.sim.plant import clutch_capacity
+from hevval.sim._records import ClutchState
 from hevval.sim.layout import S_CLUTCH_TEMP_FINAL, S_CLUTCH_TEMP_MAX, S_E_CLUTCH_LOSS
+from hevval.sim.plant import clutch_capacity
 
 F_MIN = 0.1  #: the factor's floor [-]
 
@@ -100,3 +100,11 @@ def capacity(x, c_x, c_t, real, slip, temp, p):
     if real:
         cap *= factor(slip, temp, p)
     return cap
+
+
+@component
+def warm(cs, b, g_dt, S, p):
+    """:func:`heat` over the clutch's state record ``cs``: the state after, with the facings'
+    temperature and the loss booked."""
+    temp, booked = heat(cs.temp, cs.heat, b, g_dt, S, p)
+    return ClutchState(cs.state, cs.pos, temp, booked)

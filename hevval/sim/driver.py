@@ -17,6 +17,7 @@ The speed the driver aims at comes from :func:`hevval.sim.reference.reference`.
 from __future__ import annotations
 
 from hevval.sim._jit import component, kernel
+from hevval.sim._records import DriverState
 from hevval.sim.plant import road_load
 
 
@@ -60,14 +61,16 @@ def pedals(force, wheel_radius, i_total, eta_total, t_max_input, brake_max):
 
 
 @component
-def step(v_ref, a_ff, v, i_drv, m_eff, i_tot, eta_tot, t_max_in, p):
-    """One driver step: (accelerator 0..1, brake pedal 0..1, PI integrator [m]) from the reference
+def step(ds, v_ref, a_ff, v, m_eff, i_tot, eta_tot, t_max_in, p):
+    """One driver step from its state ``ds`` (:class:`~hevval.sim._records.DriverState`):
+    (accelerator 0..1, brake pedal 0..1, the state after) from the reference
     ``v_ref`` [m/s] and feed-forward ``a_ff`` [m/s^2], the vehicle speed ``v`` and the drive
     path the driver feels (total ratio ``i_tot``, efficiency ``eta_tot``, the powertrain's
     largest input torque ``t_max_in`` [N m]).  Near standstill the brake eases off to the soft
     stop; stopped on a stop of the cycle the bus is held on the brake; the integrator is held
     while a pedal saturates (anti-windup)."""
     err = v_ref - v
+    i_drv = ds.i_drv
     f_req = driver_force(err, i_drv, a_ff, road_load(v_ref, p.body.rl_a, p.body.rl_b, p.body.rl_c),
                          m_eff * 1.05, p.driver.drv_kp, p.driver.drv_ki)
     if f_req < 0.0 and v < p.driver.soft_stop_v:
@@ -79,4 +82,4 @@ def step(v_ref, a_ff, v, i_drv, m_eff, i_tot, eta_tot, t_max_in, p):
         i_drv = 0.0
     elif not sat:
         i_drv += err * p.run.dt
-    return accel, brake, i_drv
+    return accel, brake, DriverState(i_drv)

@@ -1,9 +1,13 @@
 """Engine component: the ECU's idle and speed PIs (paper eq. (1)), the throttle lag and the
-engine maps (2)-(3).  Torque twins in :mod:`hevval.sim.plant`."""
+engine maps (2)-(3), with the true plant's transport delay (:mod:`hevval.sim.engine_delay`)
+between them.  :func:`advance` is the component's step over its state record; :func:`ecu` and
+:func:`step` are its two halves.  Torque twins in :mod:`hevval.sim.plant`."""
 
 from __future__ import annotations
 
+from hevval.sim import engine_delay
 from hevval.sim._jit import component
+from hevval.sim._records import EngineState
 from hevval.sim.plant import engine_torque, fuel_rate, lag, throttle_for_torque
 
 ENG_IDLE, ENG_THROTTLE, ENG_SPEED = 0, 1, 2
@@ -49,3 +53,19 @@ def step(thr, thr_cmd, a_thr, w_e, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z):
     thr = lag(thr, thr_cmd, a_thr)
     t_e = engine_torque(thr, w_e, fl_x, fl_max, fl_mot)
     return thr, t_e, fuel_rate(t_e, w_e, fm_x, fm_y, fm_z)
+
+
+@component
+def advance(es, speed_mode, cl_locked, w_e, w_e_ref, spd_ff, t_e_tgt, t_e_max, buf, ring, a_thr, p,
+            fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z):
+    """One step of the engine from its state ``es`` (:class:`~hevval.sim._records.EngineState`):
+    the ECU (:func:`ecu`, eq. (1)) commands the throttle, the command reaches the engine after the
+    transport delay (the ring ``buf`` of length ``ring``, :mod:`hevval.sim.engine_delay`), and the
+    lagged throttle gives the torque (2) and fuel rate (3) at ``w_e`` [rad/s].  Returns (state
+    after, throttle command, ECU mode, speed reference in force [rad/s], torque [N m], fuel rate
+    [kg/s])."""
+    thr_cmd, mode, i_idle, i_spd, w_e_ref = ecu(speed_mode, cl_locked, w_e, w_e_ref, spd_ff, t_e_tgt, t_e_max,
+                                                p.engine.w_idle, es.i_idle, es.i_spd, p, fl_x, fl_max, fl_mot)
+    thr_delayed, ring_i = engine_delay.step(buf, ring, es.ring_i, thr_cmd)
+    thr, t_e, mf = step(es.thr, thr_delayed, a_thr, w_e, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z)
+    return EngineState(thr, i_idle, i_spd, ring_i), thr_cmd, mode, w_e_ref, t_e, mf

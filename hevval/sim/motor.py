@@ -8,15 +8,17 @@ driving; the current loop is the first-order lag (5).
 from __future__ import annotations
 
 from hevval.sim._jit import component
+from hevval.sim._records import MotorState
 from hevval.sim.plant import lag
 
 
 @component
-def step(t_m, t_target, lo_batt, hi_batt, lo, hi, a_m):
-    """(command, torque after the step) [N m]: the HCU's ``t_target`` within the battery's limits
+def step(ms, t_target, lo_batt, hi_batt, lo, hi, a_m):
+    """(command [N m], the state after, :class:`~hevval.sim._records.MotorState`, whose ``t_m`` is the
+    torque [N m] after the step) from the state ``ms``: the HCU's ``t_target`` within the battery's limits
     ``lo_batt``..``hi_batt`` (the HCU never commands beyond the pack's SOC/voltage limits), then
     the current loop's lag (5) with ``a_m`` = exp(-dt / tau_m), within the envelope (4)
     ``lo``..``hi`` at this step's speed."""
     cmd = min(max(t_target, lo_batt), hi_batt)
-    t_m = lag(t_m, cmd, a_m)
-    return cmd, min(max(t_m, lo), hi)
+    t_m = lag(ms.t_m, cmd, a_m)
+    return cmd, MotorState(min(max(t_m, lo), hi))

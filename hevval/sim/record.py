@@ -4,6 +4,7 @@ the speed-tracking statistics and the can-not-follow check."""
 from __future__ import annotations
 
 from hevval.sim._jit import component
+from hevval.sim._records import WatchState
 from hevval.sim.layout import *  # noqa: F403  (index constants)
 
 
@@ -77,13 +78,16 @@ def write_row(o, engine, motor, battery, clutch, amt, vehicle, driver, hcu):
 
 
 @component
-def follow(S, v_cycle, v, judged, after_shift, follow_t, p):
-    """Book a step's tracking error (:func:`track`) and time the lag behind the cycle: returns
-    (catch-up time left after a shift [s], time the vehicle has lagged by more than
-    ``follow_error_kmh`` [s]).  Tracking is judged outside gear shifts and their catch-up (until
+def follow(ws, S, v_cycle, v, judged, shift_done, p):
+    """Book a step's tracking error (:func:`track`) and time the lag behind the cycle: returns the
+    watch ``ws`` after the step (:class:`~hevval.sim._records.WatchState`: time the vehicle has
+    lagged by more than ``follow_error_kmh`` [s], catch-up time left after a shift [s], 5 s from
+    the end of a shift, ``shift_done``).  Tracking is judged outside gear shifts and their catch-up (until
     the error is back under 1 km/h) and outside full-accelerator driving (``judged`` False),
     where the error measures the vehicle's power limit, not the model's tracking."""
     e_kmh = abs(v_cycle - v) * 3.6
+    after_shift = 5.0 if shift_done else ws.after_shift
+    follow_t = ws.follow_t
     track(S, e_kmh, judged and after_shift <= 0.0)
     after_shift -= p.run.dt
     if e_kmh < 1.0:
@@ -92,7 +96,7 @@ def follow(S, v_cycle, v, judged, after_shift, follow_t, p):
         follow_t += p.run.dt
     else:
         follow_t = 0.0
-    return after_shift, follow_t
+    return WatchState(follow_t, after_shift)
 
 
 @component

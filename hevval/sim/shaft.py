@@ -85,7 +85,7 @@ import math
 
 from hevval.sim import driveline
 from hevval.sim._jit import component, kernel
-from hevval.sim._records import params
+from hevval.sim._records import VehicleState, params
 from hevval.sim.layout import S_E_SHAFT_DAMP, S_E_SHAFT_NUM, S_E_SHAFT_PE
 
 
@@ -241,12 +241,19 @@ def step(engaged, locked, t_e, t_m, t_c, v, w_in, w_e, th, kk, i_g, eta_g, f_b, 
 
 
 @component
-def advance(compliant, engaged, locked, t_e, t_m, t_c, v, w_in, w_e, th, kk, i_g, eta_g, f_b, f_rl, m_eff, S, P):
-    """One step of the driveline and vehicle dynamics (14)-(27): :func:`step` with the compliant
-    shaft, else the rigid :func:`hevval.sim.driveline.step` (twist and relative speed 0); the
-    returns of :func:`step`."""
+def advance(veh, compliant, engaged, locked, t_e, t_m, t_c, kk, i_g, eta_g, f_b, f_rl, m_eff, S, P):
+    """One step of the driveline and vehicle dynamics (14)-(27) from the vehicle state ``veh``
+    (:class:`~hevval.sim._records.VehicleState`): :func:`step` with the compliant shaft, else the
+    rigid :func:`hevval.sim.driveline.step` (twist kept, relative speed 0).  Returns (the state
+    after, its distance advanced by the step's mean speed, then the returns of
+    :func:`hevval.sim.driveline.step` from the acceleration on: a_v, t_c, t_gi, t_go, t_w, f_b)."""
+    p = params(P)
     if compliant:
-        return step(engaged, locked, t_e, t_m, t_c, v, w_in, w_e, th, kk, i_g, eta_g, f_b, f_rl, m_eff, S, P)
-    v, w_in, w_e, a_v, t_c, t_gi, t_go, t_w, f_b_app = driveline.step(
-        engaged, locked, t_e, t_m, t_c, v, w_in, w_e, kk, i_g, eta_g, f_b, f_rl, m_eff, params(P))
-    return v, w_in, w_e, a_v, t_c, t_gi, t_go, t_w, f_b_app, th, 0.0
+        v, w_in, w_e, a_v, t_c, t_gi, t_go, t_w, f_b_app, th, rel = step(
+            engaged, locked, t_e, t_m, t_c, veh.v, veh.w_in, veh.w_e, veh.twist, kk, i_g, eta_g, f_b, f_rl, m_eff, S, P)
+    else:
+        v, w_in, w_e, a_v, t_c, t_gi, t_go, t_w, f_b_app = driveline.step(
+            engaged, locked, t_e, t_m, t_c, veh.v, veh.w_in, veh.w_e, kk, i_g, eta_g, f_b, f_rl, m_eff, p)
+        th, rel = veh.twist, 0.0
+    x = veh.x + 0.5 * (veh.v + v) * p.run.dt
+    return VehicleState(v, x, w_in, w_e, th, rel), a_v, t_c, t_gi, t_go, t_w, f_b_app

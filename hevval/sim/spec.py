@@ -169,14 +169,29 @@ STATES = (
         ("temp", "f8", "degC", "facings' temperature"),
         ("heat", "f8", "J", "slip heat of the step not yet in the thermal node"),
     )),
-    ("amt", "Fig. 5 state", (
+    ("amt", "Fig. 5 state (the commanded gear is the HCU's, ShiftState.gear_cmd)", (
         ("state", "i8", "-", "ENGAGED, NEUTRAL or SPEED_TEST (states.py)"),
         ("gear", "i8", "-", "engaged gear (0 in neutral)"),
-        ("gear_cmd", "i8", "-", "commanded gear"),
         ("speedtest_t", "f8", "s", "time in speed testing"),
     )),
     ("driver", "the driver's PI", (
         ("i_drv", "f8", "m", "integral of the speed error"),
+    )),
+    ("mu", "the equivalence factor's PI adaptation (31)", (
+        ("i_mu", "f8", "s", "integral of the SOC error"),
+    )),
+    ("signals", "the last step's values the controllers and state machines read (the loop's one-step delay)", (
+        ("a_in", "f8", "rad/s^2", "input-shaft acceleration"),
+        ("t_gi", "f8", "N m", "gearbox input torque"),
+        ("t_e", "f8", "N m", "engine torque"),
+        ("te_tgt", "f8", "N m", "engine torque target"),
+        ("tm_tgt", "f8", "N m", "motor torque target"),
+        ("t_sum", "f8", "N m", "summed torque target after the anti-jerk limit"),
+        ("brake", "f8", "N m", "wheel brake torque commanded"),
+    )),
+    ("watch", "the can-not-follow watch (record.py)", (
+        ("follow_t", "f8", "s", "how long the tracking error has been beyond the bound"),
+        ("after_shift", "f8", "s", "catch-up time left after a shift (not judged)"),
     )),
     ("ems", "the energy management's memory (hcu/interface.py)", (
         ("mode", "i8", "-", "the last mode: EV, HEV or REGEN (hcu/modes.py)"),

@@ -38,6 +38,7 @@ from __future__ import annotations
 from numba import njit
 
 from hevval.sim._jit import OPTIONS
+from hevval.sim._records import MuState
 from hevval.sim.hcu import rule, t_ecms, wl_ecms
 from hevval.sim.hcu.registry import DEFAULT, STRATEGIES, strategy_id, strategy_name  # noqa: F401
 
@@ -57,13 +58,14 @@ def ems_step(sid, inp, st, P, maps):
 
 
 @njit(inline="always", **OPTIONS)
-def equivalence_factor(soc, i_mu, p):
-    """(mu [-], the integral of the SOC error after the step [s]): eq. (31), the PI adaptation
+def equivalence_factor(ms, soc, p):
+    """(mu [-], the state after: :class:`~hevval.sim._records.MuState`, the integral of the SOC
+    error [s]) from the state ``ms``: eq. (31), the PI adaptation
     mu = mu* + K_p (SOC_ref - SOC) + K_i int (SOC_ref - SOC) dt when ``mu_adapt`` is set (else
     the constant mu*), within [mu_min, mu_max]; the integral runs either way."""
     soc_err = p.hcu.soc_ref - soc
-    i_mu += soc_err * p.run.dt
+    i_mu = ms.i_mu + soc_err * p.run.dt
     mu = p.hcu.mu_star
     if p.hcu.mu_adapt > 0.0:
         mu = p.hcu.mu_star + p.hcu.mu_kp * soc_err + p.hcu.mu_ki * i_mu
-    return min(max(mu, p.hcu.mu_min), p.hcu.mu_max), i_mu
+    return min(max(mu, p.hcu.mu_min), p.hcu.mu_max), MuState(i_mu)
