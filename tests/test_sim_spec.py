@@ -36,3 +36,21 @@ def test_every_state_record_has_its_specs_fields():
         cls = getattr(_records, "".join(w.capitalize() for w in rec.split("_")) + "State")
         assert cls._fields == tuple(f[0] for f in fields)
         assert all(t in spec.STATE_TYPES for _f, t, _u, _m in fields)
+
+
+def test_the_jit_and_the_ahead_of_time_module_have_the_specs_one_signature():
+    """The JIT is compiled eagerly for :func:`spec.loop_signature` only, and the AOT build exports
+    the same string; its tables are :data:`layout.TABLES` in order, with their dimensions."""
+    from numba.core import sigutils
+
+    from hevval.sim import _aot_build
+    from hevval.sim.loop import run_loop
+
+    sig = spec.loop_signature()
+    assert _aot_build.signature() == sig
+    args, _ret = sigutils.normalize_signature(sig)
+    assert run_loop.signatures == [args]
+    tables = args[1:1 + len(layout.TABLES)]
+    assert [a.ndim for a in tables] == list(layout.TABLE_NDIM)
+    assert all(a.dtype.name == "float64" and a.layout == "C" for a in tables)
+    assert len(args) == len(_aot_build.arguments())

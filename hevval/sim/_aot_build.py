@@ -13,7 +13,8 @@ from __future__ import annotations
 import sys
 import warnings
 
-from hevval.sim.layout import TABLE_NAMES, TABLE_NDIM  # the tables, in the loop's argument order
+from hevval.sim.layout import TABLE_NAMES, TABLE_NDIM  # noqa: F401  (the tables, in the loop's argument order)
+from hevval.sim.spec import loop_signature
 
 
 def arguments() -> tuple[str, ...]:
@@ -23,9 +24,8 @@ def arguments() -> tuple[str, ...]:
 
 
 def signature() -> str:
-    arr = {1: "f8[::1]", 2: "f8[:, ::1]"}
-    args = ["f8[::1]"] + [arr[n] for n in TABLE_NDIM] + ["f8[::1]"] * 3 + ["i8", "i8", "f8[:, ::1]", "f8[::1]"]
-    return "i8(" + ", ".join(args) + ")"
+    """The loop's compiled signature: the JIT's own (:func:`hevval.sim.spec.loop_signature`)."""
+    return loop_signature()
 
 
 def host_cpu() -> str:

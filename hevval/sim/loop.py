@@ -49,10 +49,18 @@ from hevval.sim.hcu.strategy import ems_step
 from hevval.sim.layout import *  # noqa: F403  (index constants)
 from hevval.sim.engine import ENG_THROTTLE
 from hevval.sim.plant import interp1, motor_limits, motor_power, road_load
+from hevval.sim.spec import loop_signature
 from hevval.sim.states import ENGAGED, LOCK, OPEN
 
 
-@njit(nogil=True, **OPTIONS)
+@component
+def kinetic_energy(veh, m_eff, j_up, j_e):
+    """Kinetic energy [J] of the vehicle state ``veh``: the vehicle with its wheels (``m_eff``
+    [kg]), the input shaft with the motor (``j_up``) and the engine (``j_e``) [kg m^2]."""
+    return 0.5 * m_eff * veh.v * veh.v + 0.5 * j_up * veh.w_in * veh.w_in + 0.5 * j_e * veh.w_e * veh.w_e
+
+
+@njit(loop_signature(), nogil=True, **OPTIONS)  # the one signature, from the spec (AOT too)
 def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp_x, mp_y, mp_z,
              b_soc, b_ocv, b_rd, b_rc, c_x, c_t, ratios, effs, e_mu, e_w, e_tdem, e_tmh,
              sh_p, sh_up, sh_dn, rc_soc, rc_r1c, rc_r1d, rc_r2c, rc_r2d, cyc_v, ref_v, ref_a, n_steps, decim, rec, S):
@@ -202,9 +210,3 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
     record.finish(S, kinetic_energy(veh, m_eff, j_in + j_m, j_e), veh.x, bat.soc, n_steps)
     return row
 
-
-@component
-def kinetic_energy(veh, m_eff, j_up, j_e):
-    """Kinetic energy [J] of the vehicle state ``veh``: the vehicle with its wheels (``m_eff``
-    [kg]), the input shaft with the motor (``j_up``) and the engine (``j_e``) [kg m^2]."""
-    return 0.5 * m_eff * veh.v * veh.v + 0.5 * j_up * veh.w_in * veh.w_in + 0.5 * j_e * veh.w_e * veh.w_e
