@@ -26,7 +26,7 @@ OPTIONS = dict(cache=True, error_model="numpy", fastmath=True, _nrt=False)
 
 kernel = njit(**OPTIONS)
 
-#: a component's step function (``hevval/sim/{engine,battery,amt,energy}.py``): inlined into
+#: a component's step function (``engine.advance``, ``battery_rc.advance``, ``amt.advance``, ...): inlined into
 #: the loop at numba's IR level, so the loop's locals stay in registers across the call and the
 #: tuples it returns cost nothing
 component = njit(inline="always", **OPTIONS)
