@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hevval.sim import aot
-from hevval.sim._aot_build import TABLE_NDIM, arguments, entry
+from hevval.sim.layout import TABLE_NDIM
 from hevval.sim.simulate import _run_compiled, loop_function, setup, simulate
 
 
@@ -37,11 +37,10 @@ def test_single_runs_use_it_and_threads_keep_the_jit(compiled):
 
 @pytest.mark.parametrize("cycle", ["ece15", "ctcbc"])
 def test_it_is_the_jit(compiled, cycle):
-    """The module's entry calls the JIT dispatcher, which numba compiles with the loop's own
-    options (fastmath, error_model="numpy", no NRT) and for the same CPU: the channels are
-    the JIT's to 1e-12 relative (measured: 2e-16; the optimiser may place the callee
-    differently), the accumulators to the bit.  Compiled with pycc's default flags instead
-    (no fastmath), channels differ by far more, so this holds the flags."""
+    """The module is compiled with the loop's own options (fastmath, error_model="numpy", no
+    NRT: ``_aot_build.loop_flags``) for the same CPU: the channels are the JIT's to 1e-12
+    relative, the accumulators to the bit.  Compiled with pycc's default flags instead (no
+    fastmath), the accumulators differ, so this holds the flags."""
     from hevval.sim.cycles import load_cycle
 
     st, cyc = setup(), load_cycle(cycle)
@@ -51,17 +50,6 @@ def test_it_is_the_jit(compiled, cycle):
     scale = np.maximum(np.abs(rec_j).max(axis=0), 1.0)
     assert np.max(np.abs(rec_a - rec_j) / scale) < 1e-12
     assert np.array_equal(s_a, s_j)
-
-
-def test_the_entry_takes_the_loops_arguments():
-    """The exported entry is written out from :func:`_aot_build.arguments`; they must be
-    ``run_loop``'s own names in its order (a table out of place would be passed wrongly)."""
-    import inspect
-
-    from hevval.sim.loop import run_loop
-
-    assert tuple(inspect.signature(run_loop.py_func).parameters) == arguments()
-    assert tuple(inspect.signature(entry()).parameters) == arguments()
 
 
 def test_a_fresh_process_runs_without_numba(compiled):

@@ -10,17 +10,11 @@ arrays, the step count and decimation, the record and the accumulators.
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import warnings
 
-from hevval.sim.layout import TABLE_NAMES, TABLE_NDIM  # noqa: F401  (the tables, in the loop's argument order)
 from hevval.sim.spec import loop_signature
-
-
-def arguments() -> tuple[str, ...]:
-    """The loop's argument names, in order: the parameter vector, the tables, the cycle arrays,
-    the step count and decimation, the record and the accumulators."""
-    return ("P", *TABLE_NAMES, "cyc_v", "ref_v", "ref_a", "n_steps", "decim", "rec", "S")
 
 
 def signature() -> str:
@@ -35,36 +29,50 @@ def host_cpu() -> str:
     return binding.get_host_cpu_name()
 
 
-def entry():
-    """The exported function: a call of the JIT dispatcher :func:`hevval.sim.loop.run_loop`
-    with the loop's arguments (:func:`arguments`).
+@contextlib.contextmanager
+def loop_flags():
+    """Compile with the loop's own flags (``fastmath``, ``error_model="numpy"``), as the JIT does.
 
-    pycc compiles what it exports with its own default flags, but a dispatcher it calls is
-    compiled with that dispatcher's options, as the JIT compiles it (``fastmath``,
-    ``error_model="numpy"``, no NRT: :mod:`hevval.sim._jit`).  So the module holds the same
-    loop as the JIT without reaching into pycc's internals; the entry only passes the
-    arguments on.  It is written out from the argument names because numba compiles a
-    ``*args`` function against one tuple argument, not against the loop's signature.
-    """
-    from hevval.sim import loop
+    pycc has no setting for them: ``ModuleCompiler._cull_exports`` compiles every export with a
+    default ``Flags()``.  So, for the one ``cc.compile()`` of this build subprocess, the name it
+    looks up is a subclass that starts from the loop's flags, and it is restored afterwards.
+    (The reference counting is pycc's documented ``CC.use_nrt``.)  Compiling an entry that
+    calls the JIT dispatcher instead needs no such hook, but the module it makes ran HWFET in
+    33.5-35.1 ms of CPU against 27.1-27.7 ms for the loop compiled here (2026-12-23), so it is
+    not used.  ``tests/test_sim_aot.py`` fails if the flags do not reach the module (its
+    accumulators then differ from the JIT's)."""
+    import numba.pycc.compiler as pycc_compiler
+    from numba.core import cpu
 
-    args = ", ".join(arguments())
-    namespace = {"_loop": loop.run_loop}
-    exec(compile(f"def run_loop({args}):\n    return _loop({args})\n", "<hevval aot entry>", "exec"), namespace)
-    return namespace["run_loop"]
+    default = pycc_compiler.Flags
+
+    class LoopFlags(default):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            self.fastmath = cpu.FastMathOptions(True)
+            self.error_model = "numpy"
+
+    pycc_compiler.Flags = LoopFlags
+    try:
+        yield
+    finally:
+        pycc_compiler.Flags = default
 
 
 def main(outdir: str, name: str) -> int:
     warnings.simplefilter("ignore")  # pycc's pending-deprecation notice is not the caller's business
     from numba.pycc import CC
 
+    from hevval.sim import loop
+
     cc = CC(name)
     cc.output_dir = outdir
     cc.verbose = False
     cc.target_cpu = host_cpu()
     cc.use_nrt = False  # the loop allocates nothing; pycc's documented switch, as the JIT's ``_nrt=False``
-    cc.export("run_loop", signature())(entry())
-    cc.compile()
+    cc.export("run_loop", signature())(loop.run_loop.py_func)
+    with loop_flags():
+        cc.compile()
     return 0
 
 

@@ -16,10 +16,10 @@ Where it cannot (no C compiler, a read-only cache, a numba without pycc, or
 ``HEVVAL_AOT=0``), the JIT runs as before; a failed build is remembered, so
 it is tried once per source version, not in every process.
 
-The module's entry calls the JIT dispatcher, so numba compiles the loop with its own
-options (:mod:`hevval.sim._jit`) for the host CPU, as the JIT does; the two agree to
-about 2e-16 relative in the channels and to the bit in the accumulators, and one
-machine with one configuration always gives the same bits.  The compiled module holds the GIL,
+The module is compiled with the loop's own options (:mod:`hevval.sim._jit`, given to
+pycc by :func:`hevval.sim._aot_build.loop_flags`) for the host CPU, as the JIT is; the
+two agree to 1e-12 relative in the channels and to the bit in the accumulators, and
+one machine with one configuration always gives the same bits.  The compiled module holds the GIL,
 so :mod:`hevval.sim.batch` keeps the JIT (``nogil``) for its threads.
 """
 
