@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from hevval.sim import _records, layout, spec
 
@@ -56,3 +57,19 @@ def test_the_jit_and_the_ahead_of_time_module_have_the_specs_one_signature():
     import inspect
 
     assert len(args) == len(inspect.signature(run_loop.py_func).parameters)
+
+
+def test_the_row_writer_is_generated_from_the_record_list():
+    """``write_row`` writes each subsystem's tuple into its channels' columns: a RECORD list
+    whose subsystems are not contiguous is refused, and the writer's arguments are the groups."""
+    import inspect
+
+    assert [g for g, _c in spec.record_groups()] == list(inspect.signature(_records.write_row.py_func).parameters)[1:]
+    assert [c for _g, chans in spec.record_groups() for c in chans] == list(layout.RECORD)
+    saved = spec.RECORD
+    try:
+        spec.RECORD = ("engine.speed", "motor.torque", "engine.torque")
+        with pytest.raises(ValueError, match="not contiguous"):
+            spec.record_groups()
+    finally:
+        spec.RECORD = saved

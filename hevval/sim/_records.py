@@ -289,3 +289,50 @@ EngagementState.__doc__ = """The clutch engagement coordination, section 3.3 (hc
 * ``ramp_tc`` (float) [N m]: ramped clutch torque
 * ``launch`` (bool) [-]: it is a launch
 """
+
+
+@component
+def write_row(o, engine, motor, battery, clutch, amt, vehicle, driver, hcu):
+    """Write one recorded row ``o`` (:data:`hevval.sim.layout.RECORD`, SI units) from one tuple per
+    subsystem, its channels in RECORD order.  Tuples, not 40 arguments: a call with more than
+    30 is compiled as ``f(*args)``, which numba cannot inline."""
+    o[0] = engine[0]  # engine.throttle_cmd
+    o[1] = engine[1]  # engine.throttle
+    o[2] = engine[2]  # engine.speed
+    o[3] = engine[3]  # engine.torque
+    o[4] = engine[4]  # engine.fuel_rate
+    o[5] = engine[5]  # engine.mode
+    o[6] = engine[6]  # engine.speed_cmd
+    o[7] = motor[0]  # motor.torque_cmd
+    o[8] = motor[1]  # motor.torque
+    o[9] = motor[2]  # motor.speed
+    o[10] = motor[3]  # motor.electric_power
+    o[11] = battery[0]  # battery.current
+    o[12] = battery[1]  # battery.voltage
+    o[13] = battery[2]  # battery.soc
+    o[14] = battery[3]  # battery.power
+    o[15] = clutch[0]  # clutch.position_cmd
+    o[16] = clutch[1]  # clutch.position
+    o[17] = clutch[2]  # clutch.speed
+    o[18] = clutch[3]  # clutch.state
+    o[19] = clutch[4]  # clutch.torque
+    o[20] = amt[0]  # amt.gear_cmd
+    o[21] = amt[1]  # amt.gear
+    o[22] = amt[2]  # amt.state
+    o[23] = amt[3]  # amt.input_speed
+    o[24] = amt[4]  # amt.output_speed
+    o[25] = amt[5]  # amt.output_torque
+    o[26] = vehicle[0]  # vehicle.speed
+    o[27] = vehicle[1]  # vehicle.brake_torque
+    o[28] = vehicle[2]  # vehicle.distance
+    o[29] = vehicle[3]  # vehicle.acceleration
+    o[30] = driver[0]  # driver.accel_pedal
+    o[31] = driver[1]  # driver.brake_pedal
+    o[32] = driver[2]  # cycle.speed_ref
+    o[33] = hcu[0]  # hcu.demand_torque
+    o[34] = hcu[1]  # hcu.engine_torque_target
+    o[35] = hcu[2]  # hcu.motor_torque_target
+    o[36] = hcu[3]  # hcu.mode
+    o[37] = hcu[4]  # hcu.mu
+    o[38] = hcu[5]  # hcu.shift_phase
+    o[39] = hcu[6]  # hcu.clutch_phase

@@ -11,9 +11,10 @@ Everything the compiled code is laid out by comes from here:
 * :data:`TABLES`, the loop's tables in its argument order; :data:`STATS`, the accumulators;
   :data:`RECORD`, the recorded channels (:mod:`hevval.sim.layout` makes their index
   constants);
-* the compiled signature of the loop, JIT and ahead of time (:func:`loop_signature`).
+* the compiled signature of the loop, JIT and ahead of time (:func:`loop_signature`);
+* the recorded row's writer ``write_row``, one tuple per subsystem (:data:`RECORD_GROUPS`).
 
-The records and their builders are Python source generated from this spec into
+The records, their builder and the row writer are Python source generated from this spec into
 :mod:`hevval.sim._records` (``python -m hevval.sim.spec`` rewrites it; a test fails when the
 file and the spec differ), because numba caches compiled code per source file: records made
 at import time with ``exec`` could not be cached.
@@ -302,6 +303,12 @@ RECORD = (
     "hcu.shift_phase", "hcu.clutch_phase",
 )
 
+#: the recorded row's subsystems, in RECORD order: the tuple each is written from
+#: (``write_row``); a channel belongs to the first whose prefix it has
+RECORD_GROUPS = (("engine", ("engine.",)), ("motor", ("motor.",)), ("battery", ("battery.",)),
+                 ("clutch", ("clutch.",)), ("amt", ("amt.",)), ("vehicle", ("vehicle.",)),
+                 ("driver", ("driver.", "cycle.")), ("hcu", ("hcu.",)))
+
 STATE_TYPES = {"f8": "float", "i8": "int", "b1": "bool"}
 
 
@@ -348,7 +355,35 @@ def generate() -> str:
                 f'{cls}.__doc__ = """{doc[0].upper() + doc[1:]}:', ""]
         out += [f"* ``{f}`` ({STATE_TYPES[t]}) [{u}]: {m}" for f, t, u, m in fields]
         out += ['"""']
+    out += _write_row()
     return "\n".join(out) + "\n"
+
+
+def record_groups() -> list[tuple[str, list[str]]]:
+    """(subsystem, its channels) in RECORD order; each subsystem's channels are contiguous."""
+    groups: list[tuple[str, list[str]]] = []
+    for ch in RECORD:
+        g = next(name for name, prefixes in RECORD_GROUPS if ch.startswith(prefixes))
+        if not groups or groups[-1][0] != g:
+            if any(g == name for name, _ in groups):
+                raise ValueError(f"RECORD: the {g} channels are not contiguous ({ch})")
+            groups.append((g, []))
+        groups[-1][1].append(ch)
+    return groups
+
+
+def _write_row() -> list[str]:
+    groups = record_groups()
+    out = ["", "", "@component", f"def write_row(o, {', '.join(g for g, _c in groups)}):",
+           '    """Write one recorded row ``o`` (:data:`hevval.sim.layout.RECORD`, SI units) from one tuple per',
+           "    subsystem, its channels in RECORD order.  Tuples, not 40 arguments: a call with more than",
+           '    30 is compiled as ``f(*args)``, which numba cannot inline."""']
+    col = 0
+    for g, chans in groups:
+        for i, ch in enumerate(chans):
+            out.append(f"    o[{col}] = {g}[{i}]  # {ch}")
+            col += 1
+    return out
 
 
 RECORDS_FILE = Path(__file__).with_name("_records.py")
