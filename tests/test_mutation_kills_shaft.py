@@ -104,3 +104,99 @@ def test_solve_twist_picks_the_one_consistent_efficiency():
         ref = root_ref(th0, b, h * (inv_j1 / e + inv_j2), k, c, beta, dt)
         assert d == pytest.approx(ref, rel=1e-9, abs=1e-13)
         assert ts == pytest.approx(ts_ref(th0, th0 + d, k, c, beta, dt), rel=1e-9, abs=1e-6)
+
+
+# -- the step (through the one adapter) ------------------------------------------------------
+
+ST = setup()
+RATIOS, EFFS = ST.table("ratios"), ST.table("effs")
+P0 = ST.P
+R, I0, ETA0 = P0[L.P_WHEEL_RADIUS], P0[L.P_I0], P0[L.P_ETA0]
+M = P0[L.P_MASS] + P0[L.P_WHEEL_INERTIA] / R ** 2
+J_E, J_OPEN = P0[L.P_J_E], P0[L.P_J_IN] + P0[L.P_J_M]
+J_LOCKED = J_E + J_OPEN
+K, C, BETA = P0[L.P_SHAFT_K], P0[L.P_SHAFT_C], P0[L.P_SHAFT_BETA]
+DT = 0.01
+
+
+def compliant(**kw):
+    """The reference bus's setup with the compliant driveline on (and parameters changed)."""
+    return ST.with_params(drv_compliant=1.0, **kw)
+
+
+def shaft_steps(st, n, engaged=True, locked=True, gear=1, t_e=0.0, t_m=0.0, t_c=0.0, v=1.0, rel=0.0, th=0.0,
+                w_e=None, f_b=0.0, f_rl=0.0):
+    """ADAPTER (the one place that calls shaft's functions taking the parameter vector P): ``n``
+    steps of the loop's driveline (shaft.advance with the compliant shaft), the input shaft at
+    the vehicle's speed plus ``rel`` [rad/s, wheel side].  Returns the start state (V, w_in, w_e,
+    theta) and per step (V, w_in, w_e, a_v, t_c, t_gi, t_go, t_w, f_b applied, theta, rel), and S."""
+    P = st.P
+    i_g, eta_g = (RATIOS[gear - 1], EFFS[gear - 1]) if engaged else (0.0, 1.0)
+    g = RATIOS[gear - 1] * I0
+    kk = i_g * I0 / R
+    w_in = g * (v / R + rel)
+    w_e = w_in if w_e is None else w_e
+    S = np.zeros(L.N_STATS)
+    start = (v, w_in, w_e, th)
+    out = np.empty((n, 11))
+    for j in range(n):
+        out[j] = shaft.advance(P[L.P_DRV_COMPLIANT] != 0.0, engaged, locked, t_e, t_m, t_c, v, w_in, w_e, th, kk,
+                               i_g, eta_g, f_b, f_rl, M, S, P)
+        v, w_in, w_e, th = out[j, 0], out[j, 1], out[j, 2], out[j, 9]
+    return start, out, S
+
+
+@pytest.mark.parametrize("th0", [BETA + 0.01, -BETA - 0.004])
+def test_in_neutral_the_twisted_shaft_relaxes_to_the_gap_edge_into_the_damper(th0):
+    """Gear out: the massless output side lets the spring go at once to the gap's edge; its
+    energy k dz^2 / 2 is the damper's; the vehicle coasts under the brake and road load alone."""
+    st = compliant()
+    (v0, w0, _, _), out, S = shaft_steps(st, 1, engaged=False, locked=False, v=8.0, th=th0, f_b=500.0, f_rl=300.0)
+    dz = th0 - math.copysign(BETA, th0)
+    assert out[0, 9] == pytest.approx(math.copysign(BETA, th0), abs=1e-15)
+    assert S[L.S_E_SHAFT_PE] == pytest.approx(-0.5 * K * dz * dz, rel=1e-12)
+    assert S[L.S_E_SHAFT_DAMP] == pytest.approx(0.5 * K * dz * dz, rel=1e-12)
+    assert out[0, 0] == pytest.approx(v0 - DT * 800.0 / M, rel=1e-12)
+    assert out[0, 7] == 0.0 and out[0, 10] == 0.0
+    # inside the gap nothing moves and nothing is booked
+    _, out, S = shaft_steps(st, 1, engaged=False, locked=False, v=8.0, th=0.5 * BETA)
+    assert out[0, 9] == 0.5 * BETA and not S.any()
+
+
+@pytest.mark.parametrize("gear,locked,t_e,t_m,t_c,rel,th", [
+    (1, True, 600.0, 100.0, 0.0, 0.0, BETA + 0.02),    # locked, driving, in contact, resolved
+    (2, False, 50.0, -300.0, 400.0, 0.3, 0.0),          # slipping, motor braking, from the gap
+    (5, True, -50.0, 0.0, 0.0, -0.1, -BETA - 0.005),    # locked, high gear (unresolved contact), dragged
+    (3, False, 100.0, 200.0, 150.0, -0.5, BETA),        # slipping, arriving at the driving edge
+])
+def test_each_body_obeys_newtons_law_over_each_step(gear, locked, t_e, t_m, t_c, rel, th):
+    """Upstream: J_up dw_in = (T_src - T_gi) dt with T_gi = T_s / (G E), E = eta_g eta_0 driving,
+    1 / (eta_g eta_0) dragged; vehicle: M dV = (T_s / r - F_b - F_rl) dt; the gearbox output is
+    T_s through the final drive (eta_0 the same way); a locked clutch carries T_e - J_e dw / dt,
+    a slipping one leaves the engine to T_e - T_c."""
+    st = compliant()
+    f_b, f_rl = 200.0, 350.0
+    (v, w_in, w_e, th0), out, _ = shaft_steps(st, 60, gear=gear, locked=locked, t_e=t_e, t_m=t_m, t_c=t_c, v=6.0,
+                                              rel=rel, th=th, w_e=None if locked else 150.0, f_b=f_b, f_rl=f_rl)
+    g = RATIOS[gear - 1] * I0
+    eta = EFFS[gear - 1] * ETA0
+    j_up = J_LOCKED if locked else J_OPEN
+    t_src = t_e + t_m if locked else t_c + t_m
+    assert np.any(out[:, 7] > 0) or np.any(out[:, 7] < 0)
+    for row in out:
+        v1, w1, we1, a_v, tc, t_gi, t_go, ts, fb_app, th1, rl = row
+        assert v1 > 0.0
+        e = eta if ts >= 0 else 1.0 / eta
+        assert t_gi == pytest.approx(ts / (g * e), rel=1e-12, abs=1e-9)
+        assert t_go == pytest.approx(ts / (I0 * ETA0) if ts >= 0 else ts * ETA0 / I0, rel=1e-12, abs=1e-9)
+        assert j_up * (w1 - w_in) / DT == pytest.approx(t_src - t_gi, rel=1e-9, abs=1e-6)
+        assert M * (v1 - v) / DT == pytest.approx(ts / R - f_b - f_rl, rel=1e-9, abs=1e-6)
+        assert a_v == pytest.approx((v1 - v) / DT, rel=1e-12, abs=1e-12)
+        assert fb_app == f_b
+        if locked:
+            assert we1 == w1 and tc == pytest.approx(t_e - J_E * (w1 - w_in) / DT, rel=1e-9, abs=1e-6)
+        else:
+            assert we1 == pytest.approx(max(w_e + DT * (t_e - t_c) / J_E, 0.0), rel=1e-12)
+        # the relative speed at mid-step, final-drive output minus V / r
+        assert rl == pytest.approx(0.5 * (w_in + w1) / g - 0.5 * (v + v1) / R, rel=1e-12, abs=1e-12)
+        v, w_in, w_e, th0 = v1, w1, we1, th1
