@@ -200,3 +200,71 @@ def test_each_body_obeys_newtons_law_over_each_step(gear, locked, t_e, t_m, t_c,
         # the relative speed at mid-step, final-drive output minus V / r
         assert rl == pytest.approx(0.5 * (w_in + w1) / g - 0.5 * (v + v1) / R, rel=1e-12, abs=1e-12)
         v, w_in, w_e, th0 = v1, w1, we1, th1
+
+
+@pytest.mark.parametrize("gear,locked,t_e,t_m,t_c,rel,th,f_b", [
+    (1, True, 600.0, 100.0, 0.0, 0.0, BETA + 0.02, 0.0),
+    (2, False, 50.0, -300.0, 400.0, 0.3, 0.0, 800.0),
+    (5, True, -50.0, 0.0, 0.0, -0.1, -BETA - 0.005, 0.0),
+    (3, False, 100.0, -40.0, 0.0, -0.5, BETA, 2000.0),
+    (6, False, 0.0, -40.0, 0.0, 0.0, BETA, 0.0),
+])
+def test_the_bodies_and_the_spring_close_the_energy_balance_to_rounding(gear, locked, t_e, t_m, t_c, rel, th, f_b):
+    """Kinetic energy of the upstream body and the vehicle plus the spring's k dz^2 / 2 change by
+    the source's work less the brake and road load, the gear and final-drive losses, and the
+    shaft's booked damper and numerical losses; the booked potential change is the spring's."""
+    st = compliant()
+    f_rl = 350.0
+    (v, w_in, _, th0), out, S = shaft_steps(st, 150, gear=gear, locked=locked, t_e=t_e, t_m=t_m, t_c=t_c, v=6.0,
+                                            rel=rel, th=th, w_e=150.0, f_b=f_b, f_rl=f_rl)
+    g = RATIOS[gear - 1] * I0
+    j_up = J_LOCKED if locked else J_OPEN
+    t_src = t_e + t_m if locked else t_c + t_m
+    w = np.r_[w_in, out[:, 1]]
+    vv = np.r_[v, out[:, 0]]
+    w_mid, v_mid = 0.5 * (w[1:] + w[:-1]), 0.5 * (vv[1:] + vv[:-1])
+    ts, t_gi, fb = out[:, 7], out[:, 5], out[:, 8]
+    work = DT * np.sum(t_src * w_mid - (fb + f_rl) * v_mid)
+    gear_loss = DT * np.sum(t_gi * w_mid - ts * w_mid / g)
+    assert np.all(gear_loss >= 0.0)
+    pe0, pe1 = 0.5 * K * dz_ref(th0, BETA) ** 2, 0.5 * K * dz_ref(out[-1, 9], BETA) ** 2
+    assert S[L.S_E_SHAFT_PE] == pytest.approx(pe1 - pe0, rel=1e-9, abs=1e-9)
+    e0 = 0.5 * j_up * w[0] ** 2 + 0.5 * M * vv[0] ** 2 + pe0
+    e1 = 0.5 * j_up * w[-1] ** 2 + 0.5 * M * vv[-1] ** 2 + pe1
+    assert S[L.S_E_SHAFT_DAMP] >= 0.0 and S[L.S_E_SHAFT_NUM] >= -1e-9 * e0
+    assert e1 - e0 == pytest.approx(work - gear_loss - S[L.S_E_SHAFT_DAMP] - S[L.S_E_SHAFT_NUM], abs=1e-10 * e0)
+
+
+def test_a_resolved_step_advances_the_twist_with_the_mid_step_relative_speed():
+    """Where the contact's damping time is resolved (first gear, clutch locked) the step is the
+    trapezoidal rule: the twist moves by dt times the mid-step relative speed, no numerical loss;
+    where it is not (sixth gear, clutch open) the twist moves with the end-of-step speed."""
+    st = compliant()
+    (_, _, _, th0), out, S = shaft_steps(st, 100, gear=1, locked=True, t_e=500.0, v=4.0, rel=0.2, th=0.0)
+    th = np.r_[th0, out[:, 9]]
+    assert np.max(np.abs(np.diff(th) - DT * out[:, 10])) < 1e-15
+    assert abs(S[L.S_E_SHAFT_NUM]) < 1e-9
+    g = RATIOS[5] * I0
+    (v, w_in, _, th0), out, S = shaft_steps(st, 100, gear=6, locked=False, t_m=-40.0, v=15.0, rel=0.0, th=BETA)
+    th = np.r_[th0, out[:, 9]]
+    rel_end = out[:, 1] / g - out[:, 0] / R
+    assert np.max(np.abs(np.diff(th) - DT * rel_end)) < 1e-12
+    assert S[L.S_E_SHAFT_NUM] > 0.0
+
+
+def test_the_vehicle_never_rolls_back_and_the_brake_gives_only_what_holds_it():
+    """A hard brake from walking speed: V stops at 0 and stays there; the step that stops it
+    applies the force Newton's law asks for (at most the commanded one), and at rest the brake
+    does no work (0 applied) even with the engine pulling the vehicle back."""
+    st = compliant()
+    f_b, f_rl = 3.0e4, 300.0
+    (v, _, _, _), out, _ = shaft_steps(st, 50, gear=1, locked=True, t_e=-200.0, v=0.4, th=-BETA, f_b=f_b, f_rl=f_rl)
+    vv = np.r_[v, out[:, 0]]
+    assert np.all(vv >= 0.0) and vv[-1] == 0.0
+    stop = np.flatnonzero(out[:, 0] == 0.0)[0]
+    assert vv[stop] > 0.0
+    ts, fb = out[stop, 7], out[stop, 8]
+    assert M * (0.0 - vv[stop]) / DT == pytest.approx(ts / R - fb - f_rl, rel=1e-9)
+    assert 0.0 < fb <= f_b
+    assert out[stop, 3] == pytest.approx(-vv[stop] / DT, rel=1e-12)
+    assert np.all(out[stop + 1:, 8] == 0.0) and np.all(out[stop + 1:, 3] == 0.0)
