@@ -165,3 +165,22 @@ def test_at_rest_the_branches_relax_on_their_discharge_resistances():
     assert S[L.S_E_BATT_RC_STORE] == pytest.approx(left, rel=1e-12)
     assert S[L.S_E_BATT_RC_LOSS] - S0[L.S_E_BATT_RC_LOSS] == pytest.approx(stored - left, rel=1e-9)
     assert abs(S[L.S_E_BATT_RC_SWITCH]) < 1e-9  # one C_k throughout: nothing switched in
+
+
+@pytest.mark.parametrize("p", [0.5, 2e3, -0.5])
+def test_any_charging_power_takes_the_charge_resistances(p):
+    """However small the charging power, the pack is on its charge resistances (R_0 of eq. (9)
+    and the branches' charge columns), discharging on the discharge ones: the current of a rested
+    pack is the root of (e + R' I) I = p with R' = R_0 + sum (1 - beta_k) R_k of that direction."""
+    st = pack(2)
+    b, soc = NOMINAL.battery, 0.5
+    e = np.interp(soc, b.soc, b.ocv)
+    chg = p > 0
+    rp = RC.r0_share * np.interp(soc, b.soc, b.r_charge if chg else b.r_discharge)
+    for r, tau in ((R1, RC.tau1), (R2, RC.tau2)):
+        rp += (1.0 - tau * (1.0 - math.exp(-DT / tau)) / DT) * r * (CHG if chg else 1.0)
+    i = 2 * p / (e + math.sqrt(e * e + 4 * rp * p))  # the root, written without cancellation
+    out, _ = battery_steps(st, [p], soc)
+    assert out[0, 0] == pytest.approx(i, rel=1e-9)
+    assert out[0, 1] == pytest.approx(e + rp * i, rel=1e-15, abs=1e-12)
+    assert out[0, 1] - e == pytest.approx(rp * i, rel=1e-6)
