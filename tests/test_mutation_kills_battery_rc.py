@@ -53,19 +53,20 @@ def battery_steps(st, powers, soc, v1=0.0, v2=0.0, h=0.0):
     return np.array(out), S
 
 
-def pack(n, hysteresis_v=0.0, rate=RC.hysteresis_rate):
+def pack(n, hysteresis_v=0.0, rate=RC.hysteresis_rate, taus=(RC.tau1, RC.tau2)):
     """The reference bus with an in-memory pack of ``n`` flat RC branches (R_1, R_2 discharging,
-    60 % charging; tau_1, tau_2 of the emulated bench), R_0 = 0.7 R of eq. (9), and hysteresis H."""
+    60 % charging; time constants ``taus``, the emulated bench's by default), R_0 = 0.7 R of
+    eq. (9), and hysteresis H."""
     b = NOMINAL.battery
     ones = np.ones(b.soc.size)
     rc = None
     if n:
         rc = RcBranches(soc=b.soc.copy(), r_charge=tuple(CHG * r * ones for r in (R1, R2)[:n]),
-                        r_discharge=tuple(r * ones for r in (R1, R2)[:n]), tau=(RC.tau1, RC.tau2)[:n])
+                        r_discharge=tuple(r * ones for r in (R1, R2)[:n]), tau=tuple(taus[:n]))
     raw = copy.deepcopy(NOMINAL.raw)
     sec = dict(raw["battery"])
     sec.update(model=MODELS[n], hysteresis_V=hysteresis_v, hysteresis_rate_per_C=rate)
-    sec.update({f"tau{k + 1}_s": t for k, t in enumerate((RC.tau1, RC.tau2)[:n])})
+    sec.update({f"tau{k + 1}_s": t for k, t in enumerate(taus[:n])})
     raw["battery"] = sec
     battery = replace(b, r_charge=RC.r0_share * b.r_charge, r_discharge=RC.r0_share * b.r_discharge)
     return setup(replace(NOMINAL, battery=battery, raw=raw, rc=rc), dt=DT)
@@ -76,26 +77,36 @@ def step_mean(r, tau, i, t):
     return r * i * (1.0 - tau / DT * (math.exp(-t / tau) - math.exp(-(t + DT) / tau)))
 
 
-def test_a_one_branch_pack_follows_the_one_branch_closed_form():
-    """rc1: a held -80 A pulse (the power the continuous circuit takes on average over each step)
-    gives back exactly -80 A, v_1 = R_1 I (1 - exp(-t / tau_1)), and no second branch."""
-    st = pack(1)
-    b, i0, n, soc0 = NOMINAL.battery, -80.0, 1500, 0.6
-    powers, soc = [], soc0
-    for j in range(n):
+@pytest.mark.parametrize("taus", [(RC.tau1,), (0.004,), (0.003, 0.006), (0.004, RC.tau2)])
+def test_a_pulse_follows_the_branches_closed_form_even_faster_than_the_step(taus):
+    """rc1 and rc2, also with time constants below the step (the update is exact, no stiffness
+    limit): a held -80 A pulse (the power the continuous circuit takes on average over each step)
+    gives back exactly -80 A, v_k = R_k I (1 - exp(-t / tau_k)), no branch beyond the model's, and
+    the resistors' loss of the closed form."""
+    n = len(taus)
+    st = pack(n, taus=taus)
+    b, i0, steps, soc0 = NOMINAL.battery, -80.0, 1500, 0.6
+    rs = (R1, R2)[:n]
+    powers = []
+    for j in range(steps):
         t = j * DT
         s = soc0 + i0 * t / b.capacity
-        u = np.interp(s, b.soc, b.ocv) + RC.r0_share * np.interp(s, b.soc, b.r_discharge) * i0 + step_mean(R1, RC.tau1, i0, t)
+        u = np.interp(s, b.soc, b.ocv) + RC.r0_share * np.interp(s, b.soc, b.r_discharge) * i0
+        u += sum(step_mean(r, tau, i0, t) for r, tau in zip(rs, taus))
         powers.append(u * i0)
-    out, S = battery_steps(st, powers, soc)
-    t = np.arange(1, n + 1) * DT
+    out, S = battery_steps(st, powers, soc0)
+    t = np.arange(1, steps + 1) * DT
     assert np.max(np.abs(out[:, 0] - i0)) < 1e-9
-    assert np.max(np.abs(out[:, 4] - R1 * i0 * (1 - np.exp(-t / RC.tau1)))) < 1e-9
-    assert np.all(out[:, 5] == 0.0)
-    T = n * DT
-    loss = R1 * i0 ** 2 * (T - 2 * RC.tau1 * (1 - math.exp(-T / RC.tau1)) + RC.tau1 / 2 * (1 - math.exp(-2 * T / RC.tau1)))
+    for col, r, tau in zip((4, 5), rs, taus):
+        assert np.max(np.abs(out[:, col] - r * i0 * (1 - np.exp(-t / tau)))) < 1e-9
+    if n == 1:
+        assert np.all(out[:, 5] == 0.0)
+    T = steps * DT
+    loss = sum(r * i0 ** 2 * (T - 2 * tau * (1 - math.exp(-T / tau)) + tau / 2 * (1 - math.exp(-2 * T / tau)))
+               for r, tau in zip(rs, taus))
     assert S[L.S_E_BATT_RC_LOSS] == pytest.approx(loss, rel=1e-9)
-    assert S[L.S_E_BATT_RC_STORE] == pytest.approx(RC.tau1 / R1 * out[-1, 4] ** 2 / 2, rel=1e-12)
+    store = sum(tau / r * out[-1, col] ** 2 / 2 for col, r, tau in zip((4, 5), rs, taus))
+    assert S[L.S_E_BATT_RC_STORE] == pytest.approx(store, rel=1e-12)
 
 
 @pytest.mark.parametrize("n", [0, 1, 2])
