@@ -125,12 +125,14 @@ def test_the_terminal_power_is_the_demand_and_soc_is_coulomb_counted(n):
     assert np.array_equal(s0[1:], s1[:-1])
 
 
-def test_hysteresis_alone_shifts_the_source_voltage_by_h():
-    """No branches, H > 0: U = V_oc + h + R_0 I with h from the closed form of the hysteresis ODE."""
-    st = pack(0, hysteresis_v=RC.hysteresis_v)
-    H, kappa = RC.hysteresis_v, RC.hysteresis_rate
+@pytest.mark.parametrize("kappa, p", [(RC.hysteresis_rate, 50e3), (1.0, 80e3)])
+def test_hysteresis_alone_shifts_the_source_voltage_by_h(kappa, p):
+    """No branches, H > 0: U = V_oc + h + R_0 I with h from the closed form of the hysteresis ODE,
+    also at the fastest rate the key allows (1 / C: h moves most of its way in one step)."""
+    st = pack(0, hysteresis_v=RC.hysteresis_v, rate=kappa)
+    H = RC.hysteresis_v
     b = NOMINAL.battery
-    out, S = battery_steps(st, np.full(500, 50e3), 0.5)
+    out, S = battery_steps(st, np.full(500, p), 0.5)
     i, u, s0, h = out[:, 0], out[:, 1], out[:, 2], out[:, 6]
     q = np.cumsum(np.abs(i)) * DT
     assert np.max(np.abs(h - H * (1 - np.exp(-kappa * q)))) < 1e-12
@@ -193,5 +195,8 @@ def test_any_charging_power_takes_the_charge_resistances(p):
     i = 2 * p / (e + math.sqrt(e * e + 4 * rp * p))  # the root, written without cancellation
     out, _ = battery_steps(st, [p], soc)
     assert out[0, 0] == pytest.approx(i, rel=1e-9)
+    # and the charge counts with the coulombic efficiency however small it is (eq. (11))
+    eta = st.P[L.P_ETA_C] if chg else 1.0
+    assert out[0, 3] - out[0, 2] == pytest.approx(eta * i * DT / b.capacity, rel=1e-4)  # SOC rounding: 3e-7
     assert out[0, 1] == pytest.approx(e + rp * i, rel=1e-15, abs=1e-12)
     assert out[0, 1] - e == pytest.approx(rp * i, rel=1e-6)
