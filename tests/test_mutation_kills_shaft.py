@@ -268,3 +268,18 @@ def test_the_vehicle_never_rolls_back_and_the_brake_gives_only_what_holds_it():
     assert 0.0 < fb <= f_b
     assert out[stop, 3] == pytest.approx(-vv[stop] / DT, rel=1e-12)
     assert np.all(out[stop + 1:, 8] == 0.0) and np.all(out[stop + 1:, 3] == 0.0)
+
+
+@pytest.mark.parametrize("t_e, th0", [(400.0, 0.0), (-0.02, -BETA), (0.02, BETA)])
+def test_held_vehicle_static_flange_torque_through_the_gearbox(t_e, th0):
+    """Vehicle held by the brake, engine torque T through first gear, clutch locked: at rest the
+    gearbox output carries i_g eta_g T when the engine drives, i_g T / eta_g when it drags (the
+    wheels then drive the gearbox), even for a torque of a few hundredths of a N m."""
+    st = compliant()
+    _, out, _ = shaft_steps(st, 3000, gear=1, locked=True, t_e=t_e, v=0.0, th=th0, f_b=1e6)
+    i_g, eta_g = RATIOS[0], EFFS[0]
+    want = i_g * eta_g * t_e if t_e > 0 else i_g * t_e / eta_g
+    assert out[-1, 6] == pytest.approx(want, rel=1e-6)
+    g = i_g * I0
+    assert out[-1, 7] == pytest.approx(g * eta_g * ETA0 * t_e if t_e > 0 else g * t_e / (eta_g * ETA0), rel=1e-6)
+    assert np.all(out[:, 0] == 0.0)
