@@ -283,3 +283,18 @@ def test_held_vehicle_static_flange_torque_through_the_gearbox(t_e, th0):
     g = i_g * I0
     assert out[-1, 7] == pytest.approx(g * eta_g * ETA0 * t_e if t_e > 0 else g * t_e / (eta_g * ETA0), rel=1e-6)
     assert np.all(out[:, 0] == 0.0)
+
+
+def test_the_rigid_driveline_closes_the_energy_balance_with_no_shaft_of_its_own():
+    """The reference bus (rigid): the whole loop's energy balance closes to rounding, the final
+    drive turns at V / r (no relative speed: its loss is never negative) and the shaft books
+    nothing; the compliant variant closes it too."""
+    from hevval.sim.simulate import simulate
+
+    rigid = simulate("ece15", ST, record=False).summary
+    assert abs(rigid.balance_relative) <= 1e-9
+    e = rigid.energy
+    assert e["final_drive_loss"] > 0.0
+    assert e["shaft_damper_loss"] == 0.0 and e["shaft_potential_change"] == 0.0 and e["shaft_numerical_loss"] == 0.0
+    comp = simulate("ece15", compliant(), record=False).summary
+    assert abs(comp.balance_relative) <= 1e-9 and comp.energy["shaft_damper_loss"] > 0.0
