@@ -268,6 +268,34 @@ def test_the_vehicle_never_rolls_back_and_the_brake_gives_only_what_holds_it():
     assert 0.0 < fb <= f_b
     assert out[stop, 3] == pytest.approx(-vv[stop] / DT, rel=1e-12)
     assert np.all(out[stop + 1:, 8] == 0.0) and np.all(out[stop + 1:, 3] == 0.0)
+    # held or not, the twist moves by dt times the mid-step relative speed (first gear, locked:
+    # the trapezoidal steps), the vehicle's side at (V + 0) / 2 on the step that stops it
+    th = np.r_[-BETA, out[:, 9]]
+    assert np.max(np.abs(np.diff(th) - DT * out[:, 10])) < 1e-15
+    assert out[stop, 10] == pytest.approx(0.5 * (out[stop - 1, 1] + out[stop, 1]) / (RATIOS[0] * I0)
+                                          - 0.5 * vv[stop] / R, rel=1e-12)
+
+
+def test_the_twist_scheme_follows_the_resolution_of_the_contact_damping():
+    """Trapezoidal (the twist moves with the mid-step relative speed) exactly where the contact's
+    damping time is resolved, c dt (1 / J_1 + 1 / J_2) <= 1 with J_1 = J_up G^2 eta (driving) and
+    J_2 = M r^2; else with the end-of-step speed.  Every gear, clutch locked and open, at the
+    recommended damping and at 2 % either side of each one's critical damping."""
+    seen = set()
+    for gear, locked, f in [(g, lk, f) for g in range(1, 7) for lk in (True, False) for f in (None, 0.98, 1.02)]:
+        g = RATIOS[gear - 1] * I0
+        j1 = (J_LOCKED if locked else J_OPEN) * g * g * EFFS[gear - 1] * ETA0
+        c = C if f is None else f / (DT * (1 / j1 + 1 / (M * R * R)))
+        st = compliant(shaft_c=c)
+        resolved = c * DT * (1 / j1 + 1 / (M * R * R)) <= 1.0
+        (v, w_in, _, th0), out, _ = shaft_steps(st, 1, gear=gear, locked=locked, t_e=150.0, t_c=150.0,
+                                                t_m=50.0, v=5.0, rel=0.0, th=BETA + 0.01)
+        d = out[0, 9] - th0
+        mid, end = DT * out[0, 10], DT * (out[0, 1] / g - out[0, 0] / R)
+        assert abs(d - (mid if resolved else end)) < 1e-15, (gear, locked, f)
+        assert abs(d - (end if resolved else mid)) > 1e-9, (gear, locked, f)
+        seen.add(resolved)
+    assert seen == {True, False}
 
 
 @pytest.mark.parametrize("t_e, th0", [(400.0, 0.0), (-0.02, -BETA), (0.02, BETA)])
