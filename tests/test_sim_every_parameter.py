@@ -223,8 +223,7 @@ def test_the_elsewhere_tests_exist(name):
 _nominal: dict = {}
 
 
-def _run(cycle, mu, P=None, **kw):
-    st = BASE if P is None else P
+def _run(cycle, mu, st=BASE, **kw):
     if kw:
         st = st.with_params(**kw)
     return simulate(cycle, st, mu=mu)

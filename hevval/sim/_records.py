@@ -210,7 +210,7 @@ ClutchState.__doc__ = """Fig. 4 state, actuator (13) and facings' temperature (c
 * ``state`` (int) [-]: OPEN, SLIP or LOCK (states.py)
 * ``pos`` (float) [rad]: actuator position
 * ``temp`` (float) [degC]: facings' temperature
-* ``heat`` (float) [J]: slip heat of the step not yet in the thermal node
+* ``heat`` (float) [J]: the clutch slip loss booked into the thermal node so far
 """
 
 AmtState = namedtuple('AmtState', ('state', 'gear', 'speedtest_t'))

@@ -170,7 +170,7 @@ STATES = (
         ("state", "i8", "-", "OPEN, SLIP or LOCK (states.py)"),
         ("pos", "f8", "rad", "actuator position"),
         ("temp", "f8", "degC", "facings' temperature"),
-        ("heat", "f8", "J", "slip heat of the step not yet in the thermal node"),
+        ("heat", "f8", "J", "the clutch slip loss booked into the thermal node so far"),
     )),
     ("amt", "Fig. 5 state (the commanded gear is the HCU's, ShiftState.gear_cmd)", (
         ("state", "i8", "-", "ENGAGED, NEUTRAL or SPEED_TEST (states.py)"),
