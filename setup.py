@@ -1,5 +1,5 @@
 """Build hook: a wheel carries the shipped data (default gates, reference bus, drive
-cycles) inside the package as ``hevval/data/``, where :mod:`hevval.resources` finds them
+cycles) inside the package as ``hevval/data/``, where :mod:`hevval.core.resources` finds them
 through importlib.resources.  Everything else is declared in pyproject.toml."""
 
 import shutil
@@ -9,7 +9,7 @@ from setuptools import setup
 from setuptools.command.build_py import build_py
 
 ROOT = Path(__file__).resolve().parent
-# keep in step with hevval.resources.SHIPPED (tests/test_packaging.py checks the wheel)
+# keep in step with hevval.core.resources.SHIPPED (tests/test_packaging.py checks the wheel)
 SHIPPED = {
     "gates": "datasets/gates",
     "vehicles/reference_bus": "datasets/vehicles/reference_bus",

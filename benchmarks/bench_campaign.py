@@ -74,7 +74,7 @@ def make_runs(folder: Path, runs: int, seeds: int) -> list[Path]:
 
 LOOP = textwrap.dedent("""
     import sys
-    from hevval.validate import validate_file
+    from hevval.validation.pipeline import validate_file
     for p in sys.argv[1:]:
         validate_file(p)
 """)

@@ -29,7 +29,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's hevval
 
 from hevval import ingest  # noqa: E402
-from hevval.run import Run, RunMeta, Signal  # noqa: E402
+from hevval.core.run import Run, RunMeta, Signal  # noqa: E402
 
 RATE = 100.0  # Hz
 

@@ -31,11 +31,12 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     from hevval import ingest
-    from hevval.drivability import drivability_of_run
+    from hevval.validation.drivability_of_run import drivability_of_run
     from hevval.metrics.gates import load_gates
     from hevval.models.params import default_vehicle_dir, load_vehicle
-    from hevval.report import html, junit, rerun
-    from hevval.validate import DEFAULT_GATES, validate
+    from hevval.report import junit, rerun
+    from hevval.report import html_report as html
+    from hevval.validation.pipeline import DEFAULT_GATES, validate
 
     run = ingest.read(ROOT / "datasets" / "bench" / "ctcbc_bench.mcap")
     result = validate(run, load_vehicle(default_vehicle_dir()), load_gates(DEFAULT_GATES))
@@ -64,7 +65,7 @@ def main(argv=None) -> int:
     import subprocess
 
     code = ("import sys, time; sys.path.insert(0, %r); t0 = time.perf_counter(); "
-            "import hevval.report.html, hevval.report.rerun, plotly.offline, rerun; "
+            "import hevval.report.html_report, hevval.report.rerun, plotly.offline, rerun; "
             "print(time.perf_counter() - t0)") % str(ROOT)
     imports = float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout)
     ok = total < TARGET_S and writers["html"][1].stat().st_size < HTML_LIMIT

@@ -77,7 +77,7 @@ def csv_pandas(run, path) -> None:
 
 
 def csv_bulk(run, path) -> None:
-    from hevval.ingest import csv
+    from hevval.ingest import delimited as csv
 
     csv.write(run, path)
 

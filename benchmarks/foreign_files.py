@@ -14,7 +14,7 @@ message with hevval's vectorised decoder and with ``cantools.Message.decode``
 frame by frame (``decode_choices=False``, the same cantools message
 objects hevval loaded, so this compares the decoders) and count the signal values that
 differ (presence or value; must be 0).  A DBC hevval refuses must raise a
-one-line :class:`~hevval.errors.HevvalInputError` (the CLI's exit 2), never
+one-line :class:`~hevval.core.errors.HevvalInputError` (the CLI's exit 2), never
 anything else.  Multiplexers are set to ids the DBC lists in half of the
 frames so multiplexed signals are exercised, not only refused.
 
@@ -147,9 +147,9 @@ def run_dbcs(paths, n_frames: int, seed: int, verbose: bool) -> dict:
 
     import cantools
 
-    from hevval.errors import HevvalInputError
+    from hevval.core.errors import HevvalInputError
     from hevval.ingest.candecode import load_dbcs
-    from hevval.units import UnitError, normalize
+    from hevval.core.units import UnitError, normalize
 
     logging.getLogger("cantools").setLevel(logging.ERROR)
     st = Counter()
@@ -240,7 +240,7 @@ def run_logs(paths, verbose: bool) -> dict:
 
 
 def run_mcaps(paths, verbose: bool) -> dict:
-    from hevval.errors import HevvalInputError
+    from hevval.core.errors import HevvalInputError
     from hevval.ingest import mcap
 
     st, crashes, why = Counter(), [], Counter()

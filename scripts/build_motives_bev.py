@@ -41,7 +41,6 @@ SOC_BELOW, SOC_ABOVE, SOC_STEP = 0.20, 0.05, 0.05  # table span around the HWFET
 
 def read(name: str):
     from hevval import ingest
-
     run = ingest.read(DATA / f"{name}.csv.gz", mapping=DATA / "mapping.toml", rate=20.0)
     return run.t, run["battery.current"], run["battery.voltage"]
 

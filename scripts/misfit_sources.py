@@ -31,7 +31,7 @@ def switches():
 def fits(cycle: str, seed: int, imperfections) -> dict:
     from hevval.emulate.bench import emulate
     from hevval.models.params import default_vehicle_dir, load_vehicle
-    from hevval.validate import validate
+    from hevval.validation.pipeline import validate
 
     run = emulate(cycle, seed=seed, imperfections=imperfections).to_run(20.0)
     return {c.name: c.metrics for c in validate(run, load_vehicle(default_vehicle_dir())).checks}

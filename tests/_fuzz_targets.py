@@ -2,7 +2,7 @@
 in CI) and ``benchmarks/fuzz.py`` (long runs).
 
 A target takes the bytes of one file and feeds them to hevval the way a user's
-file would be: it may raise :class:`~hevval.errors.HevvalInputError` (bad
+file would be: it may raise :class:`~hevval.core.errors.HevvalInputError` (bad
 input, exit 2); any other exception is a crash.  Seeds are the real and
 conformance files in ``tests/data`` plus small files of each format made here
 (python-can's writers for ASC, TRC and BLF; hevval's own writer for MCAP and
@@ -89,7 +89,7 @@ def _candump() -> bytes:
 
 
 def _native_run():
-    from hevval.run import Run
+    from hevval.core.run import Run
 
     t = np.arange(40) / 20.0
     return Run.from_arrays(t, {"battery.voltage": 600 + t, "battery.current": 10 * np.sin(t),
@@ -98,7 +98,6 @@ def _native_run():
 
 def _written(suffix: str) -> bytes:
     from hevval import ingest
-
     with tempfile.TemporaryDirectory() as d:
         p = Path(d) / f"seed{suffix}"
         ingest.write(_native_run(), p)
@@ -146,7 +145,7 @@ SUFFIX = {"mcap": ".mcap", "csv": ".csv", "candump": ".log", "asc": ".asc", "trc
 def run(target: str, data: bytes, workdir: str | os.PathLike) -> None:
     """Feed ``data`` to hevval as a ``target`` file in ``workdir``; only bad-input errors may escape."""
     from hevval import ingest
-    from hevval.errors import HevvalInputError
+    from hevval.core.errors import HevvalInputError
 
     d = Path(workdir)
     (d / "fuzz.dbc").write_text(DBC_TEXT)
@@ -164,7 +163,7 @@ def run(target: str, data: bytes, workdir: str | os.PathLike) -> None:
             (d / "frames.log").write_bytes(_candump())
             ingest.read(d / "frames.log", mapping=p)
         elif target == "gates":
-            from hevval.checks import CHECKS
+            from hevval.validation.checks import CHECKS
             from hevval.metrics.gates import load_gates
 
             load_gates(p, {c.name for c in CHECKS})

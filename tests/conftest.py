@@ -24,7 +24,6 @@ def vehicle():
 @pytest.fixture(scope="session")
 def sample_run():
     from hevval import ingest
-
     return ingest.read(SAMPLE)
 
 
@@ -48,7 +47,7 @@ def cli():
 
 def small_run(n=400, rate=20.0, seed=0):
     """A short run with every channel the checks need, made from the models."""
-    from hevval.run import Run
+    from hevval.core.run import Run
 
     rng = np.random.default_rng(seed)
     t = np.arange(n) / rate

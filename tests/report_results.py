@@ -30,17 +30,16 @@ slope = [0.99, 1.01]
 @functools.lru_cache(maxsize=None)
 def sample_run():
     from hevval import ingest
-
     return ingest.read(SAMPLE)
 
 
 def _validate(run, gates_text: str | None, tmp_name: str):
     import tempfile
 
-    from hevval.drivability import drivability_of_run
+    from hevval.validation.drivability_of_run import drivability_of_run
     from hevval.metrics.gates import load_gates
     from hevval.models.params import default_vehicle_dir, load_vehicle
-    from hevval.validate import DEFAULT_GATES, validate
+    from hevval.validation.pipeline import DEFAULT_GATES, validate
 
     vehicle = load_vehicle(default_vehicle_dir())
     if gates_text is None:
@@ -72,7 +71,7 @@ def mixed_result(on_skipped: str = "fail"):
 def compare_result():
     """The sample run (as A, "simulation") against a copy with a throttle 10 % high and a motor
     torque command 20 N m low (as B, the reference)."""
-    from hevval.compare import compare
+    from hevval.validation.compare import compare
 
     b = sample_run()
     a = b.with_channels({"engine.throttle": 1.1 * b["engine.throttle"],

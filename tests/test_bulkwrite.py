@@ -17,7 +17,7 @@ import pytest
 
 from hevval.ingest import _bulkwrite, _csvwrite, _mcap_loop
 from hevval.ingest.mcap import channel_plan
-from hevval.run import Run
+from hevval.core.run import Run
 
 #: values orjson and repr spell differently, the extremes of float64, and what JSON cannot hold
 NASTY = np.array([0.0, -0.0, 1e-5, -3.2e-7, 9.99e-5, 1e-4, 5e-324, 2.2250738585072014e-308, 1e16, -1.5e300,
@@ -134,7 +134,6 @@ def test_values_round_trip_bit_for_bit_through_the_mcap_librarys_reader(compress
 
 def test_a_run_written_as_mcap_reads_back_unchanged(tmp_path):
     from hevval import ingest
-
     rng = np.random.default_rng(3)
     n = 30_000  # several 1 MiB chunks
     t = np.arange(n) / 100.0
@@ -192,7 +191,7 @@ def test_a_killed_writer_leaves_the_old_output_untouched(tmp_path, suffix):
     code = textwrap.dedent(f"""
         import numpy as np
         from hevval import ingest
-        from hevval.run import Run
+        from hevval.core.run import Run
         n = 3_000_000
         t = np.arange(n) / 100.0
         run = Run.from_arrays(t, {{f"battery.c{{k}}": np.sin(t + k) for k in range(8)}})
@@ -238,7 +237,6 @@ def test_csv_bytes_equal_pandas_to_csv(n):
 
 def test_csv_values_read_back_bit_for_bit(tmp_path):
     from hevval import ingest
-
     rng = np.random.default_rng(5)
     n = 6000
     t = np.arange(n) / 20.0
@@ -270,7 +268,7 @@ def test_parquet_equals_pyarrows_table_and_does_not_import_pandas(tmp_path):
     code = textwrap.dedent(f"""
         import sys, numpy as np
         from hevval.ingest import parquet
-        from hevval.run import Run
+        from hevval.core.run import Run
         parquet.write(Run.from_arrays(np.arange(10.0), {{"engine.speed": np.ones(10)}}), {str(tmp_path / "c.parquet")!r})
         print("pandas" in sys.modules)
     """)

@@ -1,4 +1,4 @@
-"""The one cache layer (hevval/cache.py): one test per way a cache could go stale (issue 12)."""
+"""The one cache layer (hevval/sim/cache.py): one test per way a cache could go stale (issue 12)."""
 
 import shutil
 import subprocess
@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hevval import cache
-from hevval.errors import HevvalInputError
+from hevval.sim import cache
+from hevval.core.errors import HevvalInputError
 from hevval.models import default_vehicle_dir
 
 

@@ -54,7 +54,7 @@ def campaign(tmp_path_factory):
 
 def test_rows_equal_validate_run_separately(campaign):
     from hevval.metrics.fit import NAMES
-    from hevval.validate import validate_file
+    from hevval.validation.pipeline import validate_file
 
     d, runs, s, df = campaign
     for name in ("r0.mcap", "city.csv.gz"):
@@ -314,7 +314,7 @@ def test_the_documented_pandas_query_runs(campaign):
 
 def test_real_bev_logs_with_checks_and_soc0_equal_validate_file(tmp_path, cli):
     from hevval.campaign.results import read_results
-    from hevval.validate import validate_file
+    from hevval.validation.pipeline import validate_file
 
     bev = ROOT / "datasets" / "realdata" / "motives_bev"
     veh = ROOT / "datasets" / "vehicles" / "motives_bev"

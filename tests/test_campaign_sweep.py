@@ -7,7 +7,7 @@ import tomllib
 import numpy as np
 import pytest
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 
 
 def test_edit_vehicle_toml_changes_only_the_named_values():

@@ -14,7 +14,7 @@ from typer.testing import CliRunner
 from _cangen import POWERTRAIN_DBC, random_frames, write_candump
 from hevval import ingest
 from hevval.cli import app
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 
 FD_DBC = POWERTRAIN_DBC + '''
 BO_ 2147484160 Inverter_FD: 64 MCU
@@ -174,7 +174,7 @@ def test_wrong_dlc_counted_and_fatal_when_all_frames_fail(tmp_path, dbc):
         ingest.read_raw(only_bad, dbc=dbc)
     _bad(tmp_path, [only_bad, "--dbc", dbc], "only_bad.log", "ECU_Status", "shorter than DBC length 8")
     # inspect reports the errors per message
-    from hevval.inspect import inspect_log
+    from hevval.ingest.survey import inspect_log
 
     rep = inspect_log(log, dbc=dbc)
     assert rep.decode_errors == {"ECU_Status": 50}

@@ -10,7 +10,7 @@ import pytest
 
 from hevval import ingest
 from hevval.ingest import _canlog, mdf
-from hevval.units import DIESEL_DENSITY
+from hevval.core.units import DIESEL_DENSITY
 
 DATA = Path(__file__).parent / "data" / "css-canedge"
 TRUCK = DATA / "j1939-truck-idle"

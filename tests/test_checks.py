@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from hevval.checks import BY_NAME, CHECKS, Inputs
+from hevval.validation.checks import BY_NAME, CHECKS, Inputs
 from hevval.models import battery
-from hevval.run import Run
-from hevval.validate import run_check, validate
+from hevval.core.run import Run
+from hevval.validation.pipeline import run_check, validate
 
 
 def test_checks_are_the_six_of_table_2():
@@ -46,7 +46,7 @@ def test_battery_checks_exact_on_model_data(vehicle):
 
 def test_validate_bench_run_passes_default_gates(sample_run, vehicle):
     from hevval.metrics.gates import load_gates
-    from hevval.validate import DEFAULT_GATES
+    from hevval.validation.pipeline import DEFAULT_GATES
 
     res = validate(sample_run, vehicle, load_gates(DEFAULT_GATES))
     assert all(c.status == "ok" for c in res.checks)

@@ -8,9 +8,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as hs
 from hypothesis.extra.numpy import arrays
 
-from hevval.compare import compare
+from hevval.validation.compare import compare
 from hevval.metrics.energy import energy_stats, relative_error
-from hevval.run import Run
+from hevval.core.run import Run
 
 
 def test_energy_closed_form():

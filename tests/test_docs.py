@@ -4,7 +4,7 @@ from conftest import ROOT
 
 
 def test_readme_channel_table_is_generated_from_channels():
-    from hevval.channels import markdown_table
+    from hevval.core.channels import markdown_table
 
     assert markdown_table() in (ROOT / "README.md").read_text()
 

@@ -12,11 +12,11 @@ from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from hevval.cli import app
-from hevval.drivability import drivability_of_run
-from hevval.errors import HevvalInputError
+from hevval.validation.drivability_of_run import drivability_of_run
+from hevval.core.errors import HevvalInputError
 from hevval.metrics.drivability import ACCEL, JERK, drivability
-from hevval.run import Run, RunMeta
-from hevval.signal import lowpass
+from hevval.core.run import Run, RunMeta
+from hevval.core.filters import lowpass
 
 RATE = 20.0
 

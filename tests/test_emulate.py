@@ -9,7 +9,7 @@ from hevval.emulate.battery import RcBattery, simulate_rc
 from hevval.emulate.bench import emulate
 from hevval.emulate.truth import Imperfections
 from hevval.models import battery as rint
-from hevval.validate import validate
+from hevval.validation.pipeline import validate
 
 CYCLE = "ece15"
 
@@ -195,7 +195,7 @@ def test_drivability_of_the_shipped_ctcbc_bench_run(sample_run):
     beyond +-1.5 m/s^3 on less than 0.5 % of the samples.  The excursions are the backlash clunks of
     the compliant driveline (hevval/sim/shaft.py), which the HCU's anti-jerk limit on the torque
     set points cannot shape: with the rigid true plant there are a tenth as many."""
-    from hevval.drivability import drivability_of_run
+    from hevval.validation.drivability_of_run import drivability_of_run
     from hevval.emulate.bench import emulate
     from hevval.emulate.truth import Imperfections
 

@@ -27,14 +27,14 @@ BEV = ROOT / "datasets" / "realdata" / "motives_bev"
 
 # layer -> predicate on (module name, function name) of a Python frame being entered
 LAYERS = {
-    "reader": lambda mod, fn: mod.startswith(("hevval.ingest", "hevval.inspect")),
+    "reader": lambda mod, fn: mod.startswith(("hevval.ingest", "hevval.ingest.survey")),
     "model": lambda mod, fn: mod.startswith("hevval.models"),
-    "metric": lambda mod, fn: mod.startswith(("hevval.metrics", "hevval.drivability")),
-    "reporter": lambda mod, fn: mod.startswith("hevval.report") or mod == "hevval.compare" and fn == "to_dict",
-    "writer": lambda mod, fn: mod == "hevval.atomic" and fn == "atomic_path",
+    "metric": lambda mod, fn: mod.startswith(("hevval.metrics", "hevval.validation.drivability_of_run")),
+    "reporter": lambda mod, fn: mod.startswith("hevval.report") or mod == "hevval.validation.compare" and fn == "to_dict",
+    "writer": lambda mod, fn: mod == "hevval.core.atomic" and fn == "atomic_path",
     "simulator": lambda mod, fn: mod.startswith("hevval.sim"),
-    # the first call into hevval.cache raises, so `cache clear` under test never empties the real cache
-    "cache": lambda mod, fn: mod == "hevval.cache",
+    # the first call into hevval.sim.cache raises, so `cache clear` under test never empties the real cache
+    "cache": lambda mod, fn: mod == "hevval.sim.cache",
 }
 
 
@@ -206,7 +206,6 @@ def test_entry_point_debug_anywhere_or_from_the_environment(how, tmp_path):
 def test_version():
     res = subprocess.run([sys.executable, "-m", "hevval", "--version"], capture_output=True, text=True)
     from hevval import __version__
-
     assert res.returncode == 0 and res.stdout == f"hevval {__version__}\n"
 
 

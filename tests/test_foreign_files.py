@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 from hevval.ingest.candecode import DbcSet, Frames, decode, load_dbcs
 
 DATA = Path(__file__).parent / "data" / "foreign"
@@ -175,14 +175,12 @@ def test_mapping_a_dropped_signal_is_exit_2_naming_it(tmp_path, cli):
 ])
 def test_unit_spellings_of_foreign_dbcs(spelling, key):
     """CANdb++ unit names (VW DBCs in opendbc) and spelled-out units, as foreign DBCs write them."""
-    from hevval import units
-
+    from hevval.core import units
     assert units.normalize(spelling) == key
 
 
 def test_candb_unit_factors_against_closed_form():
-    from hevval import units
-
+    from hevval.core import units
     assert units.factor("Unit_MinutInver", "rad/s") == pytest.approx(2 * np.pi / 60)
     assert units.factor("Unit_centiNewtoMeter", "N m") == pytest.approx(0.01)
     assert units.to_si(np.array([20.0]), "Unit_DegreCelsi", "K")[0] == pytest.approx(293.15)

@@ -2,7 +2,7 @@
 
 Each example is a seed file of the format (``tests/_fuzz_targets.py``) with a
 few random byte-level edits; hevval must answer with a
-:class:`~hevval.errors.HevvalInputError` or a result, never another
+:class:`~hevval.core.errors.HevvalInputError` or a result, never another
 exception.  Fixed seed (``derandomize``), no example database, a bounded
 number of examples per reader.  ``benchmarks/fuzz.py`` runs the same targets
 for minutes; the crashing inputs it found are committed under

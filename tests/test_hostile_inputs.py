@@ -436,7 +436,7 @@ def test_blocked_lag_correlation_equals_direct_sums():
 
 
 def test_toml_depth_guard_is_iterative():
-    from hevval.schema import depth
+    from hevval.core.schema import depth
 
     doc: dict = {}
     node = doc
@@ -459,8 +459,8 @@ def test_toml_depth_guard_is_iterative():
 ])
 def test_toml_values_are_typed_and_range_checked(tmp_path, kind, text, expect):
     """Item 5 in process (the CLI rows are above): file, key and expected type/range."""
-    from hevval.checks import CHECKS
-    from hevval.errors import HevvalInputError
+    from hevval.validation.checks import CHECKS
+    from hevval.core.errors import HevvalInputError
     from hevval.ingest.mapping import load
     from hevval.metrics.gates import load_gates
 
@@ -477,7 +477,7 @@ def test_toml_values_are_typed_and_range_checked(tmp_path, kind, text, expect):
     ({"capacity_Ah": '"lots"'}, "'capacity_Ah' must be a number, got 'lots'"),
 ])
 def test_vehicle_values_are_typed_and_range_checked(tmp_path, edit, expect):
-    from hevval.errors import HevvalInputError
+    from hevval.core.errors import HevvalInputError
     from hevval.models.params import load_vehicle
 
     v = vehicle_copy(tmp_path, "bus", edit)
@@ -486,7 +486,7 @@ def test_vehicle_values_are_typed_and_range_checked(tmp_path, edit, expect):
 
 
 def test_error_lines_are_escaped_and_capped():
-    from hevval.errors import HevvalInputError
+    from hevval.core.errors import HevvalInputError
 
     e = HevvalInputError("run\x1b[2J.csv", "bad cell 'x" + "y" * 5000 + "'\r\n")
     text = str(e)

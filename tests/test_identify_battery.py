@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 from hevval.identify.battery import BatteryRun, charge_throughput, fit_battery
 from hevval.models.battery import RcBranches, foh_coefficients, rc_filter, rc_terminal_voltage
 from hevval.models.params import BatteryParams

@@ -43,8 +43,8 @@ def _row(job, role):
 
 def test_bench_rc1_beats_the_nominal_bus_on_the_held_out_run(rc1_job, vehicle):
     from hevval import ingest
-    from hevval.checks import BY_NAME
-    from hevval.validate import run_check
+    from hevval.validation.checks import BY_NAME
+    from hevval.validation.pipeline import run_check
 
     nominal = run_check(BY_NAME["battery_voltage"], ingest.read(HWFET), vehicle).metrics
     test = _row(rc1_job, "test")
@@ -79,7 +79,7 @@ def test_partial_directory_holds_only_what_was_identified(tmp_path):
     from hevval.models.battery import branches_of
     from hevval.models.params import load_vehicle
 
-    from hevval.errors import read_toml
+    from hevval.core.errors import read_toml
 
     out = tmp_path / "veh"
     job = identify_files("battery", [SAMPLE], out, model="rc1")
@@ -133,7 +133,6 @@ def test_cli_refuses_an_existing_output_unless_forced(cli, tmp_path):
 
 def test_cli_flat_run_exit_2_names_the_run(cli, tmp_path):
     from hevval import ingest
-
     run = ingest.read(SAMPLE).window(0.0, 30.0)
     p = tmp_path / "short.csv"
     ingest.write(run, p)
@@ -165,7 +164,6 @@ def test_validate_refuses_a_bad_rc_battery_naming_the_file(cli, tmp_path, edit, 
     from hevval.identify.battery import BatteryRun, battery_output, fit_battery
     from hevval.identify.writer import write_vehicle_dir
     from hevval import ingest
-
     run = BatteryRun.from_run(ingest.read(SAMPLE).window(0, 300), "ctcbc")
     fit = fit_battery([run], "rc1")
     sections, files = battery_output(fit, [run])

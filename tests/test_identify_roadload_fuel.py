@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, SAMPLE
-from hevval.errors import HevvalInputError
-from hevval.run import Run
+from hevval.core.errors import HevvalInputError
+from hevval.core.run import Run
 
 TRUE_ABC = (1100.0, 5.0, 3.5)
 
@@ -198,7 +198,7 @@ def test_cli_fuel_meter_and_roadload_write_and_score(cli, tmp_path):
     test = next(r for r in json.loads((tmp_path / "fm.json").read_text())["runs_table"] if r["role"] == "test")
     # the fuel_rate check through the identified meter lag: measured R^2 0.9991 (nominal bus 0.70)
     assert test["check"] == "fuel_rate" and test["r2"] > 0.99
-    from hevval.errors import read_toml
+    from hevval.core.errors import read_toml
 
     doc = read_toml(tmp_path / "fm" / "vehicle.toml", "vehicle")
     assert 0.4 < doc["fuel_meter"]["time_constant_s"] < 0.5 and 0.05 < doc["fuel_meter"]["dead_time_s"] < 0.25

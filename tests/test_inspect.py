@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 from _cangen import POWERTRAIN_DBC, RATES, random_frames, write_candump
 from hevval import ingest
 from hevval.cli import app
-from hevval.inspect import Timing, inspect_log
+from hevval.ingest.survey import Timing, inspect_log
 
 DATA = Path(__file__).parent / "data" / "css-canedge"
 TRUCK = DATA / "j1939-truck-idle"

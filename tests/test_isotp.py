@@ -367,7 +367,7 @@ def test_obd2_pci_first_layout_and_declared_payload_layout_decode_the_real_log_i
 
 
 def test_inspect_shows_responses_broken_responses_and_dids_per_pair(tmp_path):
-    from hevval.inspect import inspect_log
+    from hevval.ingest.survey import inspect_log
 
     rep = inspect_log(EV6_LOG, dbc=EV6_DBC)
     (p,) = rep.isotp

@@ -7,8 +7,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as hs
 
-from hevval import ingest, units
-from hevval.errors import HevvalInputError
+from hevval import ingest
+
+from hevval.core import units
+from hevval.core.errors import HevvalInputError
 from hevval.ingest import mapping as mp
 
 
@@ -111,7 +113,7 @@ def test_mapping_parser_roundtrip(chans, sign):
 @settings(max_examples=30, deadline=None)
 @given(hs.lists(hs.floats(-1e6, 1e6, allow_nan=False), min_size=2, max_size=50))
 def test_csv_roundtrip_exact(tmp_path_factory, values):
-    from hevval.run import Run
+    from hevval.core.run import Run
 
     d = tmp_path_factory.mktemp("rt")
     t = np.arange(len(values)) / 20.0

@@ -11,12 +11,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from hevval import ingest
-from hevval.errors import HevvalInputError
-from hevval.ingest import csv as csv_io
+from hevval.core.errors import HevvalInputError
+from hevval.ingest import delimited as csv_io
 from hevval.ingest import mapping as mapping_mod
 from hevval.ingest import mcap as mcap_io
 from hevval.ingest._mcap_records import scan
-from hevval.run import Run, RunMeta
+from hevval.core.run import Run, RunMeta
 
 START = 1_760_000_000.25  # POSIX s
 

@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 from hevval import ingest
 from hevval.cli import app
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 
 DATA = Path(__file__).parent / "data" / "css-canedge"
 OBD2 = DATA / "obd2-car"

@@ -9,7 +9,7 @@ import re
 import pytest
 
 from conftest import ROOT
-from hevval.checks import CHECKS, select
+from hevval.validation.checks import CHECKS, select
 from hevval.models.params import load_vehicle
 
 BEV = ROOT / "datasets" / "realdata" / "motives_bev"
@@ -57,7 +57,7 @@ def test_assumed_capacity_and_soc_anchor_do_not_change_the_check(tmp_path):
     """Capacity and absolute SOC are assumptions (not in the logs): with a linear OCV in charge
     and --soc0 ocv, the battery_voltage check is the same for any of them."""
     from hevval import ingest
-    from hevval.validate import validate
+    from hevval.validation.pipeline import validate
 
     run = ingest.read(NYCC, mapping=MAPPING)
     shipped = validate(run, load_vehicle(VEHICLE), checks=select("battery_voltage"), soc0="ocv")

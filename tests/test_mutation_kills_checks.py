@@ -1,4 +1,4 @@
-"""Tests that kill mutants of hevval/checks.py and hevval/validate.py that the other tests let survive:
+"""Tests that kill mutants of hevval/validation/checks.py and hevval/validation/pipeline.py that the other tests let survive:
 check selection, the channels a check needs when an initial value is given, skipping with
 the reason, and which gates a validation evaluates.  References: Table 2 and eq. (8)/(11)
 evaluated directly with the battery model."""
@@ -8,12 +8,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from hevval.checks import BY_NAME, CHECKS, Inputs, select
-from hevval.errors import HevvalInputError
+from hevval.validation.checks import BY_NAME, CHECKS, Inputs, select
+from hevval.core.errors import HevvalInputError
 from hevval.metrics.gates import GateSet, load_gates
 from hevval.models import battery
-from hevval.run import Run
-from hevval.validate import DEFAULT_GATES, run_check, validate
+from hevval.core.run import Run
+from hevval.validation.pipeline import DEFAULT_GATES, run_check, validate
 
 
 def test_select_keeps_table_2_order_whatever_the_order_given():
@@ -119,7 +119,6 @@ def test_validation_result_carries_the_runs_provenance(vehicle, sample_run):
     import datetime as dt
 
     from hevval import __version__
-
     res = validate(sample_run, vehicle, GateSet({}, {}, on_skipped="fail"), checks=select("soc"))
     assert (res.source, res.sha256, res.start_time) == (sample_run.meta.source, sample_run.meta.sha256,
                                                          sample_run.meta.start_time)
@@ -137,7 +136,7 @@ def test_a_skipped_checks_gates_say_why(vehicle):
 
 
 def test_validate_file_checks_soc0_and_gates_before_reading(tmp_path):
-    from hevval.validate import validate_file
+    from hevval.validation.pipeline import validate_file
 
     missing = tmp_path / "no_such_log.csv"
     with pytest.raises(HevvalInputError, match="outside"):
@@ -152,7 +151,7 @@ def test_validate_file_checks_soc0_and_gates_before_reading(tmp_path):
 
 def test_validate_file_applies_a_numeric_soc0_and_the_rate():
     from conftest import SAMPLE_CSV
-    from hevval.validate import validate_file
+    from hevval.validation.pipeline import validate_file
 
     a = validate_file(SAMPLE_CSV, checks="battery_voltage", rate=10.0)
     b = validate_file(SAMPLE_CSV, checks="battery_voltage", rate=10.0, soc0=0.3)

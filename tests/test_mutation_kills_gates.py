@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 from hevval.metrics.fit import FitMetrics
 from hevval.metrics.gates import FAIL, PASS, SKIP, Bound, GateSet, evaluate, load_gates
 

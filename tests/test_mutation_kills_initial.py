@@ -1,4 +1,4 @@
-"""Tests that kill mutants of hevval/initial.py (--soc0, inversion of eq. (8)) that the other tests let survive.
+"""Tests that kill mutants of hevval/validation/initial.py (--soc0, inversion of eq. (8)) that the other tests let survive.
 
 The references are the table itself (at its knots eq. (8) is read off directly)
 and a hand-made two-knot battery whose inversion is a closed form.
@@ -9,10 +9,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from hevval.errors import HevvalInputError
-from hevval.initial import OCV, SOC, InitialValue, parse_soc0, resolve_soc0, soc_from_voltage
+from hevval.core.errors import HevvalInputError
+from hevval.validation.initial import OCV, SOC, InitialValue, parse_soc0, resolve_soc0, soc_from_voltage
 from hevval.models import battery
-from hevval.run import Run
+from hevval.core.run import Run
 
 
 @pytest.mark.parametrize("text, value", [("0", 0.0), ("1", 1.0), ("0%", 0.0), ("100%", 1.0), (" 82% ", 0.82),

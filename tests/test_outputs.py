@@ -1,6 +1,6 @@
 """Never overwrite an input, never lose an output, never replace what is not a regular
 file (issue 10 item 3): one test per output row of the issue's table, and the rules behind
-them (:mod:`hevval.atomic`, applied to every command by :func:`hevval.cli._common.guarded`)."""
+them (:mod:`hevval.core.atomic`, applied to every command by :func:`hevval.cli._common.guarded`)."""
 
 from __future__ import annotations
 
@@ -91,7 +91,7 @@ def test_dev_paths_are_written_in_place():
     """The real /dev/null, /dev/full and /dev/stdout (a link to /proc/self/fd/1, which may be a
     regular file when stdout is redirected) are never renamed onto: checked on the decision,
     not by writing to them."""
-    from hevval.atomic import _in_place
+    from hevval.core.atomic import _in_place
 
     for p in ("/dev/null", "/dev/full", "/dev/stdout", "/proc/self/fd/1"):
         assert _in_place(p)
@@ -188,7 +188,7 @@ def test_dash_is_stdout_and_the_table_moves_to_stderr(cli, run):
 
 
 def test_an_interrupted_write_leaves_the_old_file_and_no_temporary(tmp_path):
-    from hevval.atomic import atomic_path
+    from hevval.core.atomic import atomic_path
 
     out = tmp_path / "out.txt"
     out.write_text("old")
@@ -204,7 +204,7 @@ def test_a_new_command_gets_the_output_checks_by_construction(tmp_path):
     import typer
     from typer.testing import CliRunner
 
-    from hevval.atomic import write_text
+    from hevval.core.atomic import write_text
     from hevval.cli._common import tidy_app
 
     sub = typer.Typer()

@@ -24,7 +24,7 @@ def _sources(dst: Path) -> None:
     for name in ("pyproject.toml", "setup.py", "MANIFEST.in", "README.md"):
         shutil.copy(ROOT / name, dst / name)
     shutil.copytree(ROOT / "hevval", dst / "hevval", ignore=shutil.ignore_patterns("__pycache__", "data"))
-    from hevval.resources import SHIPPED
+    from hevval.core.resources import SHIPPED
 
     for source in SHIPPED.values():
         shutil.copytree(ROOT / source, dst / source)
@@ -54,7 +54,7 @@ def installed(tmp_path_factory):
 def test_wheel_holds_the_shipped_data_and_py_typed(installed):
     wheel, _ = installed
     names = set(zipfile.ZipFile(wheel).namelist())
-    from hevval.resources import SHIPPED
+    from hevval.core.resources import SHIPPED
 
     for folder, source in SHIPPED.items():
         for f in (ROOT / source).rglob("*"):
@@ -71,7 +71,7 @@ def test_installed_wheel_validates_from_outside_the_checkout(installed, tmp_path
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH",)}
     env["PATH"] = f"{venv / 'bin'}:{env.get('PATH', '')}"
     where = subprocess.run([str(venv / "bin" / "python"), "-c",
-                            "import hevval, hevval.resources as r; print(hevval.__file__); "
+                            "import hevval, hevval.core.resources as r; print(hevval.__file__); "
                             "print(r.default_gates()); print(r.reference_vehicle_dir()); print(r.cycles_dir())"],
                            cwd=tmp_path, env=env, check=True, capture_output=True, text=True).stdout.split()
     assert all(p.startswith(str(venv)) for p in where), where

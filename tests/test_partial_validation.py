@@ -11,12 +11,12 @@ import pytest
 from scipy.optimize import brentq
 
 from conftest import ROOT, SAMPLE, SAMPLE_CSV
-from hevval.checks import CHECKS, select
-from hevval.errors import HevvalInputError
+from hevval.validation.checks import CHECKS, select
+from hevval.core.errors import HevvalInputError
 from hevval.models import battery
 from hevval.models.params import SECTIONS, load_vehicle
-from hevval.run import Run
-from hevval.validate import validate
+from hevval.core.run import Run
+from hevval.validation.pipeline import validate
 
 BUS = ROOT / "datasets" / "vehicles" / "reference_bus"
 
@@ -127,7 +127,7 @@ def test_simulator_only_keys_are_required_only_by_simulate(tmp_path, cli, sample
 
 @pytest.mark.parametrize("current", [0.0, -85.0, 40.0])
 def test_soc0_ocv_inverts_eq_8_as_brentq_does(vehicle, current):
-    from hevval.initial import soc_from_voltage
+    from hevval.validation.initial import soc_from_voltage
 
     p = vehicle.battery
     rng = np.random.default_rng(9)
@@ -141,7 +141,7 @@ def test_soc0_ocv_inverts_eq_8_as_brentq_does(vehicle, current):
 def test_soc0_ocv_out_of_table_or_not_invertible_is_refused(vehicle):
     from dataclasses import replace
 
-    from hevval.initial import soc_from_voltage
+    from hevval.validation.initial import soc_from_voltage
 
     p = vehicle.battery
     with pytest.raises(HevvalInputError, match="outside"):

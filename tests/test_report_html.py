@@ -25,9 +25,10 @@ import numpy as np
 import pytest
 
 import report_results
-from hevval.report import html, write_outputs
+from hevval.report import html_report as html
+from hevval.report import write_outputs
 from hevval.report.sections import Plot, Section, Series, Table
-from hevval.result import OK
+from hevval.validation.result import OK
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 needs_chromium = pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install chromium)")
@@ -352,7 +353,7 @@ def test_large_run_scatter_is_thinned_but_overlay_is_not():
 
 
 def test_write_outputs_and_suffix_check(tmp_path):
-    from hevval.errors import HevvalInputError
+    from hevval.core.errors import HevvalInputError
 
     result = report_results.sample_result()
     with pytest.raises(HevvalInputError):

@@ -10,7 +10,7 @@ from lxml import etree
 import report_results
 from hevval.metrics.gates import FAIL, PASS, SKIP
 from hevval.report import junit, write_outputs
-from hevval.result import SKIPPED
+from hevval.validation.result import SKIPPED
 
 XSD = Path(__file__).parent / "data" / "junit" / "junit.xsd"
 

@@ -10,7 +10,7 @@ import report_results
 from hevval.report import write_outputs
 from hevval.report import rerun as rrep
 from hevval.report.sections import Plot, Section, Series, Table
-from hevval.result import OK
+from hevval.validation.result import OK
 
 rr = pytest.importorskip("rerun")
 
@@ -89,7 +89,7 @@ def test_consistent_colours(recording):
     assert len(colours["experiment"]) == 1 and len(colours["simulation"]) == 1
     assert colours["experiment"] != colours["simulation"]
     # the same colours as the HTML report
-    from hevval.report import html
+    from hevval.report import html_report as html
 
     rgba = colours["experiment"].pop()
     assert "#%02x%02x%02x" % (rgba >> 24, (rgba >> 16) & 255, (rgba >> 8) & 255) == html.COLOURS["experiment"]
@@ -150,7 +150,7 @@ def test_series_are_sent_as_columns(tmp_path, monkeypatch):
 
 
 def test_suffix_is_checked(tmp_path):
-    from hevval.errors import HevvalInputError
+    from hevval.core.errors import HevvalInputError
 
     with pytest.raises(HevvalInputError):
         write_outputs(report_results.sample_result(), rerun=tmp_path / "r.mcap")

@@ -5,8 +5,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as hs
 
-from hevval.errors import HevvalInputError
-from hevval.run import Run, Signal
+from hevval.core.errors import HevvalInputError
+from hevval.core.run import Run, Signal
 
 
 def test_multi_rate_channels_on_one_base():

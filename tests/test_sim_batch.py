@@ -2,7 +2,7 @@
 
 import pytest
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 from hevval.sim.batch import run_batch
 from hevval.sim.simulate import simulate
 

@@ -256,7 +256,7 @@ def test_nominal_channels_do_not_depend_on_the_off_variant(tmp_path):
     (("hysteresis_rate_per_C = 0.002", "hysteresis_rate_per_C = 3.0"), "'hysteresis_rate_per_C' = 3.0 outside"),
 ])
 def test_bad_hysteresis_keys_are_refused_naming_the_key(tmp_path, edit, message):
-    from hevval.errors import HevvalInputError
+    from hevval.core.errors import HevvalInputError
 
     d = tmp_path / "bus"
     shutil.copytree(default_vehicle_dir(), d)
@@ -267,7 +267,7 @@ def test_bad_hysteresis_keys_are_refused_naming_the_key(tmp_path, edit, message)
 
 
 def test_a_zero_branch_resistance_is_refused(tmp_path):
-    from hevval.errors import HevvalInputError
+    from hevval.core.errors import HevvalInputError
 
     d = make_rc_vehicle(tmp_path / "bus")
     csv = d / "battery_rc.csv"

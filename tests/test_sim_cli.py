@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from hevval.channels import CHANNELS
+from hevval.core.channels import CHANNELS
 from hevval.cli import app
 from hevval.models import default_vehicle_dir
 

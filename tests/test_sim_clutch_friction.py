@@ -158,7 +158,7 @@ def test_adiabatic_facings_store_exactly_the_booked_clutch_loss():
 def test_bad_friction_keys_are_refused(tmp_path):
     import shutil
 
-    from hevval.errors import HevvalInputError
+    from hevval.core.errors import HevvalInputError
     from hevval.models import default_vehicle_dir
 
     for key, bad in [("friction_slip_gain", "2.0"), ("thermal_capacity_J_per_K", "0.0"),

@@ -10,7 +10,7 @@ import shutil
 import numpy as np
 import pytest
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 from hevval.models import default_vehicle_dir
 from hevval.sim import layout as L
 from hevval.sim import shaft

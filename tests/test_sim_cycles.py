@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 from hevval.sim.cycles import SHIPPED, load_cycle
 
 # (duration s, distance km, max km/h, mean km/h incl. stops) from PROVENANCE-cycles-maps.md,

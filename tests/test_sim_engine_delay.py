@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 from hevval.sim import engine, engine_delay
 from hevval.sim import layout as L
 from hevval.sim.engine import ENG_IDLE

@@ -24,7 +24,7 @@ import math
 import numpy as np
 import pytest
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 from hevval.sim import engine
 from hevval.sim import layout as L
 from hevval.sim import spec

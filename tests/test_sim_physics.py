@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from hevval.channels import CHANNELS, DISCRETE
+from hevval.core.channels import CHANNELS, DISCRETE
 from hevval.models.params import RPM
 from hevval.sim.cycles import SHIPPED
 from hevval.sim.simulate import SOC_TOLERANCE, energy_balance, simulate
@@ -238,7 +238,7 @@ def test_anti_jerk_limit_keeps_the_ride_within_comfort(ctcbc):
     """The HCU's anti-jerk limit and acceleration cap (docs/simulate.md) are what keep the
     filtered jerk of CTCBC within +-1.5 m/s^3 and the acceleration under 1.5 m/s^2: with
     them switched off the same run leaves both limits."""
-    from hevval.drivability import drivability_of_run
+    from hevval.validation.drivability_of_run import drivability_of_run
     from hevval.sim.simulate import setup
 
     on = drivability_of_run(ctcbc.run)

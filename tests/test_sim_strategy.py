@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.interpolate import RegularGridInterpolator
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 from hevval.models import default_vehicle_dir, load_vehicle
 from hevval.sim import layout as L
 from hevval.sim.hcu import wl_ecms

@@ -15,7 +15,7 @@ import pytest
 from conftest import ROOT
 from hevval import ingest
 from hevval.ingest.timebase import arrow_time_ns, datetime_ns
-from hevval.run import Run, RunMeta, Signal
+from hevval.core.run import Run, RunMeta, Signal
 
 BEV = ROOT / "datasets" / "realdata" / "motives_bev"
 BEV_MAPPING = BEV / "mapping.toml"
@@ -189,8 +189,8 @@ def test_datetime_ns_is_the_instant_at_any_resolution(start_ns, steps, unit):
 @settings(max_examples=80, deadline=None)
 @given(value=st.floats(allow_nan=True, allow_infinity=True))
 def test_soc0_parser_accepts_exactly_the_socs(value):
-    from hevval.errors import HevvalInputError
-    from hevval.initial import parse_soc0
+    from hevval.core.errors import HevvalInputError
+    from hevval.validation.initial import parse_soc0
 
     text = repr(value)
     if 0.0 <= value <= 1.0:

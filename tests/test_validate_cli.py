@@ -15,13 +15,12 @@ def test_validate_sample_exit_0_with_json_and_traces(cli, tmp_path):
     assert code == 0, err
     assert "battery_voltage" in out and "all 23 gates passed" in out  # 6 checks: 17 Table 3 bounds + 6 coverage
     doc = json.loads((tmp_path / "o.json").read_text())
-    assert doc["passed"] is True and doc["input"]["sha256"] == __import__("hevval.run").run.file_sha256(SAMPLE)
+    assert doc["passed"] is True and doc["input"]["sha256"] == __import__("hevval.core.run").core.run.file_sha256(SAMPLE)
     assert doc["hevval_version"] and doc["vehicle"]["name"] == "reference_bus"
     assert {c["name"] for c in doc["checks"]} == {"battery_voltage", "battery_current", "soc", "fuel_rate",
                                                   "amt_torque", "vehicle_speed"}
     tr = pd.read_parquet(tmp_path / "t.parquet")
     from hevval import ingest
-
     run = ingest.read(SAMPLE)
     assert len(tr) == len(run) > 26000 and "soc.simulation" in tr and "soc.experiment" in tr
     np.testing.assert_array_equal(tr["soc.experiment"], run["battery.soc"])
@@ -115,7 +114,7 @@ def test_broken_vehicle_map(cli, tmp_path):
         "mass_kg = 15230.0", "mass_kg = -1")), "'mass_kg' must be positive"),
 ])
 def test_vehicle_directory_checks(tmp_path, edit, msg):
-    from hevval.errors import HevvalInputError
+    from hevval.core.errors import HevvalInputError
     from hevval.models.params import load_vehicle
 
     veh = tmp_path / "veh"
@@ -144,7 +143,7 @@ def test_bad_traces_suffix_writes_nothing(cli, tmp_path):
 def test_csv_and_every_mcap_variant_give_identical_json_metrics(cli, tmp_path):
     """One run as CSV and as MCAP (chunked zstd, chunked lz4, unchunked, no summary): same metrics, bit for bit."""
     from hevval import ingest
-    from hevval.ingest import csv as csv_io
+    from hevval.ingest import delimited as csv_io
     from hevval.ingest import mcap as mcap_io
 
     run = ingest.read(SAMPLE).window(0, 300)

@@ -12,9 +12,11 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from hevval import ingest, units
+from hevval import ingest
+
+from hevval.core import units
 from hevval.cli import app
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 
 TWO_IDS = """VERSION ""
 NS_ :

@@ -33,8 +33,8 @@ COLUMNS = {
 @functools.lru_cache(maxsize=4)
 def _loaded(settings: ValidateSettings):
     """Vehicle, gates, checks and --soc0 of ``settings``, loaded once per worker process."""
-    from hevval.checks import CHECKS, select
-    from hevval.initial import parse_soc0
+    from hevval.validation.checks import CHECKS, select
+    from hevval.validation.initial import parse_soc0
     from hevval.metrics import gates as _gates
     from hevval.models.params import load_vehicle
 
@@ -84,7 +84,7 @@ def _finite(x) -> float:
 
 
 def result_rows(path: str, result, settings: ValidateSettings) -> list[dict]:
-    """Rows of one :class:`~hevval.result.ValidationResult`: every metric of every check, with
+    """Rows of one :class:`~hevval.validation.result.ValidationResult`: every metric of every check, with
     the gate bound and verdict where a gate applies to it."""
     from hevval import __version__
     from hevval.metrics.fit import NAMES
@@ -108,7 +108,6 @@ def result_rows(path: str, result, settings: ValidateSettings) -> list[dict]:
 
 def error_row(path: str, sha256: str | None, message: str, settings: ValidateSettings) -> dict:
     from hevval import __version__
-
     nan = float("nan")
     return {"run": path, "sha256": sha256, "start_time": nan, "vehicle": None, "cycle": None, "check": None,
             "metric": None, "value": nan, "gate_min": nan, "gate_max": nan, "verdict": None, "status": ERROR,
@@ -119,8 +118,8 @@ def error_row(path: str, sha256: str | None, message: str, settings: ValidateSet
 def validate_job(path: str, settings: ValidateSettings) -> list[dict]:
     """Validate one run with ``settings`` (resolved, see :meth:`ValidateSettings.resolved`)."""
     from hevval import ingest
-    from hevval.errors import HevvalInputError
-    from hevval.validate import validate
+    from hevval.core.errors import HevvalInputError
+    from hevval.validation.pipeline import validate
 
     try:
         with _local(path) as local:
@@ -138,7 +137,7 @@ def validate_job(path: str, settings: ValidateSettings) -> list[dict]:
 
 def _message(path: str, e: Exception) -> str:
     """The one line ``hevval validate`` prints for bad input ``e``."""
-    from hevval.errors import HevvalInputError
+    from hevval.core.errors import HevvalInputError
 
     if isinstance(e, HevvalInputError):
         return "error: " + " ".join(str(e).split())
@@ -146,7 +145,7 @@ def _message(path: str, e: Exception) -> str:
 
 
 def _sha256_or_none(path: str) -> str | None:
-    from hevval.run import file_sha256
+    from hevval.core.run import file_sha256
 
     try:
         return file_sha256(path)

@@ -49,7 +49,7 @@ def validate_campaign(patterns: list[str], settings: ValidateSettings, folder, w
     runs.  Ctrl-C (KeyboardInterrupt) stops the workers, keeps every finished run's rows and
     re-raises; a later campaign continues where it stopped.
     """
-    from hevval.run import file_sha256
+    from hevval.core.run import file_sha256
 
     settings = settings.resolved()
     _job.check_settings(settings)

@@ -26,7 +26,7 @@ def latest(df, since: str | None = None):
         try:
             t0 = _dt.datetime.fromisoformat(since)
         except ValueError:
-            from hevval.errors import HevvalInputError
+            from hevval.core.errors import HevvalInputError
 
             raise HevvalInputError(None, f"--since: not an ISO date or time: {since!r}") from None
         if t0.tzinfo is None:
@@ -76,7 +76,7 @@ def render_html(df, title: str = "hevval campaign", reports: dict[str, str] | No
     """The campaign report as one self-contained HTML string.  ``reports`` maps a run to the
     link of its own HTML report; ``group_by`` colours the trends by those columns."""
     from hevval import __version__
-    from hevval.report import html as H
+    from hevval.report import html_report as H
 
     df = latest(df, since)
     e = H._e
@@ -165,8 +165,8 @@ def _colour_steps():
 
 
 def write_html(df, path: str | os.PathLike, **opts) -> None:
-    from hevval.atomic import write_text
-    from hevval.report.html import check_path
+    from hevval.core.atomic import write_text
+    from hevval.report.html_report import check_path
 
     check_path(path)
     write_text(path, render_html(df, **opts))
@@ -225,6 +225,6 @@ def _clean(s: str) -> str:
 
 
 def write_junit(df, path: str | os.PathLike) -> None:
-    from hevval.atomic import write_text
+    from hevval.core.atomic import write_text
 
     write_text(path, junit_xml(df))

@@ -23,7 +23,7 @@ import os
 import secrets
 from pathlib import Path
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 
 MANIFEST = "_hevval-results.json"  # "_" first: Parquet readers skip it
 FORMAT = "hevval-campaign-results"
@@ -58,7 +58,6 @@ def open_for_writing(folder: str | os.PathLike, kind: str, force: bool = False) 
     concatenate.  Only the named folder is ever created, never its parents.
     """
     from hevval import __version__
-
     folder = Path(folder)
     if folder.exists() and not folder.is_dir():
         raise HevvalInputError(folder, "results folder is an existing file")
@@ -77,7 +76,7 @@ def open_for_writing(folder: str | os.PathLike, kind: str, force: bool = False) 
                                            "use another folder, or --force to add this version's rows beside them")
         return folder
     folder.mkdir(exist_ok=True)
-    from hevval.atomic import write_text
+    from hevval.core.atomic import write_text
 
     write_text(folder / MANIFEST, json.dumps({"format": FORMAT, "kind": kind, "schema_version": SCHEMA_VERSION,
                                               "hevval_version": __version__}, indent=1) + "\n")
@@ -110,7 +109,7 @@ class PartWriter:
             return
         import pyarrow.parquet as pq
 
-        from hevval.atomic import atomic_path
+        from hevval.core.atomic import atomic_path
 
         self.dir.mkdir(exist_ok=True)
         with atomic_path(self.dir / f"part-{self.n:05d}.parquet") as tmp:

@@ -109,7 +109,7 @@ def run_dask(items: list[str], job: Job, settings, on_done, failed: Failed, sche
         import dask
         from distributed import Client, LocalCluster, as_completed
     except ImportError:
-        from hevval.errors import HevvalInputError
+        from hevval.core.errors import HevvalInputError
 
         raise HevvalInputError(None, "--scheduler needs Dask: install hevval[dask]") from None
     cluster = None

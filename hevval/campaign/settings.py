@@ -13,7 +13,7 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 
 
 @dataclass(frozen=True)
@@ -32,7 +32,7 @@ class ValidateSettings:
     def resolved(self) -> "ValidateSettings":
         """The same settings with absolute paths (workers may run elsewhere) and the fingerprint set."""
         from hevval.models.params import default_vehicle_dir
-        from hevval.validate import DEFAULT_GATES
+        from hevval.validation.pipeline import DEFAULT_GATES
 
         ab = (lambda p: None if p is None else str(Path(p).resolve()))
         s = ValidateSettings(mapping=ab(self.mapping), dbc=tuple(ab(d) for d in self.dbc),
@@ -53,7 +53,6 @@ def _file_digest(h, path: Path) -> None:
 
 def _fingerprint(s: ValidateSettings) -> str:
     from hevval import __version__
-
     h = hashlib.sha256()
     h.update(f"hevval {__version__}\nrate {s.rate!r}\nchecks {s.checks!r}\nsoc0 {s.soc0!r}\n".encode())
     for label, p in (("mapping", s.mapping), ("gates", s.gates), *(("dbc", d) for d in s.dbc)):

@@ -30,7 +30,7 @@ import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from hevval.errors import HevvalInputError, read_toml
+from hevval.core.errors import HevvalInputError, read_toml
 
 OK, ERROR = "ok", "error"
 SUMMARY_FIELDS = ("mu_star", "fuel_l_per_100km", "fuel_l_per_100km_soc_corrected", "soc0", "soc_final",
@@ -181,7 +181,6 @@ def edit_vehicle_toml(text: str, values: dict[str, float]) -> str:
 def _row(settings: SweepSettings, task: dict, status: str, reason: str | None = None, summary=None,
          energy=None) -> dict:
     from hevval import __version__
-
     row = {"variant": task["variant"], "cycle": Path(task["cycle"]).stem if task["cycle"].endswith(".csv")
            else task["cycle"], "status": status, "reason": reason, "hevval_version": __version__,
            "settings": settings.fingerprint}

@@ -57,7 +57,6 @@ def _register_commands() -> None:
 def _print_version(value: bool) -> None:
     if value:
         from hevval import __version__
-
         typer.echo(f"hevval {__version__}")
         raise typer.Exit(0)
 

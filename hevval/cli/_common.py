@@ -3,7 +3,7 @@
 Exit codes mean one thing each:
 
 * 0 passed, 1 a gate failed (the command says so with ``typer.Exit``);
-* 2 bad input or usage: :class:`~hevval.errors.HevvalInputError` becomes one line
+* 2 bad input or usage: :class:`~hevval.core.errors.HevvalInputError` becomes one line
   ``error: <path>: <what>``; click's own usage errors exit 2 as well;
 * 3 internal error: any other exception becomes the one line
   ``hevval hit a bug: <type>: <message> - please report; --debug shows the traceback``
@@ -11,8 +11,8 @@ Exit codes mean one thing each:
 * 130 interrupted (Ctrl-C).
 
 Outputs are options declared with :func:`output_option`; before the command body runs
-they are checked against every input and each other (:func:`hevval.atomic.check_outputs`),
-and every file is written through :mod:`hevval.atomic`.  A reader that closes standard
+they are checked against every input and each other (:func:`hevval.core.atomic.check_outputs`),
+and every file is written through :mod:`hevval.core.atomic`.  A reader that closes standard
 output early (``hevval validate RUN | head -1``) ends the printing, not the command: the
 verdict's exit code is kept.
 """
@@ -167,8 +167,8 @@ def guarded(fn):
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
-        from hevval import atomic
-        from hevval.errors import HevvalInputError
+        from hevval.core import atomic
+        from hevval.core.errors import HevvalInputError
 
         real_stdout = sys.stdout
         safe = _PipeSafe(real_stdout)

@@ -1,4 +1,4 @@
-"""``hevval cache info|clear``: what hevval keeps in its cache, and emptying it (:mod:`hevval.cache`)."""
+"""``hevval cache info|clear``: what hevval keeps in its cache, and emptying it (:mod:`hevval.sim.cache`)."""
 
 from __future__ import annotations
 
@@ -17,8 +17,7 @@ def register(app: typer.Typer) -> None:
         """Cache root, entries and sizes, the current compiled-code tag, numba's cache directories."""
         import json
 
-        from hevval import cache
-
+        from hevval.sim import cache
         d = cache.info()
         if json_out:
             typer.echo(json.dumps(d, indent=2))
@@ -35,8 +34,7 @@ def register(app: typer.Typer) -> None:
     @guarded
     def clear_cmd() -> None:
         """Remove every cached vehicle setup, ahead-of-time build and hevval's numba JIT files."""
-        from hevval import cache
-
+        from hevval.sim import cache
         n = cache.clear()
         typer.echo(f"removed {n['setups']} setup(s), {n['aot_builds']} ahead-of-time build(s), "
                    f"{n['jit_files']} JIT file(s) from {cache.cache_dir()}")

@@ -76,7 +76,7 @@ def validate_cmd(
                                 vehicle=vehicle and str(vehicle), gates=gates and str(gates), rate=rate, checks=sel,
                                 soc0=soc0)
     if reports is not None and html is None:
-        from hevval.errors import HevvalInputError
+        from hevval.core.errors import HevvalInputError
 
         raise HevvalInputError(reports, "--reports needs --html (the campaign report links to them)")
     try:
@@ -114,8 +114,8 @@ def _write_run_reports(df, settings, folder: Path, html: Path) -> dict[str, str]
     from hevval.campaign.job import _loaded
     from hevval.campaign.report import latest, worst_runs
     from hevval import ingest
-    from hevval.report import html as H
-    from hevval.validate import validate
+    from hevval.report import html_report as H
+    from hevval.validation.pipeline import validate
 
     s = settings.resolved()
     vehicle, gates, checks, soc0 = _loaded(s)
@@ -176,7 +176,7 @@ def report_cmd(
     keys = None if group_by is None else [k.strip() for k in group_by.split(",") if k.strip()]
     if keys:
         from hevval.campaign.job import COLUMNS
-        from hevval.errors import HevvalInputError
+        from hevval.core.errors import HevvalInputError
 
         bad = [k for k in keys if k not in COLUMNS]
         if bad:

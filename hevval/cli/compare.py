@@ -31,8 +31,8 @@ def compare(
     """Compare two runs of the same cycle: energies (Table 5) and control signals (Fig. 14)."""
     import json
 
-    from hevval.atomic import write_text
-    from hevval.compare import compare_files, to_dict
+    from hevval.core.atomic import write_text
+    from hevval.validation.compare import compare_files, to_dict
     from hevval.report import compare_terminal, write_outputs
 
     result = compare_files(a, b, mapping_a=mapping_a, mapping_b=mapping_b, dbc=dbc or None,

@@ -29,15 +29,15 @@ def drivability(
 ) -> None:
     """Filtered acceleration and jerk of a run, their percentiles and the events beyond the comfort limits."""
     from hevval import ingest
-    from hevval.drivability import drivability_of_run
+    from hevval.validation.drivability_of_run import drivability_of_run
 
     r = ingest.read(run, mapping=mapping, dbc=dbc or None, rate=rate)
     d = drivability_of_run(r, rate=rate, cutoff=cutoff, order=order, accel_limit=accel_limit, jerk_limit=jerk_limit)
     if json_out is not None:
         import json
 
-        from hevval.atomic import write_text
-        from hevval.report.json import _clean
+        from hevval.core.atomic import write_text
+        from hevval.report.json_report import _clean
 
         doc = {"input": {"path": r.meta.source, "sha256": r.meta.sha256}, "drivability": d.as_dict()}
         write_text(json_out, json.dumps(_clean(doc), indent=2, allow_nan=False) + "\n")

@@ -11,7 +11,7 @@ from hevval.cli._common import guarded
 
 
 def _write_json(path: str, doc: dict) -> None:
-    from hevval.atomic import write_text
+    from hevval.core.atomic import write_text
 
     write_text(path, json.dumps(doc, indent=2) + "\n")
 
@@ -19,7 +19,7 @@ def _write_json(path: str, doc: dict) -> None:
 def _check_suffix(path: Optional[str], suffix: str) -> None:
     from pathlib import Path
 
-    from hevval.errors import HevvalInputError
+    from hevval.core.errors import HevvalInputError
 
     if path is not None and Path(path).suffix.lower() != suffix:
         raise HevvalInputError(path, f"expected a {suffix} file")
@@ -43,7 +43,7 @@ def register(app: typer.Typer) -> None:
         output: Optional[str] = typer.Option(None, "-o", "--output", help="Write the trajectory (.parquet)."),
     ) -> None:
         """Global fuel optimum by dynamic programming on the quasi-static backward model."""
-        from hevval.errors import HevvalInputError
+        from hevval.core.errors import HevvalInputError
         from hevval.ems.dp import optimise
 
         _check_suffix(json_out, ".json")
@@ -66,7 +66,7 @@ def register(app: typer.Typer) -> None:
             import pyarrow as pa
             import pyarrow.parquet as pq
 
-            from hevval.atomic import atomic_path
+            from hevval.core.atomic import atomic_path
 
             with atomic_path(output) as tmp:
                 pq.write_table(pa.table(res.trajectory()), tmp)
@@ -84,7 +84,7 @@ def register(app: typer.Typer) -> None:
         html_out: Optional[str] = typer.Option(None, "--html", help="Write the study as self-contained HTML."),
     ) -> None:
         """DP, T-ECMS (29), WL-ECMS (30) and the rule baseline over cycles: the paper's Table 4."""
-        from hevval.errors import HevvalInputError
+        from hevval.core.errors import HevvalInputError
         from hevval.models.params import default_vehicle_dir, load_vehicle
         from hevval.sim.cycles import load_cycle
 
@@ -110,8 +110,8 @@ def register(app: typer.Typer) -> None:
             _write_json(json_out, doc)
             typer.echo(f"wrote {json_out}")
         if html_out:
-            from hevval.atomic import write_text
-            from hevval.ems.html import study_page
+            from hevval.core.atomic import write_text
+            from hevval.ems.study_page import study_page
 
             write_text(html_out, study_page(studies, doc, veh))
             typer.echo(f"wrote {html_out}")
@@ -145,8 +145,8 @@ def register(app: typer.Typer) -> None:
         typer.echo(f"T*_dem at {w[i] * 30 / np.pi:.0f} rpm: " + ", ".join(f"mu {m:g}: {v[i]:.0f} N m" for m, v in t_dem.items()))
         typer.echo(f"T*_m,HEV at {w[i] * 30 / np.pi:.0f} rpm: " + ", ".join(f"mu {m:g}: {v[i]:.0f} N m" for m, v in t_mh.items()))
         if html_out:
-            from hevval.atomic import write_text
-            from hevval.ems.html import maps_page
+            from hevval.core.atomic import write_text
+            from hevval.ems.study_page import maps_page
 
             write_text(html_out, maps_page(veh, mu=mu, soc=soc))
             typer.echo(f"wrote {html_out}")

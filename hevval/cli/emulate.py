@@ -35,7 +35,7 @@ def emulate(
     from hevval.emulate.bench import emulate as run_emulation
     from hevval.emulate.truth import Imperfections
     from hevval.emulate.writers import check_path, write
-    from hevval.errors import HevvalInputError
+    from hevval.core.errors import HevvalInputError
 
     bad = [w for w in (without or []) if w not in EFFECTS]
     if bad:

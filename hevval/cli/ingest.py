@@ -33,10 +33,9 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Read LOG into the canonical run (SI units, uniform time base) and write it to OUT."""
         from hevval import ingest
-
         # check the output type before the (possibly long) read
         if raw:
-            from hevval.errors import HevvalInputError
+            from hevval.core.errors import HevvalInputError
 
             suffix = ingest._suffix(output)
             if suffix not in (".csv", ".parquet"):

@@ -29,7 +29,7 @@ def register(app: typer.Typer) -> None:
         """Simulate the vehicle over a cycle and write every canonical channel."""
         from pathlib import Path
 
-        from hevval.errors import HevvalInputError
+        from hevval.core.errors import HevvalInputError
         from hevval.ingest import WRITERS, write
         from hevval.sim.simulate import simulate
 

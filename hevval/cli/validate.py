@@ -35,7 +35,7 @@ def validate(
     verbose: bool = typer.Option(False, "--verbose", "-v", help="Also list each check's inputs and equations."),
 ) -> None:
     """Validate the subsystem models against a bench run; exit 1 if a gate fails."""
-    from hevval.validate import validate_file
+    from hevval.validation.pipeline import validate_file
 
     result = validate_file(run, mapping=mapping, dbc=dbc or None, vehicle_dir=vehicle, gates_path=gates, rate=rate,
                            checks=checks, soc0=soc0)

@@ -8,7 +8,7 @@ import numpy as np
 
 from hevval.emulate.sensors import STREAMS, MeasuredStream, measure
 from hevval.emulate.truth import Imperfections, TruePlant, true_plant
-from hevval.run import Signal
+from hevval.core.run import Signal
 
 #: POSIX start time stamped on emulated logs (2026-01-05 09:00:00 UTC): fixed, so
 #: that the same seed gives byte-identical files
@@ -27,11 +27,11 @@ class BenchLog:
     start_time: float = START_TIME
 
     def signals(self) -> dict[str, Signal]:
-        """Every measured channel with its own stamps (for :meth:`hevval.run.Run.from_signals`)."""
+        """Every measured channel with its own stamps (for :meth:`hevval.core.run.Run.from_signals`)."""
         return {ch: Signal(ms.stamps, v) for ms in self.streams for ch, v in ms.values.items()}
 
     def to_run(self, rate: float = 20.0):
-        from hevval.run import Run, RunMeta
+        from hevval.core.run import Run, RunMeta
 
         meta = RunMeta(source=None, start_time=self.start_time,
                        extra={"format": "emulated bench", "cycle": self.cycle, "seed": self.seed})

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hevval.channels import DISCRETE, kind_of
+from hevval.core.channels import DISCRETE, kind_of
 from hevval.emulate.driveline import firing_ripple
 from hevval.emulate.truth import Imperfections
 

@@ -157,7 +157,7 @@ def true_vehicle(truth: Vehicle, imperfections: Imperfections) -> Vehicle:
 class TruePlant:
     """What really happened on the bench, at the simulation step."""
 
-    run: object  # hevval.run.Run: every channel, true values
+    run: object  # hevval.core.run.Run: every channel, true values
     vehicle: Vehicle  # the true (perturbed) parameters
     factors: dict  # the drawn parameter factors
     mu_star: float

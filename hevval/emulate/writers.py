@@ -21,9 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from hevval.atomic import atomic_path, write_text
+from hevval.core.atomic import atomic_path, write_text
 from hevval.emulate.bench import BenchLog
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 
 #: CAN representation of each channel: (DBC signal name, DBC unit, mapping unit, factor from SI, scale, signed)
 CAN_SIGNALS = {
@@ -81,7 +81,7 @@ def check_path(path) -> None:
     if kind not in FORMATS or (path.suffix.lower() == ".gz" and kind not in (".csv", ".log")):
         raise HevvalInputError(path, "emulate writes .mcap, .csv[.gz], .parquet, .log[.gz] (candump + .dbc) or .mf4")
     if kind == ".mf4":
-        from hevval.errors import require_extra
+        from hevval.core.errors import require_extra
 
         require_extra("asammdf", "mdf", "writing MDF4", path)
 
@@ -97,7 +97,6 @@ def write(log: BenchLog, path) -> list[Path]:
         return [path]
     if kind in (".csv", ".parquet"):
         from hevval import ingest
-
         ingest.write(log.to_run(20.0), path)
         return [path]
     if kind == ".log":
@@ -211,7 +210,7 @@ def write_mf4(log: BenchLog, path) -> None:
 
     from asammdf import MDF, Signal
 
-    from hevval.channels import unit_of
+    from hevval.core.channels import unit_of
 
     mdf = MDF(version="4.10")
     mdf.header.start_time = dt.datetime.fromtimestamp(log.start_time, tz=dt.timezone.utc)

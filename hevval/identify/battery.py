@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 from hevval.identify import lsq
 from hevval.identify.params import Estimate, Identified
 from hevval.models.battery import MODELS, n_branches, rc_filter, uniform_step
@@ -205,7 +205,7 @@ class _Problem:
 def fit_battery(runs: list[BatteryRun], model: str = "rc1", capacity_ah: float | None = None,
                 coulombic_efficiency: float = 1.0, soc_anchor: float = 0.5) -> BatteryFit:
     """Identify a battery model from ``runs`` (see the module text); bad input raises
-    :class:`~hevval.errors.HevvalInputError` naming the run.
+    :class:`~hevval.core.errors.HevvalInputError` naming the run.
 
     ``capacity_ah`` [Ah] is required when a run has no ``battery.soc``; ``coulombic_efficiency``
     applies to charging current (eq. (11)); ``soc_anchor`` is the SOC given to the first run's

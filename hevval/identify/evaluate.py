@@ -32,7 +32,7 @@ class Row:
 def given_initial(check, run, vehicle) -> dict:
     """Initial values a run without the measured channel gets, as ``validate --soc0 ocv`` does."""
     if "battery.soc" in check.initial and "battery.soc" not in run:
-        from hevval.initial import OCV, resolve_soc0
+        from hevval.validation.initial import OCV, resolve_soc0
 
         iv = resolve_soc0(OCV, run, vehicle)
         return {} if iv is None else {iv.channel: iv.value}
@@ -43,14 +43,14 @@ def score(kind: str, vehicle_dir, runs: list[tuple[str, object, str]]) -> list[R
     """One row per (name, Run, role) with the check's fit metrics (Table 3) on ``vehicle_dir``."""
     import math
 
-    from hevval.checks import BY_NAME
+    from hevval.validation.checks import BY_NAME
     from hevval.models.params import load_vehicle
-    from hevval.validate import run_check
+    from hevval.validation.pipeline import run_check
 
     vehicle = load_vehicle(vehicle_dir)
     check = BY_NAME[CHECK_OF[kind]]
     rows = []
-    from hevval.errors import HevvalInputError
+    from hevval.core.errors import HevvalInputError
 
     nan = math.nan
     for name, run, role in runs:

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 from hevval.identify import lsq
 from hevval.identify.params import Estimate, Identified
 
@@ -97,7 +97,7 @@ def fit_fuel_meter(runs: list[tuple[str, object]], vehicle) -> Identified:
 def identify_fuel_meter(runs, base=None):
     """(sections, files, Identified): the base with its fuel map scaled and a ``[fuel_meter]``
     section (``time_constant_s``, ``dead_time_s``) that the fuel_rate check applies to its model."""
-    from hevval.errors import read_toml
+    from hevval.core.errors import read_toml
     from hevval.models.params import RPM, load_vehicle
 
     if base is None:

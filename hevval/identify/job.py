@@ -30,7 +30,6 @@ class Job:
 
 def read_runs(paths, mapping=None, rate: float = 20.0) -> list[tuple[str, object]]:
     from hevval import ingest
-
     return [(Path(p).name, ingest.read(p, mapping=mapping, rate=rate)) for p in paths]
 
 
@@ -113,7 +112,7 @@ def text_lines(job: Job) -> list[str]:
 
 
 def write_json(job: Job, path) -> None:
-    from hevval.atomic import write_text
+    from hevval.core.atomic import write_text
 
     def clean(o):
         if isinstance(o, float) and not math.isfinite(o):
@@ -128,7 +127,7 @@ def write_json(job: Job, path) -> None:
 
 
 def write_html(job: Job, path) -> None:
-    from hevval.atomic import write_text
+    from hevval.core.atomic import write_text
 
     esc = _html.escape
     i = job.identified

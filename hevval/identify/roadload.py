@@ -17,7 +17,7 @@ with F_drive from, in order of preference:
   identified with A, B, C (each sample's balance multiplied by V).
 
 dV/dt is the zero-phase-filtered derivative of the measured speed
-(:func:`hevval.signal.derivative`, 1 Hz).  Units: N, N/(m/s), N/(m/s)^2.
+(:func:`hevval.core.filters.derivative`, 1 Hz).  Units: N, N/(m/s), N/(m/s)^2.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 from hevval.identify import lsq
 from hevval.identify.params import Estimate, Identified
 
@@ -40,7 +40,7 @@ EDGE = 1.0  # [s] trimmed from each end of a coast-down segment: the filtered dV
 
 def coastdown_mask(run, rate: float) -> np.ndarray:
     """Samples on coast-down segments (clutch open or neutral, brake off, speed falling)."""
-    from hevval.signal import derivative
+    from hevval.core.filters import derivative
 
     v = run["vehicle.speed"]
     open_ = np.zeros(v.size, bool)
@@ -63,7 +63,7 @@ def coastdown_mask(run, rate: float) -> np.ndarray:
 def _rows(name, run, body, mass, source):
     """(X, y, mask) of one run's balance for ``source``; X columns A, B, C (+ battery terms)."""
     from hevval.models.vehicle import rotating_mass_factor, tractive_force
-    from hevval.signal import derivative
+    from hevval.core.filters import derivative
 
     rate = run.rate
     v = run["vehicle.speed"]
@@ -136,7 +136,7 @@ def fit_roadload(runs: list[tuple[str, object]], mass: float, body=None) -> Iden
 
 def identify_roadload(runs, base=None, mass_kg: float | None = None):
     """(sections, files, Identified) for the writer: the base's [body] with A, B, C replaced."""
-    from hevval.errors import read_toml
+    from hevval.core.errors import read_toml
     from hevval.models.params import load_vehicle
 
     if base is None:

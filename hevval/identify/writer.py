@@ -20,7 +20,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 from hevval.identify.params import Identified
 
 

@@ -1,4 +1,4 @@
-"""Readers and writers: every log format becomes a :class:`~hevval.run.Run`.
+"""Readers and writers: every log format becomes a :class:`~hevval.core.run.Run`.
 
 ``read(path, mapping=None, dbc=None, rate=20.0)`` picks the reader by file
 type; each reader only turns its format into named signals
@@ -14,13 +14,13 @@ import os
 from dataclasses import replace
 from pathlib import Path
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 from hevval.ingest import mapping as _mapping
-from hevval.run import DEFAULT_RATE, Run, RunMeta, file_sha256
+from hevval.core.run import DEFAULT_RATE, Run, RunMeta, file_sha256
 
 #: file suffix -> reader module (imported lazily: each pulls in its own libraries)
 READERS = {
-    ".csv": "hevval.ingest.csv",
+    ".csv": "hevval.ingest.delimited",
     ".mcap": "hevval.ingest.mcap",
     ".parquet": "hevval.ingest.parquet",
     ".log": "hevval.ingest.can",
@@ -30,7 +30,7 @@ READERS = {
     ".mf4": "hevval.ingest.mdf",
     ".mdf": "hevval.ingest.mdf",
 }
-WRITERS = {".csv": "hevval.ingest.csv", ".mcap": "hevval.ingest.mcap", ".parquet": "hevval.ingest.parquet"}
+WRITERS = {".csv": "hevval.ingest.delimited", ".mcap": "hevval.ingest.mcap", ".parquet": "hevval.ingest.parquet"}
 
 
 def _suffix(path: Path) -> str:
@@ -73,12 +73,12 @@ def _read_gzipped(reader, path: Path, mapping, opts):
     is killed) that the reader opens as usual; errors still name the user's file.
 
     gzip carries no trustworthy inflated size (ISIZE is modulo 4 GiB and written by
-    the sender), so the bound is :data:`hevval.limits.MAX_INFLATED`, checked block by block.
+    the sender), so the bound is :data:`hevval.core.limits.MAX_INFLATED`, checked block by block.
     """
     import gzip
     import zlib
 
-    from hevval.limits import MAX_INFLATED
+    from hevval.core.limits import MAX_INFLATED
 
     cap = MAX_INFLATED.value
     fd = os.memfd_create("hevval-gunzip", os.MFD_CLOEXEC)
@@ -111,9 +111,9 @@ def read(path, mapping=None, dbc=None, rate: float = DEFAULT_RATE) -> Run:
 
     ``mapping`` is a :class:`~hevval.ingest.mapping.Mapping` or the path of a
     mapping TOML; ``dbc`` is the DBC file (or list of files) for raw CAN logs.
-    Bad input raises :class:`~hevval.errors.HevvalInputError`.
+    Bad input raises :class:`~hevval.core.errors.HevvalInputError`.
     """
-    from hevval.limits import check_rate
+    from hevval.core.limits import check_rate
 
     path = Path(path)
     rate = check_rate(None, rate)  # before the file is read: a bad --rate is not the log's fault
@@ -129,7 +129,7 @@ def read(path, mapping=None, dbc=None, rate: float = DEFAULT_RATE) -> Run:
     for name, why in run.meta.extra.get("dropped_channels", {}).items():
         import sys
 
-        from hevval.errors import escape
+        from hevval.core.errors import escape
 
         print(f"warning: {escape(str(path))}: channel '{escape(name)}' left out ({why}); "
               "checks that need it are skipped", file=sys.stderr)
@@ -148,7 +148,7 @@ def write(run: Run, path) -> None:
     import shutil
     import tempfile
 
-    from hevval.atomic import atomic_path
+    from hevval.core.atomic import atomic_path
 
     with tempfile.TemporaryDirectory(prefix="hevval-") as d:
         inner = Path(d) / path.with_suffix("").name

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 from hevval.ingest.candecode import Frames
 
 MAX_IFACES = 64
@@ -183,7 +183,7 @@ def _parse_candump(buf, t, ids, ext, iface, length, data, flags, if_start, if_le
 
 def read_candump(path: str | os.PathLike) -> tuple[Frames, dict]:
     """Frames of a candump ``-l`` log; second value: counts of skipped frame types."""
-    from hevval.limits import MAX_MEMORY
+    from hevval.core.limits import MAX_MEMORY
 
     raw = np.fromfile(path, dtype=np.uint8)
     # every frame line holds a '#': blank lines or other text cost no rows
@@ -200,7 +200,7 @@ def read_candump(path: str | os.PathLike) -> tuple[Frames, dict]:
     if_len = np.zeros(MAX_IFACES, dtype=np.int64)
     rows, nif, bad, remote, errors = _parse_candump(raw, t, ids, ext, iface, length, data, flags, if_start, if_len)
     if bad >= 0:
-        from hevval.errors import excerpt
+        from hevval.core.errors import excerpt
 
         nl = np.flatnonzero(raw == 10)
         a = int(nl[bad - 2]) + 1 if bad >= 2 else 0

@@ -4,8 +4,8 @@ asammdf (MF4 ``##DZ`` blocks) and python-can (BLF log containers) inflate a
 block with ``zlib.decompress`` and no output bound, so a 2 MB file can ask
 for gigabytes.  Before either reader opens a file, every such block is
 inflated here through a stream that stops one byte past the size the block
-declares (and at :data:`hevval.limits.MAX_BLOCK`); the sum over the file is
-held to :data:`hevval.limits.MAX_INFLATED`.  A block that lies about its size,
+declares (and at :data:`hevval.core.limits.MAX_BLOCK`); the sum over the file is
+held to :data:`hevval.core.limits.MAX_INFLATED`.  A block that lies about its size,
 or a file whose blocks add up to more than the caps, is refused before any
 big allocation.  Memory: one block's output at a time.
 """
@@ -17,8 +17,8 @@ import os
 import struct
 import zlib
 
-from hevval.errors import HevvalInputError
-from hevval.limits import MAX_BLOCK, MAX_INFLATED
+from hevval.core.errors import HevvalInputError
+from hevval.core.limits import MAX_BLOCK, MAX_INFLATED
 
 
 def _inflate_bounded(path, data, declared: int, where: str, wbits: int = 15) -> int:

@@ -215,7 +215,7 @@ def _gather(u8: np.ndarray, at: np.ndarray, width: int, dtype: str) -> np.ndarra
 
 def _check_chunk_size(scanner, size: int, offset: int) -> None:
     """A chunk's declared size against the block and per-file caps, before inflating it."""
-    from hevval.limits import MAX_BLOCK, MAX_INFLATED
+    from hevval.core.limits import MAX_BLOCK, MAX_INFLATED
 
     if size > MAX_BLOCK.value:
         raise McapFormatError(f"chunk at byte {offset} declares {size} bytes of records, over the limit of "

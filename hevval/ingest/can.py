@@ -45,12 +45,12 @@ from pathlib import Path
 
 import numpy as np
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 from hevval.ingest import candecode
 from hevval.ingest.candecode import DbcSet, DecodeResult, Frames
 from hevval.ingest.mapping import Mapping
 from hevval.ingest.raw import RawLog
-from hevval.run import Signal
+from hevval.core.run import Signal
 
 CAN_KEYS = {"dbc", "buses", "j1939", "j1939_source_address", "isotp"}
 
@@ -86,7 +86,7 @@ def can_options(mapping: Mapping | None) -> CanOptions:
     if not isinstance(dbc, list) or not all(isinstance(d, str) for d in dbc):
         raise bad("dbc must be a file name or a list of them")
     if where:  # relative to the mapping and inside its folder (a --dbc on the command line is not confined)
-        from hevval.schema import inside
+        from hevval.core.schema import inside
 
         dbc = tuple(str(inside(where, d, "[can] dbc")) for d in dbc)
     buses = sec.get("buses")

@@ -42,7 +42,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 
 # J1939 transport protocol groups (SAE J1939-21)
 PGN_TP_CM = 0xEC00  # connection management (BAM announces here)
@@ -230,7 +230,7 @@ def load_dbcs(paths: str | os.PathLike | Iterable[str | os.PathLike], j1939: boo
     notes: list[str] = []
     dropped: dict[tuple[str, str], str] = {}
     for p in paths:
-        from hevval.schema import data_file
+        from hevval.core.schema import data_file
 
         data_file(p, "DBC file")  # a regular file of bounded size
         db = _load_one(p, notes)
@@ -292,7 +292,7 @@ def _load_one(path: str, notes: list[str]):
             return db
     except Exception as e:
         first = e
-    from hevval.errors import excerpt
+    from hevval.core.errors import excerpt
 
     import re
 

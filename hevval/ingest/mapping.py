@@ -25,7 +25,7 @@ for files whose unit is wrong),
 the unit: ``(raw * scale + offset)``, for raw counts), ``kind``
 (``continuous``/``discrete``, for channels outside the canonical table) and
 ``density`` [kg/m^3] for volume-to-mass fuel flows (default
-:data:`hevval.units.DIESEL_DENSITY`).
+:data:`hevval.core.units.DIESEL_DENSITY`).
 
 Format-specific sections (``[mcap]``, ``[can]``, ...) are kept in
 :attr:`Mapping.sections` for the reader that needs them.
@@ -39,12 +39,12 @@ from pathlib import Path
 
 import numpy as np
 
-from hevval import units
-from hevval.channels import CHANNELS, CONTINUOUS, DISCRETE, unit_of
-from hevval.errors import HevvalInputError, excerpt, read_toml
+from hevval.core import units
+from hevval.core.channels import CHANNELS, CONTINUOUS, DISCRETE, unit_of
+from hevval.core.errors import HevvalInputError, excerpt, read_toml
 from hevval.ingest.raw import RawLog
-from hevval.run import Signal
-from hevval.schema import number
+from hevval.core.run import Signal
+from hevval.core.schema import number
 
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 
@@ -108,7 +108,7 @@ def from_dict(doc: dict, path: str | None = None) -> Mapping:
         raise bad(f"[time] unit '{time_unit}' unknown (use s, ms, us, ns or datetime)")
     rate = time.get("rate_hz")
     if rate is not None:
-        from hevval.limits import MAX_RATE
+        from hevval.core.limits import MAX_RATE
 
         rate = number(path, "[time] rate_hz", rate, 0.0, MAX_RATE.value, lo_open=True)
 

@@ -1,7 +1,7 @@
 """MCAP logs.
 
 Native layout (what :func:`write` produces): JSON messages, one topic per
-subsystem (``/engine``, ``/battery``, ... see :data:`hevval.channels.TOPICS`),
+subsystem (``/engine``, ``/battery``, ... see :data:`hevval.core.channels.TOPICS`),
 field names = the part of the canonical name after the subsystem
 (``/battery`` carries ``current``, ``voltage``, ``soc``), SI units, log time
 in ns.  The reader names each numeric field ``topic + "." + field`` (topic
@@ -27,12 +27,12 @@ from operator import itemgetter
 
 import numpy as np
 
-from hevval.channels import TOPICS
-from hevval.errors import HevvalInputError
+from hevval.core.channels import TOPICS
+from hevval.core.errors import HevvalInputError
 from hevval.ingest._mcap_records import ChannelRec, McapFormatError, Scan, iter_messages, scan
 from hevval.ingest.mapping import Mapping
 from hevval.ingest.raw import RawLog
-from hevval.run import Run, Signal
+from hevval.core.run import Run, Signal
 
 __all__ = ["read_raw", "write", "iter_messages"]
 
@@ -77,7 +77,7 @@ def _flatten_columns(objs: list, times: np.ndarray, prefix: str, out: dict) -> N
     holding a non-number there) keeps only the times of the objects that carry
     a number.  Nested objects recurse with ``prefix + key + "."``.  One pass
     over all entries (not one per key: a log of 10^5 distinct keys must not
-    cost 10^5 passes); more distinct names than :data:`hevval.limits.MAX_FIELDS`
+    cost 10^5 passes); more distinct names than :data:`hevval.core.limits.MAX_FIELDS`
     raise :class:`TooManyFields` as soon as they are seen.
     """
     if set(map(type, objs)) != {dict}:  # a message that is not an object has no fields
@@ -87,7 +87,7 @@ def _flatten_columns(objs: list, times: np.ndarray, prefix: str, out: dict) -> N
             return
     if _uniform_columns(objs, times, prefix, out):
         return
-    from hevval.limits import MAX_FIELDS
+    from hevval.core.limits import MAX_FIELDS
 
     cap = MAX_FIELDS.value
     nums: dict = {}  # key -> ([object index], [value])
@@ -120,7 +120,7 @@ def _flatten_columns(objs: list, times: np.ndarray, prefix: str, out: dict) -> N
 
 
 class TooManyFields(Exception):
-    """More distinct field names than :data:`hevval.limits.MAX_FIELDS`."""
+    """More distinct field names than :data:`hevval.core.limits.MAX_FIELDS`."""
 
 
 def _uniform_columns(objs: list, times: np.ndarray, prefix: str, out: dict) -> bool:
@@ -137,7 +137,7 @@ def _uniform_columns(objs: list, times: np.ndarray, prefix: str, out: dict) -> b
         rows = list(map(itemgetter(*keys), objs)) if len(keys) > 1 else [(d[keys[0]],) for d in objs]
     except KeyError:
         return False
-    from hevval.limits import MAX_FIELDS
+    from hevval.core.limits import MAX_FIELDS
 
     if len(keys) + len(out) > MAX_FIELDS.value:
         raise TooManyFields(MAX_FIELDS.value)
@@ -289,7 +289,7 @@ def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, **_) -> Ra
         try:
             _flatten_columns(objs, times, prefix, cols)
         except TooManyFields as e:
-            from hevval.limits import MAX_FIELDS
+            from hevval.core.limits import MAX_FIELDS
 
             raise HevvalInputError(path, f"topic {ch.topic}: more than {e.args[0]:.0f} distinct numeric fields "
                                          f"in the log ({MAX_FIELDS.how_to_raise()})") from None
@@ -362,7 +362,7 @@ def write_streams(path: str | os.PathLike, streams, *, start_time: float | None 
     leaves out the per-chunk message indexes (16 bytes a message, about half of
     a compressed file of many small messages); chunk indexes and statistics stay.
     """
-    from hevval.atomic import atomic_path
+    from hevval.core.atomic import atomic_path
     from hevval.ingest import _bulkwrite
 
     if compression not in ("zstd", "lz4", None):
@@ -375,7 +375,7 @@ def write_streams(path: str | os.PathLike, streams, *, start_time: float | None 
 
 
 def channel_plan(streams) -> tuple[list[str], dict[str, list[str]]]:
-    """The topics of ``streams`` in channel order (:data:`hevval.channels.TOPICS` first) and each
+    """The topics of ``streams`` in channel order (:data:`hevval.core.channels.TOPICS` first) and each
     topic's fields (a topic may carry several streams)."""
     fields_of: dict[str, list[str]] = {}
     for topic, _stamps, cols in streams:

@@ -24,11 +24,11 @@ from pathlib import Path
 
 import numpy as np
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 from hevval.ingest.candecode import Frames
 from hevval.ingest.mapping import Mapping
 from hevval.ingest.raw import RawLog
-from hevval.run import Signal
+from hevval.core.run import Signal
 
 FRAME = "CAN_DataFrame"
 
@@ -70,14 +70,14 @@ def _broken_file(path):
         frames = traceback.extract_tb(e.__traceback__)
         if not frames or f"{os.sep}asammdf{os.sep}" not in frames[-1].filename:
             raise
-        from hevval.errors import excerpt
+        from hevval.core.errors import excerpt
 
         raise HevvalInputError(path, f"not a readable MDF file: "
                                      f"{excerpt(' '.join(str(e).split()) or type(e).__name__, 120)}") from None
 
 
 def _open(path):
-    from hevval.errors import require_extra
+    from hevval.core.errors import require_extra
 
     require_extra("asammdf", "mdf", "reading MDF4", path)
     from asammdf import MDF

@@ -13,10 +13,10 @@ import os
 
 import numpy as np
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 from hevval.ingest.mapping import Mapping
 from hevval.ingest.raw import RawLog
-from hevval.run import Run, Signal
+from hevval.core.run import Run, Signal
 
 
 def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, **_) -> RawLog:
@@ -100,7 +100,7 @@ def write(run: Run, path: str | os.PathLike) -> None:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from hevval.atomic import atomic_path
+    from hevval.core.atomic import atomic_path
 
     names = ["t", *run.names]
     table = pa.Table.from_arrays([_column(run.t), *(_column(run.data[n]) for n in run.names)], names=names)

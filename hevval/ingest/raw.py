@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from hevval.run import Signal
+from hevval.core.run import Signal
 
 
 @dataclass
@@ -78,7 +78,7 @@ def write_long(signals: dict[str, Signal], start_time: float | None, path) -> in
     metadata ``hevval.start_time`` / a first CSV line ``# start_time=...``."""
     from pathlib import Path
 
-    from hevval.atomic import atomic_path
+    from hevval.core.atomic import atomic_path
 
     t, ch, v = long_table(signals)
     suffix = Path(path).suffix.lower()
@@ -123,7 +123,7 @@ def read_long_csv(path) -> RawLog | None:
     file is not one (its header is not ``t,channel,value``)."""
     import pandas as pd
 
-    from hevval.errors import HevvalInputError
+    from hevval.core.errors import HevvalInputError
 
     with open(path, encoding="utf-8", errors="replace") as f:
         first = f.readline()

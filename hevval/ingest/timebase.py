@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 
 
 def _ns(values: np.ndarray) -> np.ndarray:

@@ -2,7 +2,7 @@
 
 The method is the paper's: the vehicle speed is put on a uniform grid at
 ``rate`` (20 Hz), low-passed with a zero-phase Butterworth filter
-(:func:`hevval.signal.lowpass`, -3 dB at ``cutoff``, 4 Hz by default) and
+(:func:`hevval.core.filters.lowpass`, -3 dB at ``cutoff``, 4 Hz by default) and
 differentiated by central differences for the acceleration [m/s^2]; the
 filtered acceleration is differentiated again for the jerk [m/s^3].
 
@@ -11,7 +11,7 @@ Comfort is judged against two limits, ``accel_limit`` [m/s^2] and
 passengers in a city bus).  Each stretch of consecutive samples beyond a
 limit is an :class:`Event`; whether a gear shift or a clutch engagement was in
 progress during it comes from boolean arrays the caller derives from the log
-(see :func:`hevval.drivability.drivability_of_run`).
+(see :func:`hevval.validation.drivability_of_run.drivability_of_run`).
 
 :func:`drivability` is a pure function of arrays: no I/O, no run.
 """
@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hevval.signal import lowpass
+from hevval.core.filters import lowpass
 
 PERCENTILES = (1, 5, 50, 95, 99)
 ACCEL, JERK = "acceleration", "jerk"

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hevval.units import DIESEL_DENSITY
+from hevval.core.units import DIESEL_DENSITY
 
 QUANTITIES = (
     ("fuel_per_100km", "L/100 km", "fuel consumption"),

@@ -23,7 +23,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from hevval.errors import HevvalInputError, read_toml
+from hevval.core.errors import HevvalInputError, read_toml
 from hevval.metrics.fit import NAMES, FitMetrics
 
 PASS, FAIL, SKIP = "pass", "fail", "skipped"
@@ -76,7 +76,7 @@ def _bound(path, check: str, metric: str, spec) -> Bound:
         lo, hi = spec.get("min"), spec.get("max")
     else:
         raise HevvalInputError(path, f"[{check}] {metric}: give [min, max] or {{ min = .., max = .. }}")
-    from hevval.schema import number
+    from hevval.core.schema import number
 
     lo, hi = (None if v is None else number(path, f"[{check}] {metric}.{k}", v) for k, v in (("min", lo), ("max", hi)))
     if lo is not None and hi is not None and lo > hi:

@@ -152,11 +152,11 @@ def read_branches(raw_battery: dict, vehicle_toml) -> RcBranches | None:
     """The RC branches named by a ``[battery]`` table (``model``, ``rc_table``, ``tau<k>_s``).
 
     ``None`` for ``model = "rint"`` (the default).  Problems raise
-    :class:`~hevval.errors.HevvalInputError` naming ``vehicle_toml`` or the CSV.
+    :class:`~hevval.core.errors.HevvalInputError` naming ``vehicle_toml`` or the CSV.
     """
     from pathlib import Path
 
-    from hevval.errors import HevvalInputError
+    from hevval.core.errors import HevvalInputError
     from hevval.models.params import _read_table
 
     path = Path(vehicle_toml)

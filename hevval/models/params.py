@@ -5,7 +5,7 @@ Keys in ``vehicle.toml`` carry their unit in the name (``idle_speed_rpm``,
 ``inertia_kgm2``) so the file reads on its own; :func:`load_vehicle` converts
 everything to SI.  Map CSVs are long-format tables (one row per grid point);
 2-D maps must fill their grid completely.  Every problem is reported as a
-:class:`~hevval.errors.HevvalInputError` naming the file and the key or column.
+:class:`~hevval.core.errors.HevvalInputError` naming the file and the key or column.
 Sections the models do not know (``[hcu]``, ``[driver]``, ...) are kept in
 :attr:`Vehicle.raw` for the simulator.
 """
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hevval.errors import HevvalInputError, read_toml
+from hevval.core.errors import HevvalInputError, read_toml
 from hevval.models.maps import Curve, Map2D
 
 RPM = 2.0 * math.pi / 60.0
@@ -183,7 +183,7 @@ class _Section:
         return np.asarray(v, dtype=float)
 
     def table(self, key: str, columns: list[str]) -> tuple[Path, dict[str, np.ndarray]]:
-        from hevval.schema import data_file, inside
+        from hevval.core.schema import data_file, inside
 
         name = self.t.get(key)
         if not isinstance(name, str):
@@ -399,6 +399,6 @@ _LOADERS = {"engine": _engine, "motor": _motor, "battery": _battery, "clutch": _
 
 def default_vehicle_dir() -> Path:
     """The shipped reference bus (``datasets/vehicles/reference_bus``)."""
-    from hevval.resources import reference_vehicle_dir
+    from hevval.core.resources import reference_vehicle_dir
 
     return reference_vehicle_dir()

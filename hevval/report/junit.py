@@ -22,8 +22,8 @@ import socket
 import xml.etree.ElementTree as ET
 
 from hevval.metrics.gates import FAIL, SKIP
-from hevval.result import OK, ValidationResult
-from hevval.run import iso_time
+from hevval.validation.result import OK, ValidationResult
+from hevval.core.run import iso_time
 
 
 def _num(x) -> str:
@@ -136,6 +136,6 @@ def dumps(result: ValidationResult) -> str:
 
 
 def write(result: ValidationResult, path: str | os.PathLike) -> None:
-    from hevval.atomic import write_bytes
+    from hevval.core.atomic import write_bytes
 
     write_bytes(path, dumps(result).encode("utf-8"))

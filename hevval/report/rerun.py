@@ -28,7 +28,7 @@ import numpy as np
 
 from hevval.metrics.gates import FAIL, PASS, SKIP
 from hevval.report.sections import EXPERIMENT, RESIDUAL, SIMULATION, compare_sections, is_compare_result, slug
-from hevval.result import OK, ValidationResult
+from hevval.validation.result import OK, ValidationResult
 
 TIMELINE = "time"
 
@@ -235,11 +235,11 @@ def blueprint(views: dict, texts: list[tuple[str, str]]):
 
 
 def check_path(path: str | os.PathLike) -> None:
-    from hevval.errors import HevvalInputError
+    from hevval.core.errors import HevvalInputError
 
     if Path(path).suffix.lower() != ".rrd":
         raise HevvalInputError(path, "the Rerun recording must be written as .rrd")
-    from hevval.errors import require_extra
+    from hevval.core.errors import require_extra
 
     require_extra("rerun", "rerun", "a Rerun recording (--rrd)", path)
 
@@ -249,7 +249,7 @@ def write(result: ValidationResult | None, path: str | os.PathLike, sections=(),
     """Write the recording of ``result`` (and ``sections``) to ``path`` atomically."""
     import rerun as rr
 
-    from hevval.atomic import atomic_path
+    from hevval.core.atomic import atomic_path
 
     check_path(path)
     provenance = None

@@ -1,12 +1,12 @@
 """Generic report sections: tables and time-series plots that the HTML and
 Rerun reporters draw without knowing what they mean.
 
-A command whose result is more than a :class:`~hevval.result.ValidationResult`
+A command whose result is more than a :class:`~hevval.validation.result.ValidationResult`
 (``hevval compare``: the Table-5-like energy table and the control-signal
 overlays of Fig. 14) describes the extra parts as :class:`Section` objects and
 passes them to ``html.write(result, path, sections=...)`` and
 ``rerun.write(result, path, sections=...)``.  Values are in SI units (those of
-:mod:`hevval.channels`); the reporters convert for display.  Building sections
+:mod:`hevval.core.channels`); the reporters convert for display.  Building sections
 is the caller's job and involves no metric computation here either: a section
 only carries numbers already computed.
 """
@@ -77,7 +77,7 @@ def _name(path) -> str:
 
 
 def is_compare_result(result) -> bool:
-    """True for a :class:`hevval.compare.CompareResult` (duck-typed: no import of the compare module)."""
+    """True for a :class:`hevval.validation.compare.CompareResult` (duck-typed: no import of the compare module)."""
     return result is not None and all(hasattr(result, k) for k in ("energy", "fits", "source_a", "source_b"))
 
 
@@ -85,7 +85,7 @@ def compare_sections(r) -> tuple[str, list[tuple[str, str]], list[Section]]:
     """Title, provenance rows and sections of a comparison (``hevval compare``): the
     Table-5-like energy table, the control-signal fit table and their overlays (Fig. 14).
     Run B is the reference (drawn as the experiment), run A the run under test."""
-    from hevval.channels import DISCRETE, kind_of
+    from hevval.core.channels import DISCRETE, kind_of
 
     dur = float(r.t[-1] - r.t[0]) if len(r.t) else 0.0
     title = f"hevval compare: {_name(r.source_a)} against {_name(r.source_b)}"

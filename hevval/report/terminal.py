@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 from hevval.metrics.gates import FAIL, PASS
-from hevval.result import OK, ValidationResult
+from hevval.validation.result import OK, ValidationResult
 
 
 def _f(x: float, digits: int = 4) -> str:
@@ -23,7 +23,7 @@ def render(result: ValidationResult, console=None, verbose: bool = False) -> Non
             console = Console(width=max(console.width, 130))
     from rich.markup import escape as _markup
 
-    from hevval.errors import escape as _controls
+    from hevval.core.errors import escape as _controls
 
     def esc(text) -> str:  # a run path or a name from inside a log: no markup, no control sequences
         return _markup(_controls(str(text)))

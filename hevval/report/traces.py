@@ -9,8 +9,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from hevval.errors import HevvalInputError
-from hevval.result import OK, ValidationResult
+from hevval.core.errors import HevvalInputError
+from hevval.validation.result import OK, ValidationResult
 
 
 def to_frame(result: ValidationResult):
@@ -30,7 +30,7 @@ def check_path(path: str | os.PathLike) -> None:
 
 
 def write(result: ValidationResult, path: str | os.PathLike) -> None:
-    from hevval.atomic import atomic_path
+    from hevval.core.atomic import atomic_path
 
     path = Path(path)
     check_path(path)
@@ -39,8 +39,8 @@ def write(result: ValidationResult, path: str | os.PathLike) -> None:
     start = result.start_time
     with atomic_path(path) as tmp:
         if suffix == ".csv":
-            from hevval.ingest.csv import START_PREFIX
-            from hevval.run import iso_time
+            from hevval.ingest.delimited import START_PREFIX
+            from hevval.core.run import iso_time
 
             with open(tmp, "w", newline="") as f:
                 if start is not None:

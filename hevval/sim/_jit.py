@@ -6,7 +6,7 @@
   loop is given.  It allocates nothing, so the counting is pure cost: it took 30 %
   of a cycle's run time, incremented and decremented around every helper call;
 * ``cache=True``: the machine code is kept on disk; numba checks a cached function against
-  its own file only, so :func:`hevval.cache.check_jit_cache` runs here, before any compiled
+  its own file only, so :func:`hevval.sim.cache.check_jit_cache` runs here, before any compiled
   function of the package can load from the cache, and drops hevval's cache files when any
   source, codegen setting, version or the CPU changed (``$NUMBA_CACHE_DIR`` honoured).
 
@@ -18,8 +18,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from hevval import cache as _cache
-
+from hevval.sim import cache as _cache
 _cache.check_jit_cache()
 
 OPTIONS = dict(cache=True, error_model="numpy", fastmath=True, _nrt=False)

@@ -8,7 +8,7 @@ whole HWFET takes.  ``numba.pycc`` compiles the same Python source of
 :func:`hevval.sim.loop.run_loop` (and the helpers it calls) into an ordinary
 extension module that needs only numpy.  hevval builds it once per version of
 the loop's sources, compile settings, numba and
-Python (:func:`hevval.cache.compiled_tag`), in a subprocess, into its cache directory (``~/.cache/hevval/aot`` or
+Python (:func:`hevval.sim.cache.compiled_tag`), in a subprocess, into its cache directory (``~/.cache/hevval/aot`` or
 ``$HEVVAL_CACHE_DIR/aot``; about 10 s, the time a cold JIT compile takes
 anyway), and loads it from there.
 
@@ -47,9 +47,8 @@ def enabled() -> bool:
 
 def build_dir() -> Path:
     """Where the module of the current sources, flags, versions and CPU lives
-    (:func:`hevval.cache.compiled_tag`)."""
-    from hevval import cache
-
+    (:func:`hevval.sim.cache.compiled_tag`)."""
+    from hevval.sim import cache
     return cache.cache_dir() / "aot" / cache.compiled_tag()
 
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import os
 from concurrent.futures import ThreadPoolExecutor
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 from hevval.sim import layout as L
 from hevval.sim.cycles import Cycle, load_cycle
 from hevval.sim.simulate import SimSetup, Summary, _run_compiled, _summary, setup

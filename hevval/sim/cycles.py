@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 
 #: shipped cycle names -> (file, display name)
 SHIPPED = {
@@ -34,7 +34,7 @@ _TIME_COLS = ("time_s", "t", "time", "t_s")
 
 
 def cycles_dir() -> Path:
-    from hevval.resources import cycles_dir as shipped
+    from hevval.core.resources import cycles_dir as shipped
 
     return shipped()
 

@@ -5,7 +5,7 @@ treats the module-level integers as compile-time constants.  ``PARAMS`` (the flo
 parameter vector) comes from :mod:`hevval.sim.spec`, where each parameter belongs to a
 component's record (the compiled code reads ``p.body.mass``); ``STATS`` (in-loop
 accumulators: energy flows, counters, tracking error) and ``RECORD`` (the output
-channels, in :mod:`hevval.channels` names) are the spec's name lists too; the tables
+channels, in :mod:`hevval.core.channels` names) are the spec's name lists too; the tables
 (:data:`TABLES`) are the loop's arguments after ``P``.
 """
 

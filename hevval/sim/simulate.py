@@ -1,8 +1,8 @@
 """Closed-loop simulation of the bus over a drive cycle: the library entry point.
 
 ``simulate(cycle, vehicle, soc0=0.6, mu="auto"|float, dt=0.01, rate=100)``
-returns a :class:`SimResult` holding the simulated :class:`~hevval.run.Run`
-(every canonical channel, :mod:`hevval.channels`) and a :class:`Summary`
+returns a :class:`SimResult` holding the simulated :class:`~hevval.core.run.Run`
+(every canonical channel, :mod:`hevval.core.channels`) and a :class:`Summary`
 (fuel, SOC, shifts, engagements, tracking error, energy balance).
 
 ``mu="auto"`` finds the equivalence factor mu* of the cycle by the
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 from hevval.models.params import RPM, Vehicle, default_vehicle_dir, load_vehicle
 from hevval.sim import layout as L
 from hevval.sim.cycles import Cycle, load_cycle
@@ -151,7 +151,7 @@ def setup(vehicle: Vehicle | str | None = None, soc0: float = 0.6, dt: float = 0
     plant itself (the emulated bench runs a perturbed plant under the nominal
     HCU): the ECMS tables are then that vehicle's, checked against its maps.
 
-    A directory's setup is cached (:mod:`hevval.cache`) under a digest of every file its
+    A directory's setup is cached (:mod:`hevval.sim.cache`) under a digest of every file its
     ``vehicle.toml`` names, wherever it lies, and of the simulator's and models' code, so a
     repeated simulation skips parsing the maps and checking the ECMS tables; any change of an
     input makes a new digest, so a hit stands for inputs that passed every check.  Only a
@@ -160,7 +160,7 @@ def setup(vehicle: Vehicle | str | None = None, soc0: float = 0.6, dt: float = 0
     if isinstance(vehicle, Vehicle) or calibration is not None:
         veh = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle or default_vehicle_dir())
         return _finish(_build(veh, calibration), soc0, dt)
-    from hevval.cache import setup_path
+    from hevval.sim.cache import setup_path
 
     d = Path(vehicle or default_vehicle_dir())
     cached = setup_path(d) if d.is_dir() else None
@@ -175,7 +175,7 @@ def setup(vehicle: Vehicle | str | None = None, soc0: float = 0.6, dt: float = 0
     base = _build(load_vehicle(d))
     if cached is not None:
         try:
-            from hevval.atomic import atomic_path
+            from hevval.core.atomic import atomic_path
 
             cached.parent.mkdir(parents=True, exist_ok=True)
             with atomic_path(cached) as tmp:
@@ -389,7 +389,7 @@ class Summary:
 
 @dataclass
 class SimResult:
-    run: object  # hevval.run.Run
+    run: object  # hevval.core.run.Run
     summary: Summary
     stats: np.ndarray
 
@@ -558,7 +558,7 @@ def simulate(cycle: Cycle | str, vehicle: Vehicle | str | None = None, soc0: flo
     default the vehicle's ``[ems] strategy``.
     Bad input raises :class:`HevvalInputError` before anything is written.
     """
-    from hevval.run import Run, RunMeta
+    from hevval.core.run import Run, RunMeta
 
     cyc = cycle if isinstance(cycle, Cycle) else load_cycle(cycle)
     st = _finish(vehicle, soc0, dt) if isinstance(vehicle, SimSetup) else setup(vehicle, soc0=soc0, dt=dt)

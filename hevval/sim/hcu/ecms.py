@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 from hevval.models import engine as eng
 from hevval.models import motor as mot
 from hevval.models.params import RPM, Vehicle
@@ -121,7 +121,7 @@ def build_tables(veh: Vehicle, mu_min: float = 1.0, mu_max: float = 5.0, mu_step
 
 
 def tables_path(veh: Vehicle) -> Path:
-    from hevval.schema import inside
+    from hevval.core.schema import inside
 
     name = veh.raw.get("ecms", {}).get("tables", "ecms_tables.csv")
     return inside(veh.path, name, "[ecms] tables")  # never written outside the vehicle's folder
@@ -129,7 +129,7 @@ def tables_path(veh: Vehicle) -> Path:
 
 def write_tables(veh: Vehicle, path=None) -> Path:
     """Write the tables as long-format CSV beside ``vehicle.toml`` (atomic)."""
-    from hevval.atomic import write_text
+    from hevval.core.atomic import write_text
 
     cfg = veh.raw.get("ecms", {})
     tab = build_tables(veh, cfg.get("mu_min", 1.0), cfg.get("mu_max", 5.0), cfg.get("mu_step", 0.05))

@@ -7,7 +7,7 @@ strategy without importing the JIT.  The dispatch itself is
 
 from __future__ import annotations
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 
 #: strategy name -> the id the compiled loop dispatches on (``p.hcu.ems_strategy``)
 STRATEGIES = {"wl-ecms": 0, "t-ecms": 1, "rule": 2, "t-ecms-map": 3}

@@ -19,7 +19,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,7 @@
 """Canonical channel names: the one vocabulary every reader maps onto.
 
 Each channel has an SI unit, a *kind* and a description.  The kind decides how
-the channel is put on a common time base (:meth:`hevval.run.Run.from_signals`):
+the channel is put on a common time base (:meth:`hevval.core.run.Run.from_signals`):
 ``continuous`` channels are linearly interpolated, ``discrete`` ones (gears,
 states, modes) hold their previous value.
 
@@ -15,7 +15,7 @@ Sign conventions (the paper's):
   positive magnitude that opposes motion.
 
 The README's channel table is generated from :data:`CHANNELS`
-(``python -m hevval.channels``).
+(``python -m hevval.core.channels``).
 """
 
 from __future__ import annotations

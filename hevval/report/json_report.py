@@ -6,8 +6,8 @@ import json as _json
 import math
 import os
 
-from hevval.result import ValidationResult
-from hevval.run import iso_time
+from hevval.validation.result import ValidationResult
+from hevval.core.run import iso_time
 
 
 def _clean(x):
@@ -52,6 +52,6 @@ def dumps(result: ValidationResult) -> str:
 
 
 def write(result: ValidationResult, path: str | os.PathLike) -> None:
-    from hevval.atomic import write_text
+    from hevval.core.atomic import write_text
 
     write_text(path, dumps(result) + "\n")

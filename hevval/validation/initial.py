@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 
 OCV = "ocv"
 SOC = "battery.soc"

@@ -18,7 +18,7 @@ SHIPPED = {
     "vehicles/reference_bus": "datasets/vehicles/reference_bus",
     "cycles": "datasets/cycles",
 }
-_CHECKOUT = Path(__file__).resolve().parents[1]
+_CHECKOUT = Path(__file__).resolve().parents[2]
 
 
 def _shipped(folder: str, *name: str) -> Path:

@@ -17,7 +17,7 @@ Three promises, kept by one mechanism for every command:
 
 No folder is ever created: a missing parent folder is bad input (exit 2), as is an
 existing directory named as an output.  Failures to write (disk full, permission) are
-:class:`~hevval.errors.HevvalInputError` naming the output.
+:class:`~hevval.core.errors.HevvalInputError` naming the output.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 
 STDOUT = "-"
 # errors of the place written to, not of hevval: the user can fix them (exit 2)

@@ -4,7 +4,7 @@ Each :class:`Check` names the measured channels that drive its model
 (``inputs``, plus ``initial``: channels of which only the first sample is
 used), the sections of the vehicle file it needs (``needs``), the model
 function, and the measured channel its output is compared with.  An initial
-value may also be given instead of measured (``--soc0``, :mod:`hevval.initial`).  The model sees the run only through :class:`Inputs`, which refuses any
+value may also be given instead of measured (``--soc0``, :mod:`hevval.validation.initial`).  The model sees the run only through :class:`Inputs`, which refuses any
 channel the check does not declare, so a check cannot quietly use more of the
 measurement than Table 2 allows.  Adding a check is adding an entry to
 :data:`CHECKS`.
@@ -18,7 +18,7 @@ from typing import Callable, Iterable, Mapping
 import numpy as np
 
 from hevval.models.params import Vehicle
-from hevval.run import Run
+from hevval.core.run import Run
 
 #: cutoff [Hz] of the zero-phase low-pass applied before differentiating a
 #: measured speed for an inertial torque (J dw/dt)
@@ -95,7 +95,7 @@ def _soc(x: Inputs, v: Vehicle) -> np.ndarray:
 
 def _meter_value(v: Vehicle, meter: dict, key: str) -> float | None:
     """``[fuel_meter] key`` of the vehicle [s]: None when absent, else a finite number >= 0."""
-    from hevval.schema import number
+    from hevval.core.schema import number
 
     val = meter.get(key)
     return None if val is None else number(v.path, f"[fuel_meter] {key}", val, lo=0.0)
@@ -121,7 +121,7 @@ def _fuel_rate(x: Inputs, v: Vehicle) -> np.ndarray:
 
 def _amt_torque(x: Inputs, v: Vehicle) -> np.ndarray:
     from hevval.models import amt, clutch, engine
-    from hevval.signal import derivative
+    from hevval.core.filters import derivative
 
     w_e = x["engine.speed"]
     t_e = engine.torque(x["engine.throttle"], w_e, v.engine)
@@ -171,8 +171,8 @@ BY_NAME = {c.name: c for c in CHECKS}
 def select(names: str | Iterable[str] | None) -> tuple[Check, ...]:
     """The checks named in ``names`` (a comma-separated string or names), in
     Table 2 order; None or empty: all of :data:`CHECKS`.  An unknown name is a
-    :class:`~hevval.errors.HevvalInputError` listing the known ones."""
-    from hevval.errors import HevvalInputError
+    :class:`~hevval.core.errors.HevvalInputError` listing the known ones."""
+    from hevval.core.errors import HevvalInputError
 
     if names is None:
         return CHECKS

@@ -38,7 +38,7 @@ import shutil
 import sys
 from pathlib import Path
 
-_PKG = Path(__file__).resolve().parent
+_PKG = Path(__file__).resolve().parents[1]
 _SIM = _PKG / "sim"
 #: environment variables that change the machine code numba makes
 NUMBA_CODEGEN_ENV = ("NUMBA_OPT", "NUMBA_CPU_NAME", "NUMBA_CPU_FEATURES", "NUMBA_BOUNDSCHECK",
@@ -65,7 +65,7 @@ def _hash_files(h, files, root: Path) -> None:
 #: modules of hevval/sim that run in Python only and hand the loop nothing but data (the
 #: setup key covers them); every other module there is taken as part of the compiled code,
 #: so a new compiled module is covered without editing a list
-PYTHON_SIDE = ("simulate.py", "batch.py", "cycles.py", "hcu/ecms.py", "hcu/registry.py")
+PYTHON_SIDE = ("simulate.py", "batch.py", "cycles.py", "cache.py", "hcu/ecms.py", "hcu/registry.py")
 
 
 def compiled_sources() -> list[Path]:

@@ -15,12 +15,12 @@ def _f(x: float, digits: int = 3) -> str:
 
 
 def render(rep) -> None:
-    """Print a :class:`hevval.inspect.LogReport` as rich tables."""
+    """Print a :class:`hevval.ingest.survey.LogReport` as rich tables."""
     from rich.console import Console
     from rich.markup import escape as _markup
     from rich.table import Table
 
-    from hevval.errors import escape as _controls
+    from hevval.core.errors import escape as _controls
 
     def escape(text) -> str:  # names from inside a log: no rich markup, no terminal control sequences
         return _markup(_controls(str(text)))
@@ -103,6 +103,6 @@ def register(app: typer.Typer) -> None:
         """Show messages, signals, rates, gaps, jitter, unknown IDs and decode errors of a log;
         with --mapping also each mapped channel's source, unit as found, unit converted to, rate and
         gaps; for ISO-TP diagnostic polling the responses, broken responses and DIDs per pair."""
-        from hevval.inspect import inspect_log
+        from hevval.ingest.survey import inspect_log
 
         render(inspect_log(log, dbc=list(dbc) if dbc else None, mapping=mapping))

@@ -13,10 +13,10 @@ import os
 
 import numpy as np
 
-from hevval.errors import HevvalInputError, excerpt
+from hevval.core.errors import HevvalInputError, excerpt
 from hevval.ingest.mapping import Mapping, time_from_column
 from hevval.ingest.raw import RawLog
-from hevval.run import Run, Signal, iso_time
+from hevval.core.run import Run, Signal, iso_time
 
 
 def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, **_) -> RawLog:
@@ -137,9 +137,9 @@ def _read_columns(path, skiprows: int = 0) -> _Columns:
 
 
 def _check_lines(path) -> None:
-    """Refuse a line longer than :data:`hevval.limits.MAX_LINE` before parsing
+    """Refuse a line longer than :data:`hevval.core.limits.MAX_LINE` before parsing
     (pandas would hold and tokenize a 100 MB line whole); one pass in 4 MiB blocks."""
-    from hevval.limits import MAX_LINE
+    from hevval.core.limits import MAX_LINE
 
     cap = int(MAX_LINE.value)
     run, line = 0, 1  # bytes since the last newline, line number of that run
@@ -183,7 +183,7 @@ def write(run: Run, path: str | os.PathLike) -> None:
     copy), NaN as an empty cell: the bytes pandas' ``to_csv`` writes, without
     pandas (:mod:`hevval.ingest._csvwrite`); a first line ``# start_time=`` when
     the run knows the absolute time of its t = 0 (read back by :func:`read_raw`)."""
-    from hevval.atomic import atomic_path
+    from hevval.core.atomic import atomic_path
     from hevval.ingest._csvwrite import write_csv
 
     with atomic_path(path) as tmp, open(tmp, "wb") as f:

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 
 CAN_SUFFIXES = {".log", ".asc", ".blf", ".trc"}
 MDF_SUFFIXES = {".mf4", ".mdf"}

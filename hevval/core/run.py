@@ -21,8 +21,8 @@ from typing import Iterable, Mapping
 
 import numpy as np
 
-from hevval.channels import DISCRETE, kind_of
-from hevval.errors import HevvalInputError
+from hevval.core.channels import DISCRETE, kind_of
+from hevval.core.errors import HevvalInputError
 
 DEFAULT_RATE = 20.0  # Hz, as on the paper's bench
 
@@ -115,7 +115,7 @@ class Run:
 
     ``t`` is time in seconds from the start of the run, ``data`` maps channel
     names to arrays of the same length, in the SI units of
-    :mod:`hevval.channels`; ``kinds`` gives each channel's kind.
+    :mod:`hevval.core.channels`; ``kinds`` gives each channel's kind.
     """
 
     t: np.ndarray
@@ -138,7 +138,7 @@ class Run:
         non-increasing or duplicated timestamps, NaN values, or channels that
         do not overlap in time.
         """
-        from hevval.limits import check_grid, check_rate
+        from hevval.core.limits import check_grid, check_rate
 
         path = path if path is not None else meta.source
         rate = check_rate(path, rate)

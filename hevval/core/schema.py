@@ -2,14 +2,14 @@
 
 One mechanism for every TOML file hevval reads (mapping, gate file,
 vehicle): a value of the wrong type, out of its range or non-finite is a
-:class:`~hevval.errors.HevvalInputError` naming the file, the key and what
+:class:`~hevval.core.errors.HevvalInputError` naming the file, the key and what
 was expected, e.g. ``channels."engine.speed".scale: expected a finite
 number, got 'abc'``.
 
 A file name inside such a file (a DBC, a CSV map, the ECMS tables) is
 resolved against the directory of the file that names it and must stay
 under it, symlinks resolved (:func:`inside`); the file it reaches must be a
-regular file below :data:`hevval.limits.MAX_DATA_FILE` (:func:`data_file`).
+regular file below :data:`hevval.core.limits.MAX_DATA_FILE` (:func:`data_file`).
 A file given on the command line is the user's choice and is not confined.
 """
 
@@ -19,7 +19,7 @@ import math
 import os
 from pathlib import Path
 
-from hevval.errors import HevvalInputError, excerpt
+from hevval.core.errors import HevvalInputError, excerpt
 
 
 def _range(lo, hi, lo_open: bool) -> str:
@@ -78,9 +78,9 @@ def inside(owner: str | os.PathLike, name, key: str) -> Path:
 
 
 def data_file(path: str | os.PathLike, what: str) -> Path:
-    """``path`` if it is a regular file no larger than :data:`~hevval.limits.MAX_DATA_FILE`
+    """``path`` if it is a regular file no larger than :data:`~hevval.core.limits.MAX_DATA_FILE`
     (a device such as ``/dev/zero``, a FIFO or a directory is refused before it is opened)."""
-    from hevval.limits import MAX_DATA_FILE
+    from hevval.core.limits import MAX_DATA_FILE
 
     p = Path(path)
     try:

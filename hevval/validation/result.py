@@ -13,10 +13,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hevval.checks import Check
+from hevval.validation.checks import Check
 from hevval.metrics.fit import FitMetrics
 from hevval.metrics.gates import FAIL, GateResult
-from hevval.run import Run
+from hevval.core.run import Run
 
 OK, SKIPPED = "ok", "skipped"
 
@@ -61,7 +61,7 @@ class ValidationResult:
     gates_source: str | None
     run: Run
     extras: dict = field(default_factory=dict)  # further figures (drivability, ...) by name
-    initial: tuple = ()  # hevval.initial.InitialValue: values at t = 0 given, not measured (--soc0)
+    initial: tuple = ()  # hevval.validation.initial.InitialValue: values at t = 0 given, not measured (--soc0)
 
     @property
     def evaluated_gates(self) -> list[GateResult]:

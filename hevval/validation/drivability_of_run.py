@@ -1,4 +1,4 @@
-"""Drivability of a run: picks the channels from a :class:`~hevval.run.Run` and
+"""Drivability of a run: picks the channels from a :class:`~hevval.core.run.Run` and
 calls the pure metric :func:`hevval.metrics.drivability.drivability`.
 
 * speed: ``vehicle.speed`` (required);
@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 from hevval.metrics.drivability import Drivability, drivability
-from hevval.run import Run
+from hevval.core.run import Run
 
 SPEED = "vehicle.speed"
 

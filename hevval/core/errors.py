@@ -57,8 +57,8 @@ def read_toml(path: str | os.PathLike, what: str) -> dict:
     a missing or malformed file is a :class:`HevvalInputError` naming it."""
     import tomllib
 
-    from hevval.limits import MAX_TOML_DEPTH
-    from hevval.schema import data_file, depth
+    from hevval.core.limits import MAX_TOML_DEPTH
+    from hevval.core.schema import data_file, depth
 
     data_file(path, what)  # a regular file of bounded size: not /dev/zero, not a directory
     try:

@@ -25,11 +25,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hevval import __version__
-from hevval.errors import HevvalInputError
+from hevval.core.errors import HevvalInputError
 from hevval.metrics.energy import QUANTITIES, EnergyStats, energy_stats, relative_error
 from hevval.metrics.fit import FitMetrics, fit_metrics, lag_seconds
-from hevval.run import Run
-from hevval.units import DIESEL_DENSITY
+from hevval.core.run import Run
+from hevval.core.units import DIESEL_DENSITY
 
 #: the control signals of the paper's Fig. 14
 CONTROL_SIGNALS = ("amt.gear_cmd", "engine.throttle", "motor.torque_cmd")
@@ -122,7 +122,7 @@ def compare(a: Run, b: Run, channels: tuple[str, ...] = (), fuel_density: float 
     rows = [EnergyRow(q, unit, desc, ea[q], eb[q], math.nan if q in BALANCES else relative_error(ea[q], eb[q]),
                       ea[q] - eb[q]) for q, unit, desc in QUANTITIES]
 
-    from hevval.channels import unit_of
+    from hevval.core.channels import unit_of
 
     wanted = tuple(dict.fromkeys(CONTROL_SIGNALS + tuple(channels)))
     for c in channels:
@@ -154,7 +154,6 @@ def _mismatch(a: Run, b: Run, ea: EnergyStats, eb: EnergyStats) -> tuple[str, ..
 def compare_files(path_a, path_b, mapping_a=None, mapping_b=None, dbc=None, channels: tuple[str, ...] = (),
                   rate: float = 20.0, fuel_density: float = DIESEL_DENSITY) -> CompareResult:
     from hevval import ingest
-
     a = ingest.read(path_a, mapping=mapping_a, dbc=dbc, rate=rate)
     b = ingest.read(path_b, mapping=mapping_b, dbc=dbc, rate=rate)
     return compare(a, b, channels=channels, fuel_density=fuel_density)

@@ -29,9 +29,9 @@ import numpy as np
 from hevval.metrics.gates import FAIL, PASS, SKIP
 from hevval.report.sections import (EXPERIMENT, RESIDUAL, SIMULATION, Plot, Section, Table, compare_sections,
                                     is_compare_result, slug)
-from hevval.result import OK, ValidationResult
-from hevval.run import iso_time
-from hevval.units import from_si, to_si
+from hevval.validation.result import OK, ValidationResult
+from hevval.core.run import iso_time
+from hevval.core.units import from_si, to_si
 
 MAX_SCATTER_POINTS = 5000
 #: events of one kind are marked in the drivability figure only when there are at most this many
@@ -521,7 +521,6 @@ def render(result: ValidationResult | None, sections: tuple[Section, ...] | list
         sections = c_sections + list(sections)
         result = None
     from hevval import __version__ as hevval_version
-
     page = _Page()
     if title is None:
         name = Path(result.source).name if result is not None and result.source else ""
@@ -568,7 +567,7 @@ def document(title: str, body: list[str], page: "_Page", version: str) -> str:
 
 
 def check_path(path: str | os.PathLike) -> None:
-    from hevval.errors import HevvalInputError
+    from hevval.core.errors import HevvalInputError
 
     if Path(path).suffix.lower() not in (".html", ".htm"):
         raise HevvalInputError(path, "the HTML report must be written as .html")
@@ -576,7 +575,7 @@ def check_path(path: str | os.PathLike) -> None:
 
 def write(result: ValidationResult | None, path: str | os.PathLike, sections=(), **opts) -> None:
     """Write :func:`render` to ``path`` atomically."""
-    from hevval.atomic import write_text
+    from hevval.core.atomic import write_text
 
     check_path(path)
     write_text(path, render(result, sections, **opts))

@@ -11,14 +11,14 @@ from typing import Iterable
 import numpy as np
 
 from hevval import __version__
-from hevval.channels import unit_of
-from hevval.checks import CHECKS, Check, Inputs
-from hevval import resources
+from hevval.core.channels import unit_of
+from hevval.validation.checks import CHECKS, Check, Inputs
+from hevval.core import resources
 from hevval.metrics import gates as _gates
 from hevval.metrics.fit import fit_metrics
 from hevval.models.params import Vehicle, default_vehicle_dir, load_vehicle
-from hevval.result import OK, SKIPPED, CheckResult, ValidationResult
-from hevval.run import DEFAULT_RATE, Run
+from hevval.validation.result import OK, SKIPPED, CheckResult, ValidationResult
+from hevval.core.run import DEFAULT_RATE, Run
 
 DEFAULT_GATES = resources.default_gates()
 
@@ -47,9 +47,9 @@ def validate(run: Run, vehicle: Vehicle, gates: _gates.GateSet | None = None,
 
     Only ``checks`` run, and only their gates are evaluated (``--checks``).
     ``soc0``: the SOC at t = 0 instead of the measured one, a number or
-    ``"ocv"`` (:func:`hevval.initial.resolve_soc0`).
+    ``"ocv"`` (:func:`hevval.validation.initial.resolve_soc0`).
     """
-    from hevval.initial import resolve_soc0
+    from hevval.validation.initial import resolve_soc0
 
     given = [v for v in (resolve_soc0(soc0, run, vehicle),) if v is not None]
     results = [run_check(c, run, vehicle, {v.channel: v.value for v in given}) for c in checks]
@@ -59,7 +59,7 @@ def validate(run: Run, vehicle: Vehicle, gates: _gates.GateSet | None = None,
             verdicts += _gates.evaluate(gates, r.name, r.metrics, r.reason)
     extras = {}
     if "vehicle.speed" in run and len(run) >= 3:  # the drivability figures (Fig. 17)
-        from hevval.drivability import drivability_of_run
+        from hevval.validation.drivability_of_run import drivability_of_run
 
         extras["drivability"] = drivability_of_run(run)
     return ValidationResult(
@@ -81,8 +81,8 @@ def validate_file(path: str | os.PathLike, mapping=None, dbc=None, vehicle_dir=N
     Bad names or values are a :class:`HevvalInputError` before any file is read.
     """
     from hevval import ingest
-    from hevval.checks import select
-    from hevval.initial import parse_soc0
+    from hevval.validation.checks import select
+    from hevval.validation.initial import parse_soc0
 
     chosen = select(checks)
     soc0 = parse_soc0(soc0) if isinstance(soc0, str) else parse_soc0(None if soc0 is None else float(soc0))
