@@ -9,6 +9,17 @@ import pytest
 sys.path.insert(0, os.path.dirname(__file__))
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    """A test marked ``must_run_in_ci`` that skips fails when ``CI`` is set: what it checks
+    (the gates against the paper's own text) must not go unchecked where CI says it ran."""
+    outcome = yield
+    rep = outcome.get_result()
+    if rep.skipped and item.get_closest_marker("must_run_in_ci") and os.environ.get("CI", "") not in ("", "0", "false"):
+        rep.outcome = "failed"
+        rep.longrepr = f"{item.nodeid} skipped under CI=true, which must not happen: {rep.longrepr}"
 DATA = ROOT / "tests" / "data"
 SAMPLE = ROOT / "datasets" / "bench" / "ctcbc_bench.mcap"
 SAMPLE_CSV = ROOT / "datasets" / "bench" / "ctcbc_bench.csv.gz"

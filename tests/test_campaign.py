@@ -61,12 +61,17 @@ def test_rows_equal_validate_run_separately(campaign):
         path = str(runs / name)
         ref = validate_file(path)
         g = df[df["run"] == path]
-        assert len(g) == len(ref.checks) * len(NAMES)
+        assert len(g) == sum(len(NAMES) + len(c.totals) for c in ref.checks)
         verdicts = {(v.check, v.metric): v.status for v in ref.gates}
         for c in ref.checks:
-            for m in NAMES:
+            totals = {tot.name: tot for tot in c.totals}
+            for m in list(NAMES) + list(totals):
                 row = g[(g["check"] == c.name) & (g["metric"] == m)].iloc[0]
-                want = getattr(c.metrics, m)
+                want = getattr(c.metrics, m) if m in NAMES else totals[m].error_percent
+                if m in totals:  # the totals themselves ride along
+                    assert row["measured"] == pytest.approx(totals[m].measured, rel=1e-12)
+                    assert row["simulated"] == pytest.approx(totals[m].simulated, rel=1e-12)
+                assert row["check_verdict"] == ref.verdict.checks[c.name].state
                 # another process may sum in another order (BLAS threads): equal to the last bits; the
                 # offset b = mean(y) - a mean(x) cancels, so its last bits are those of the signal's scale
                 atol = 1e-12 * float(np.nanmax(np.abs(c.experiment))) if m == "offset" else 1e-15
@@ -97,7 +102,8 @@ def test_rerun_skips_what_is_done_and_force_redoes(campaign):
     d, runs, s0, df0 = campaign
     before = sorted(p.stat().st_mtime_ns for p in (d / "res").rglob("*.parquet"))
     s = validate_campaign([str(runs / "*.mcap"), str(runs / "*.csv.gz")], ValidateSettings(), d / "res", workers=1)
-    assert s.skipped == 4 and s.unreadable and not s.passed  # the unreadable run is tried again
+    # the unreadable run is tried again; the four done keep the verdict stored for them
+    assert s.skipped == 4 and s.unreadable and sorted(s.passed) == sorted(s0.passed)
     # earlier partitions are untouched: a campaign only adds its own
     assert sorted(p.stat().st_mtime_ns for p in (d / "res").rglob("*.parquet"))[:len(before)] == before
     # a changed setting is a new key: the run is validated again
@@ -219,7 +225,8 @@ def test_ctrl_c_keeps_finished_runs_and_a_rerun_continues(tmp_path):
     kept = set(read_results(tmp_path / "res")["run"])
     assert {str(runs / f"r{i}.mcap") for i in range(2)} <= kept and len(kept) < 6
     s = validate_campaign([str(runs / "*.mcap")], ValidateSettings(), tmp_path / "res", workers=1)
-    assert s.skipped == len(kept) and len(s.passed) == 6 - len(kept)
+    # the runs kept are skipped with their stored verdict, the rest validated now: all six pass
+    assert s.skipped == len(kept) and len(s.passed) == 6
     assert not list(tmp_path.rglob("*.tmp"))  # no half-written part
 
 

@@ -43,17 +43,39 @@ EFFECTS = [
     ("rc_battery", "battery_voltage", "rmse"),
     ("compliance", "amt_torque", "rmse"),
     ("engine_delay", "amt_torque", "rmse"),
-    # +5 % friction acts only while the clutch slips, a small share of a cycle: the flange's RMSE
-    # moves by 2 % on ECE-15 (docs/emulate.md: the checks are nearly blind to it)
-    ("clutch_friction", "amt_torque", "rmse_strict"),
+    # (clutch_friction and drops: shown where they live, below; the checks are nearly blind to them)
     ("ripple", "amt_torque", "rmse"),
     ("noise", "battery_voltage", "rmse"),
     ("quantisation", "soc", "rmse"),
     ("offsets", "amt_torque", "abs_offset"),
     ("fuel_meter_lag", "fuel_rate", "rmse"),
-    ("drops", "battery_current", "rmse_strict"),
     ("clock_offset", "battery_current", "rmse"),
 ]
+
+
+def _only(effect: str) -> Imperfections:
+    return Imperfections(**{f.name: (f.name == effect) for f in fields(Imperfections) if f.type in ("bool", bool)})
+
+
+def test_lost_frames_show_in_the_frame_counts():
+    """A lost frame of a 20-50 Hz CAN message moves a 20 Hz fit less than where the grid falls
+    between the stamps does (each check's grid starts at its own channels' first sample, which a
+    lost first frame moves), so the effect is shown where it lives: the frames logged."""
+    on = emulate(CYCLE, seed=3, imperfections=_only("drops"))
+    off = emulate(CYCLE, seed=3, imperfections=Imperfections.none())
+    lost = {ms.stream.name: ms.stamps.size for ms in off.streams}
+    got = {ms.stream.name: ms.stamps.size for ms in on.streams}
+    assert any(got[k] < lost[k] for k in lost) and all(got[k] <= lost[k] for k in lost)
+
+
+def test_clutch_friction_shows_in_the_true_clutch_torque():
+    """+5 % kinetic friction at low slip acts only while the clutch slips, a small share of a cycle,
+    and there it can bring the plant closer to the model's clutch curve: the amt_torque check is
+    nearly blind to it (docs/emulate.md).  It shows in the true plant's clutch torque while slipping."""
+    on = emulate(CYCLE, seed=3, imperfections=_only("clutch_friction")).truth.run
+    off = emulate(CYCLE, seed=3, imperfections=Imperfections.none()).truth.run
+    slip = (on["clutch.state"] == 1) & (off["clutch.state"] == 1)
+    assert slip.any() and not np.allclose(on["clutch.torque"][slip], off["clutch.torque"][slip], rtol=1e-3)
 
 
 def _value(m, how):

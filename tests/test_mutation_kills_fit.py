@@ -147,7 +147,7 @@ def test_a_nan_in_one_series_drops_the_pair():
 
 def test_three_samples_are_enough():
     x, y = np.array([0.0, 1.0, 2.0]), np.array([0.0, 2.0, 1.0])
-    m = fit_metrics(x, y)
+    m = fit_metrics(x, y, dt=1.0)  # with a sample period, so that the lag too is computed
     # closed form: slope 1/2, offset 1/2, residuals (-1/2, 1, -1/2), SS_res 3/2, SS_tot 2
     assert (m.n, m.reason) == (3, None)
     assert m.slope == pytest.approx(0.5) and m.offset == pytest.approx(0.5)
@@ -188,7 +188,7 @@ def test_a_small_signal_on_a_level_is_not_constant(level):
     t = np.arange(100.0)
     x = level * (1 + 1.4e-10 * np.sin(t))
     y = level * (1 + 1.4e-10 * (0.9 * np.sin(t) + 0.1 * np.cos(t)))
-    m = fit_metrics(x, y)
+    m = fit_metrics(x, y, dt=1.0)
     assert m.reason is None
     ref = stats.linregress(x - level, y - level)
     assert m.slope == pytest.approx(ref.slope, rel=1e-4)
@@ -200,7 +200,7 @@ def test_slope_r2_and_fit_are_scale_invariant(k):
     rng = np.random.default_rng(6)
     x = rng.normal(size=80)
     y = 1.1 * x + 0.2 + rng.normal(0, 0.3, 80)
-    m, mk = fit_metrics(x, y), fit_metrics(k * x, k * y)
+    m, mk = fit_metrics(x, y), fit_metrics(k * x, k * y, dt=1.0)
     assert mk.reason is None
     assert mk.slope == pytest.approx(m.slope) and mk.r2 == pytest.approx(m.r2)
     assert mk.fit_percent == pytest.approx(m.fit_percent)
@@ -209,6 +209,6 @@ def test_slope_r2_and_fit_are_scale_invariant(k):
 
 def test_as_dict_carries_every_metric_and_the_reason():
     d = fit_metrics(np.zeros(4), np.arange(4.0)).as_dict()
-    assert set(d) == {"n", "reason", "slope", "offset", "r2", "sdfe", "rmse", "fit_percent", "max_abs_error", "lag_s",
-                      "coverage"}
+    assert set(d) == {"n", "reason", "slope", "offset", "bias", "r2", "sdfe", "rmse", "fit_percent", "max_abs_error",
+                      "lag_s", "coverage"}
     assert d["n"] == 4 and "constant" in d["reason"] and d["max_abs_error"] == 3.0

@@ -12,7 +12,7 @@ from hevval.metrics.gates import FAIL, PASS, SKIP, Bound, GateSet, evaluate, loa
 
 
 def _metrics(**kw):
-    vals = dict(n=100, slope=1.0, offset=0.0, r2=0.9, sdfe=1.0, rmse=1.0, fit_percent=80.0,
+    vals = dict(n=100, slope=1.0, offset=0.0, bias=0.0, r2=0.9, sdfe=1.0, rmse=1.0, fit_percent=80.0,
                 max_abs_error=2.0, lag_s=0.0, coverage=1.0, reason=None)
     vals.update(kw)
     return FitMetrics(**vals)
@@ -117,7 +117,7 @@ def test_an_evaluated_gate_reports_its_bounds_and_no_unrelated_reason(tmp_path):
 
 
 def test_refusals_list_what_is_known_and_say_what_the_file_is(tmp_path):
-    with pytest.raises(HevvalInputError, match=r"known: slope, offset, r2, sdfe, rmse, fit_percent"):
+    with pytest.raises(HevvalInputError, match=r"known: slope, offset, bias, r2, sdfe, rmse, fit_percent.*total_fuel"):
         _gates(tmp_path, "[soc]\nbogus = { min = 1 }\n")
     with pytest.raises(HevvalInputError, match="not a valid TOML gate file"):
         _gates(tmp_path, "[soc\n")

@@ -228,7 +228,9 @@ def test_every_check_skipped_exits_1_even_when_ignored(cli, tmp_path, on_skipped
 def test_nothing_validated_when_no_gate_applies(cli, tmp_path, sample_run, vehicle):
     g = tmp_path / "g.toml"
     g.write_text('on_skipped = "ignore"\n[fuel_rate]\nr2 = { min = 0.1 }\n')
-    code, out, _ = cli("validate", SAMPLE, "--gates", g, "--checks", "battery_voltage")
+    code, out, _ = cli("validate", SAMPLE, "--gates", g, "--gates-only", "--checks", "battery_voltage")
     assert code == 1 and "nothing was validated: no gate was evaluated" in out
+    code, out, _ = cli("validate", SAMPLE, "--gates", g, "--checks", "battery_voltage")  # merged over the defaults
+    assert code == 0 and "all 5 gates passed" in out
     res = validate(sample_run, vehicle)  # no gates at all
     assert not res.passed and res.nothing_validated.startswith("nothing was validated")

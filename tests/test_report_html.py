@@ -254,10 +254,10 @@ def test_every_check_has_its_figures(browser):
         invalid: Plotly.validate(gd.data.map(t => Object.assign({}, t, ...['x', 'y'].filter(k => ArrayBuffer.isView(t[k]))
             .map(k => ({[k]: Array.from(t[k])})))), JSON.parse(JSON.stringify(gd.layout))) || []})))"""))
     by_id = {f["id"]: f for f in figs}
-    n = result.t.size
     ran = [c for c in result.checks if c.status == OK]
     assert len(ran) >= 5
     for c in ran:
+        n = c.t.size  # each check on its own window
         ov, rs, sc = (by_id[f"fig-{c.name}-{k}"] for k in ("overlay", "residual", "scatter"))
         assert ov["section"] == rs["section"] == sc["section"] == f"check-{c.name}"
         assert [(t["name"], t["n"]) for t in ov["traces"]] == [("experiment", n), ("simulation", n)]
@@ -275,7 +275,7 @@ def test_every_check_has_its_figures(browser):
     d = by_id["fig-drivability"]
     assert {"speed (filtered)", "acceleration", "jerk", "gear"} <= {t["name"] for t in d["traces"]}
     assert "-3 dB at 4 Hz" in page.eval("document.getElementById('drivability').innerText")
-    assert by_id["fig-compare-torque_cmd"]["traces"][0]["n"] == n
+    assert by_id["fig-compare-torque_cmd"]["traces"][0]["n"] == result.t.size
 
 
 @needs_chromium
@@ -340,10 +340,12 @@ def test_large_run_scatter_is_thinned_but_overlay_is_not():
     data = json.loads(re.search(r'id="hevval-data">(.*?)</script>', text, re.S).group(1))
     sc = next(f for f in figs if f["id"] == "fig-battery_voltage-scatter")
     stride = sc["data"][0]["x"]["stride"]
-    assert -(-result.t.size // stride) <= html.MAX_SCATTER_POINTS < result.t.size
+    n = result.check("battery_voltage").t.size
+    assert -(-n // stride) <= html.MAX_SCATTER_POINTS < n
     ov = next(f for f in figs if f["id"] == "fig-battery_voltage-overlay")
     ref = ov["data"][0]["y"]["ref"]
-    assert data[ref]["n"] == result.t.size and ov["data"][0]["dx"] == pytest.approx(1 / result.rate)
+    assert data[ref]["n"] == n and ov["data"][0]["dx"] == pytest.approx(1 / result.rate)
+    assert ov["data"][0]["x0"] == pytest.approx(result.check("battery_voltage").t[0])
     # values survive the float32 encoding
     exp = np.frombuffer(base64.b64decode(data[ref]["b64"]), dtype="<f4")
     np.testing.assert_allclose(exp, result.check("battery_voltage").experiment, rtol=1e-6)
@@ -406,7 +408,7 @@ def test_nan_samples_and_undefined_metrics_render(tmp_path):
     c = base.check("vehicle_speed")
     exp = c.experiment.copy()
     exp[100:200] = np.nan  # e.g. a speed undefined in neutral
-    flat = np.full_like(exp, 3.0)  # a constant experiment: slope, R² and FIT undefined
+    flat = np.full_like(base.check("soc").experiment, 3.0)  # a constant experiment: slope, R² and FIT undefined
     checks = [replace(c, experiment=exp, metrics=fit_metrics(exp, c.simulation, dt=0.05)),
               replace(base.check("soc"), experiment=flat, metrics=fit_metrics(flat, base.check("soc").simulation))]
     result = replace(base, checks=checks, gates=[], extras={})

@@ -118,7 +118,7 @@ def test_cli_writes_every_report_and_keeps_exit_codes(tmp_path):
     gates = tmp_path / "strict.toml"
     gates.write_text(report_results.MIXED_GATES)
     out = {k: tmp_path / f"report.{k}" for k in ("html", "rrd", "xml")}
-    args = ["validate", str(report_results.SAMPLE), "-q", "--gates", str(gates),
+    args = ["validate", str(report_results.SAMPLE), "-q", "--gates", str(gates), "--gates-only",
             "--html", str(out["html"]), "--rrd", str(out["rrd"]), "--junit", str(out["xml"])]
     res = CliRunner().invoke(app, args)
     assert res.exit_code == 1, res.output  # a gate failed: exit 1, reports still written

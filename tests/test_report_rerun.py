@@ -54,15 +54,15 @@ def recording(tmp_path_factory):
 
 def test_every_check_has_experiment_simulation_and_residual(recording):
     result, _, _, ents = recording
-    n = result.t.size
     ran = [c for c in result.checks if c.status == OK]
     assert len(ran) == 5
     for c in ran:
+        n = c.t.size  # each check on its own window, on the run's time axis
         for role, values in (("experiment", c.experiment), ("simulation", c.simulation), ("residual", c.residual)):
             ent = ents[f"/checks/{c.name}/{role}"]
             assert ent["v"].size == n, (c.name, role)
             np.testing.assert_array_equal(ent["v"], values)
-            np.testing.assert_allclose(ent["t"], result.t, atol=1e-9)
+            np.testing.assert_allclose(ent["t"], c.t, atol=1e-9)
     skipped = [c for c in result.checks if c.status != OK]
     for c in skipped:
         assert f"/checks/{c.name}/experiment" not in ents

@@ -13,7 +13,8 @@ from conftest import ROOT, SAMPLE, SAMPLE_CSV
 def test_validate_sample_exit_0_with_json_and_traces(cli, tmp_path):
     code, out, err = cli("validate", SAMPLE, "--json", tmp_path / "o.json", "--traces", tmp_path / "t.parquet")
     assert code == 0, err
-    assert "battery_voltage" in out and "all 23 gates passed" in out  # 6 checks: 17 Table 3 bounds + 6 coverage
+    # 6 checks: 18 Table 3 bounds, 6 bias, 3 Table 5 totals, 6 coverage
+    assert "battery_voltage" in out and "all 33 gates passed" in out
     doc = json.loads((tmp_path / "o.json").read_text())
     assert doc["passed"] is True and doc["input"]["sha256"] == __import__("hevval.core.run").core.run.file_sha256(SAMPLE)
     assert doc["hevval_version"] and doc["vehicle"]["name"] == "reference_bus"
@@ -22,8 +23,13 @@ def test_validate_sample_exit_0_with_json_and_traces(cli, tmp_path):
     tr = pd.read_parquet(tmp_path / "t.parquet")
     from hevval import ingest
     run = ingest.read(SAMPLE)
-    assert len(tr) == len(run) > 26000 and "soc.simulation" in tr and "soc.experiment" in tr
-    np.testing.assert_array_equal(tr["soc.experiment"], run["battery.soc"])
+    assert len(tr) > 26000 and "soc.simulation" in tr and "soc.experiment" in tr
+    # each check on its own window: the run its own channels make (the sample's streams start apart)
+    own = run.subset(("battery.current", "battery.soc"))
+    soc = tr["soc.experiment"].to_numpy()
+    np.testing.assert_array_equal(soc[:len(own)], own["battery.soc"])
+    assert np.isnan(soc[len(own):]).all()
+    np.testing.assert_allclose(tr["soc.t"].to_numpy()[:len(own)], own.t + own.offset_in(run), rtol=0, atol=1e-9)
 
 
 def test_failing_gate_exit_1(cli, tmp_path):

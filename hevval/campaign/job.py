@@ -20,28 +20,32 @@ from hevval.campaign.settings import ValidateSettings
 
 OK, SKIPPED, ERROR = "ok", "skipped", "error"
 
-# One row per run x check x metric.  Types are fixed so that partitions written by
-# different workers and campaigns concatenate into one table.
+# One row per run x check x metric (the fit metrics and the check's cycle totals, whose value is
+# their error in %).  Types are fixed so that partitions written by different workers and campaigns
+# concatenate into one table.  The verdict is stored as ``validate`` judged it
+# (hevval.validation.verdict): ``check_verdict`` per check, ``run_passed`` and ``nothing_validated``
+# per run; the campaign's reports read these and never recompute them.
 COLUMNS = {
     "run": "string", "sha256": "string", "start_time": "float64", "vehicle": "string", "cycle": "string",
     "check": "string", "metric": "string", "value": "float64", "gate_min": "float64", "gate_max": "float64",
     "verdict": "string", "status": "string", "reason": "string", "hevval_version": "string",
     "settings": "string", "run_meta": "string", "run_passed": "bool",
+    "check_verdict": "string", "nothing_validated": "string", "measured": "float64", "simulated": "float64",
 }
 
 
 @functools.lru_cache(maxsize=4)
 def _loaded(settings: ValidateSettings):
     """Vehicle, gates, checks and --soc0 of ``settings``, loaded once per worker process."""
-    from hevval.validation.checks import CHECKS, select
+    from hevval.validation.checks import select
     from hevval.validation.initial import parse_soc0
-    from hevval.metrics import gates as _gates
+    from hevval.validation.pipeline import load_gate_set
     from hevval.models.params import load_vehicle
 
     checks = select(settings.checks)
     soc0 = parse_soc0(settings.soc0)
     vehicle = load_vehicle(settings.vehicle)
-    gates = _gates.load_gates(settings.gates, {c.name for c in CHECKS})
+    gates = load_gate_set(settings.gates, settings.gates_only)
     return vehicle, gates, checks, soc0
 
 
@@ -90,19 +94,32 @@ def result_rows(path: str, result, settings: ValidateSettings) -> list[dict]:
     from hevval.metrics.fit import NAMES
 
     gates = {(g.check, g.metric): g for g in result.gates}
+    verdict = result.verdict
     meta = result.run.meta
     base = {"run": path, "sha256": result.sha256, "start_time": _finite(result.start_time),
             "vehicle": result.vehicle_name, "cycle": _cycle_of(meta), "hevval_version": __version__,
-            "settings": settings.fingerprint, "run_passed": bool(result.passed),
+            "settings": settings.fingerprint, "run_passed": bool(verdict.passed),
+            "nothing_validated": verdict.nothing_validated,
             "run_meta": json.dumps({k: v for k, v in meta.extra.items()}, sort_keys=True, default=str)}
     rows = []
+    nan = math.nan
     for c in result.checks:
-        for m in NAMES:
+        state = verdict.checks[c.name].state if c.name in verdict.checks else None
+        totals = {tot.name: tot for tot in c.totals}
+        gated_totals = [g.metric for (ch, g_m), g in gates.items() if ch == c.name and g_m not in NAMES]
+        names = list(NAMES) + list(dict.fromkeys(list(totals) + gated_totals))
+        for m in names:
             g = gates.get((c.name, m))
-            value = math.nan if c.metrics is None else float(getattr(c.metrics, m))
+            tot = totals.get(m)
+            if m in NAMES:
+                value = nan if c.metrics is None else float(getattr(c.metrics, m))
+            else:
+                value = nan if tot is None else float(tot.error_percent)
             rows.append({**base, "check": c.name, "metric": m, "value": value,
                          "gate_min": _finite(g and g.min), "gate_max": _finite(g and g.max),
-                         "verdict": g.status if g else None, "status": c.status, "reason": c.reason})
+                         "verdict": g.status if g else None, "status": c.status, "reason": c.reason,
+                         "check_verdict": state, "measured": nan if tot is None else float(tot.measured),
+                         "simulated": nan if tot is None else float(tot.simulated)})
     return rows
 
 
@@ -112,7 +129,7 @@ def error_row(path: str, sha256: str | None, message: str, settings: ValidateSet
     return {"run": path, "sha256": sha256, "start_time": nan, "vehicle": None, "cycle": None, "check": None,
             "metric": None, "value": nan, "gate_min": nan, "gate_max": nan, "verdict": None, "status": ERROR,
             "reason": message, "hevval_version": __version__, "settings": settings.fingerprint, "run_meta": None,
-            "run_passed": False}
+            "run_passed": False, "check_verdict": None, "nothing_validated": None, "measured": nan, "simulated": nan}
 
 
 def validate_job(path: str, settings: ValidateSettings) -> list[dict]:

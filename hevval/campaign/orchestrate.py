@@ -20,6 +20,7 @@ class CampaignSummary:
     folder: str
     total: int = 0  # runs matched
     skipped: int = 0  # already in the folder with the same hash and settings
+    # by the verdict: of this campaign's runs and, for those skipped, the one stored in the folder
     passed: list[str] = field(default_factory=list)
     failed: list[str] = field(default_factory=list)  # a gate failed (or nothing was validated)
     unreadable: list[tuple[str, str]] = field(default_factory=list)  # (run, message)
@@ -57,20 +58,23 @@ def validate_campaign(patterns: list[str], settings: ValidateSettings, folder, w
     folder = _results.open_for_writing(folder, "validate", force=force)
     summary = CampaignSummary(campaign_id=_results.new_campaign_id(), folder=str(folder), total=len(items))
     if not force:
-        done = _results.done_keys(folder)
+        done = _results.done(folder)
         todo = []
         for p in items:
-            local = "://" not in p
-            if local and (p, file_sha256(p), settings.fingerprint) in done:
+            key = (p, file_sha256(p), settings.fingerprint) if "://" not in p else None
+            if key in done:
+                # already validated with this content and these settings: its stored verdict counts
                 summary.skipped += 1
+                (summary.passed if done[key] else summary.failed).append(p)
             else:
                 todo.append(p)
         items = todo
     writer = _results.PartWriter(folder, summary.campaign_id, _job.COLUMNS)
-    last = [time.monotonic(), 0]
+    last = [time.monotonic(), 0, 0, 0]  # last flush, runs since, tasks done, tasks failed
 
     def on_done(item: str, rows: list[dict]) -> None:
         writer.add(rows)
+        last[2] += 1
         status = {r["status"] for r in rows}
         if _job.ERROR in status and str(rows[0]["reason"]).startswith(runner.BUG):
             summary.bugs.append((item, rows[0]["reason"]))
@@ -80,13 +84,14 @@ def validate_campaign(patterns: list[str], settings: ValidateSettings, folder, w
             summary.passed.append(item)
         else:
             summary.failed.append(item)
+        if not (rows and rows[0]["run_passed"]):
+            last[3] += 1
         last[1] += 1
         if last[1] >= FLUSH_RUNS or time.monotonic() - last[0] > FLUSH_SECONDS:
             writer.flush()
-            last[:] = [time.monotonic(), 0]
-        if progress is not None:
-            progress(len(summary.passed) + len(summary.failed) + len(summary.unreadable),
-                     len(summary.failed) + len(summary.unreadable), len(items))
+            last[:2] = [time.monotonic(), 0]
+        if progress is not None:  # this campaign's tasks only (the runs already done are not counted)
+            progress(last[2], last[3], len(items))
 
     def failed(item: str, message: str) -> list[dict]:
         return [_job.error_row(item, None, message, settings)]

@@ -1,7 +1,11 @@
 """Campaign reports, read only from the results table: HTML (pass/fail matrix, metric
 distributions against their gates, worst runs, trends over start time) and JUnit.
 
-Where a run was validated by several campaigns, the latest campaign's rows count.
+Every verdict here is the one ``validate`` judged and the table stores (``run_passed``,
+``nothing_validated``, ``check_verdict``: :mod:`hevval.validation.verdict`); nothing is
+recomputed from the metrics.  Where a run was validated by several campaigns, the latest
+campaign's rows count, and a later successful reading of a file supersedes the earlier rows
+that could not read it (the same path, the same path spelled relatively, or the same content).
 """
 
 from __future__ import annotations
@@ -16,12 +20,34 @@ _STATE_CODE = {PASS: 0, UNGATED: 1, SKIPPED: 2, FAIL: 3, ERROR: 4}
 _STATE_COLOUR = {PASS: "#2ca02c", UNGATED: "#9ecae1", SKIPPED: "#bbbbbb", FAIL: "#d62728", ERROR: "#222222"}
 
 
+def _same_file_keys(run: str) -> set[str]:
+    """Spellings of one local file: as written and absolute (a URL only as written)."""
+    if "://" in str(run):
+        return {str(run)}
+    return {str(run), os.path.normpath(os.path.abspath(str(run)))}
+
+
 def latest(df, since: str | None = None):
-    """Rows of each run's latest campaign; ``since`` (ISO date) keeps runs that started then or later."""
+    """Rows of each run's latest campaign; ``since`` (ISO date) keeps runs that started then or later.
+
+    Rows that could not read a file (status ``error``) are dropped when a later campaign read the
+    same file: the same run key, the same path spelled otherwise, or the same content (SHA-256)."""
     if df.empty:
         return df
     last = df.groupby("run")["campaign"].transform("max")
     df = df[df["campaign"] == last]
+    err = df["status"] == "error"
+    if err.any() and (~err).any():
+        good = df[~err]
+        newest: dict = {}  # a file's spelling or content -> the latest campaign that read it
+        for run, sha, camp in zip(good["run"], good["sha256"], good["campaign"]):
+            for k in _same_file_keys(run) | ({("sha", sha)} if isinstance(sha, str) and sha else set()):
+                newest[k] = max(newest.get(k, camp), camp)
+        superseded = [
+            e and any(newest.get(k, "") > camp for k in _same_file_keys(run) | (
+                {("sha", sha)} if isinstance(sha, str) and sha else set()))
+            for e, run, sha, camp in zip(err, df["run"], df["sha256"], df["campaign"])]
+        df = df[[not x for x in superseded]]
     if since:
         try:
             t0 = _dt.datetime.fromisoformat(since)
@@ -35,8 +61,19 @@ def latest(df, since: str | None = None):
     return df
 
 
+def _stored(c, column: str):
+    if column not in c.columns:
+        return None
+    v = c[column].dropna()
+    return None if v.empty else v.iloc[0]
+
+
 def states(df):
-    """Per run and check: pass, fail, skipped, ungated (ran, no gate) or error (run unreadable)."""
+    """Per run and check: pass, fail, skipped, ungated (ran, no gate) or error (run unreadable),
+    as stored (``check_verdict``); rows of a table written before that column existed are judged by
+    the same rule (:func:`hevval.validation.verdict.check_state`) from their gate verdicts."""
+    from hevval.validation.verdict import check_state
+
     out: dict[str, dict[str, str]] = {}
     for run, g in df.groupby("run", sort=True):
         if (g["status"] == "error").any():
@@ -44,16 +81,41 @@ def states(df):
             continue
         row = {}
         for check, c in g.groupby("check", sort=False):
-            v = set(c["verdict"].dropna())
-            row[check] = (FAIL if FAIL in v else SKIPPED if (c["status"] == "skipped").all()
-                          else PASS if PASS in v else UNGATED)
+            stored = _stored(c, "check_verdict")
+            row[check] = stored if stored is not None else check_state(
+                not (c["status"] == "skipped").all(), c["verdict"].dropna())
         out[run] = row
     return out
 
 
+def run_states(df) -> dict[str, str]:
+    """Per run its stored verdict: ``pass``, ``fail`` (a gate failed or nothing was validated) or ``error``."""
+    out = {}
+    for run, g in df.groupby("run", sort=True):
+        if (g["status"] == "error").any():
+            out[run] = ERROR
+        else:
+            out[run] = PASS if bool(g["run_passed"].iloc[0]) else FAIL
+    return out
+
+
+def nothing_validated(df) -> dict[str, str]:
+    """Runs on which nothing was validated, with the stored reason."""
+    out = {}
+    if "nothing_validated" not in df.columns:
+        return out
+    for run, g in df.groupby("run", sort=True):
+        why = _stored(g, "nothing_validated")
+        if why:
+            out[run] = str(why)
+    return out
+
+
 def worst_runs(df, n: int = 20) -> list[tuple[str, int, str]]:
-    """(run, failed gates, what failed) of the ``n`` worst runs: unreadable first, then by failed gates."""
+    """(run, failed gates, what failed) of the ``n`` worst runs: unreadable first, then by failed gates
+    (a run on which nothing was validated counts as failed, with the reason)."""
     rows = []
+    nothing = nothing_validated(df)
     for run, g in df.groupby("run"):
         if (g["status"] == "error").any():
             rows.append((run, math.inf, str(g["reason"].iloc[0])))
@@ -61,6 +123,8 @@ def worst_runs(df, n: int = 20) -> list[tuple[str, int, str]]:
         f = g[g["verdict"] == FAIL]
         if not f.empty:
             rows.append((run, len(f), ", ".join(f"{c}.{m}" for c, m in zip(f["check"], f["metric"]))))
+        elif run in nothing:
+            rows.append((run, 0, nothing[run]))
     rows.sort(key=lambda r: (-r[1], r[0]))
     return [(r, (-1 if k == math.inf else int(k)), w) for r, k, w in rows[:n]]
 
@@ -82,10 +146,11 @@ def render_html(df, title: str = "hevval campaign", reports: dict[str, str] | No
     e = H._e
     page = H.Page()
     st = states(df)
+    verdict = run_states(df)
     runs = sorted(st)
     checks = list(dict.fromkeys(c for c in df["check"].dropna()))
-    n_err = sum(1 for r in runs if st[r].get("*") == ERROR)
-    n_fail = sum(1 for r in runs if FAIL in st[r].values())
+    n_err = sum(1 for r in runs if verdict[r] == ERROR)
+    n_fail = sum(1 for r in runs if verdict[r] == FAIL)
     body = [f"<header><h1>{e(title)}</h1><p>{len(runs)} runs: {len(runs) - n_fail - n_err} passed, "
             f"{n_fail} failed a gate, {n_err} could not be read; campaigns "
             f"{e(', '.join(sorted(df['campaign'].astype(str).unique())) if not df.empty else '-')}; "
@@ -179,6 +244,7 @@ def junit_xml(df) -> str:
     df = latest(df)
     root = ET.Element("testsuites", name="hevval campaign")
     totals = {"tests": 0, "failures": 0, "errors": 0, "skipped": 0}
+    nothing = nothing_validated(df)
     for run, g in df.groupby("run", sort=True):
         suite = ET.SubElement(root, "testsuite", name=_clean(run))
         counts = dict.fromkeys(totals, 0)
@@ -203,6 +269,11 @@ def junit_xml(df) -> str:
                 elif r["verdict"] != PASS:
                     ET.SubElement(case, "skipped", message=_clean(f"gate {bound} not evaluated"))
                     counts["skipped"] += 1
+        if run in nothing:  # never a green suite when nothing was checked (as hevval validate --junit)
+            case = ET.SubElement(suite, "testcase", classname=_clean(run), name="validation.something_validated")
+            ET.SubElement(case, "failure", message=_clean(nothing[run]), type="NothingValidated")
+            counts["tests"] += 1
+            counts["failures"] += 1
         for k, v in counts.items():
             suite.set(k, str(v))
             totals[k] += v

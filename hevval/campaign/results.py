@@ -145,12 +145,24 @@ def read_results(folder: str | os.PathLike, kind: str | None = None):
     return data.to_table().to_pandas()
 
 
-def done_keys(folder: Path) -> set[tuple[str, str, str]]:
-    """(run, sha256, settings) of every run already in ``folder`` that was read (not an error row)."""
+def done(folder: Path) -> dict[tuple[str, str, str], bool]:
+    """Every run already validated in ``folder`` (read, not an error row), keyed by (run, SHA-256 of
+    its content, settings fingerprint), with its stored verdict (``run_passed``) of the latest
+    campaign that validated it with that content and those settings.
+
+    Keyed by the content hash: a log re-recorded in place has another hash and is validated again."""
     if not (folder / MANIFEST).exists():
-        return set()
+        return {}
     df = read_results(folder)
     if df.empty:
-        return set()
-    ok = df[df["status"] != "error"]
-    return set(zip(ok["run"], ok["sha256"], ok["settings"]))
+        return {}
+    ok = df[df["status"] != "error"].sort_values("campaign", kind="stable")
+    out: dict = {}
+    for key, passed in zip(zip(ok["run"], ok["sha256"], ok["settings"]), ok["run_passed"]):
+        out[key] = bool(passed)  # the latest campaign's rows come last
+    return out
+
+
+def done_keys(folder: Path) -> set[tuple[str, str, str]]:
+    """(run, sha256, settings) of every run already in ``folder`` that was read (not an error row)."""
+    return set(done(folder))

@@ -23,7 +23,8 @@ class ValidateSettings:
     mapping: str | None = None
     dbc: tuple[str, ...] = ()
     vehicle: str | None = None  # vehicle directory; None = the reference bus
-    gates: str | None = None  # gate file; None = the shipped defaults
+    gates: str | None = None  # gate file merged over the shipped defaults; None = the defaults alone
+    gates_only: bool = False  # the gate file alone, without the defaults
     rate: float = 20.0  # common time base [Hz]
     checks: tuple[str, ...] | None = None  # None = every check
     soc0: str | None = None  # --soc0: a number or "ocv", as text
@@ -32,13 +33,14 @@ class ValidateSettings:
     def resolved(self) -> "ValidateSettings":
         """The same settings with absolute paths (workers may run elsewhere) and the fingerprint set."""
         from hevval.models.params import default_vehicle_dir
-        from hevval.validation.pipeline import DEFAULT_GATES
 
         ab = (lambda p: None if p is None else str(Path(p).resolve()))
         s = ValidateSettings(mapping=ab(self.mapping), dbc=tuple(ab(d) for d in self.dbc),
                              vehicle=ab(self.vehicle or default_vehicle_dir()),
-                             gates=ab(self.gates or DEFAULT_GATES), rate=float(self.rate),
+                             gates=ab(self.gates), gates_only=bool(self.gates_only), rate=float(self.rate),
                              checks=None if self.checks is None else tuple(sorted(self.checks)), soc0=self.soc0)
+        if s.gates_only and s.gates is None:
+            raise HevvalInputError(None, "--gates-only needs --gates FILE")
         return ValidateSettings(**{**s.__dict__, "fingerprint": _fingerprint(s)})
 
 
@@ -54,8 +56,13 @@ def _file_digest(h, path: Path) -> None:
 def _fingerprint(s: ValidateSettings) -> str:
     from hevval import __version__
     h = hashlib.sha256()
+    from hevval.validation.pipeline import DEFAULT_GATES
+
     h.update(f"hevval {__version__}\nrate {s.rate!r}\nchecks {s.checks!r}\nsoc0 {s.soc0!r}\n".encode())
-    for label, p in (("mapping", s.mapping), ("gates", s.gates), *(("dbc", d) for d in s.dbc)):
+    # the gates applied: the defaults (unless --gates-only) and the user's file merged over them
+    defaults = None if s.gates_only else str(DEFAULT_GATES)
+    for label, p in (("mapping", s.mapping), ("default gates", defaults), ("gates", s.gates),
+                     *(("dbc", d) for d in s.dbc)):
         h.update(f"{label}\n".encode())
         if p is not None:
             _file_digest(h, Path(p))

@@ -53,7 +53,8 @@ def validate_cmd(
     mapping: Optional[Path] = typer.Option(None, "--mapping", "-m", help="Mapping TOML for a non-native layout."),
     dbc: Optional[list[Path]] = typer.Option(None, "--dbc", help="DBC file(s) for raw CAN logs (repeatable)."),
     vehicle: Optional[Path] = typer.Option(None, "--vehicle", help="Vehicle directory (default: the reference bus)."),
-    gates: Optional[Path] = typer.Option(None, "--gates", help="Gate TOML (default: the shipped gates)."),
+    gates: Optional[Path] = typer.Option(None, "--gates", help="Gate TOML, merged over the shipped defaults."),
+    gates_only: bool = typer.Option(False, "--gates-only", help="Apply the --gates file alone, without the defaults."),
     checks: Optional[str] = typer.Option(None, "--checks", help="Comma-separated checks to run (default: all)."),
     soc0: Optional[str] = typer.Option(None, "--soc0", help="Initial SOC: a number 0..1, or 'ocv' (from the "
                                                            "first sample's voltage), for logs without a SOC channel."),
@@ -74,7 +75,7 @@ def validate_cmd(
     sel = None if checks is None else tuple(c.strip() for c in checks.split(",") if c.strip())
     settings = ValidateSettings(mapping=mapping and str(mapping), dbc=tuple(str(d) for d in dbc or ()),
                                 vehicle=vehicle and str(vehicle), gates=gates and str(gates), rate=rate, checks=sel,
-                                soc0=soc0)
+                                soc0=soc0, gates_only=gates_only)
     if reports is not None and html is None:
         from hevval.core.errors import HevvalInputError
 
@@ -186,9 +187,12 @@ def report_cmd(
     if junit is not None:
         report.write_junit(df, junit)
     st = report.states(df)
-    n_err = sum(1 for r in st.values() if r.get("*") == report.ERROR)
-    n_fail = sum(1 for r in st.values() if report.FAIL in r.values())
+    verdict = report.run_states(df)  # the verdicts validate stored, not recomputed
+    n_err = sum(1 for v in verdict.values() if v == report.ERROR)
+    n_fail = sum(1 for v in verdict.values() if v == report.FAIL)
     print(f"{len(st)} runs: {len(st) - n_fail - n_err} passed, {n_fail} failed a gate, {n_err} could not be read")
+    for run, why in sorted(report.nothing_validated(df).items())[:20]:
+        print(f"  {run}: {why}")
     checks = sorted({c for r in st.values() for c in r if c != "*"})
     for c in checks:
         vals = [r.get(c) for r in st.values() if "*" not in r]

@@ -20,7 +20,9 @@ def validate(
     mapping: Optional[Path] = typer.Option(None, "--mapping", "-m", help="Mapping TOML for a non-native layout."),
     dbc: Optional[list[Path]] = typer.Option(None, "--dbc", help="DBC file(s) for raw CAN logs (repeatable)."),
     vehicle: Optional[Path] = typer.Option(None, "--vehicle", help="Vehicle directory (default: the reference bus)."),
-    gates: Optional[Path] = typer.Option(None, "--gates", help="Gate TOML (default: datasets/gates/default.toml)."),
+    gates: Optional[Path] = typer.Option(None, "--gates", help="Gate TOML, merged over the shipped defaults "
+                                         "(datasets/gates/default.toml): its bounds replace theirs per check and metric."),
+    gates_only: bool = typer.Option(False, "--gates-only", help="Apply the --gates file alone, without the defaults."),
     rate: float = typer.Option(20.0, "--rate", help="Common time base [Hz]."),
     checks: Optional[str] = typer.Option(None, "--checks", help="Run only these checks, comma-separated "
                                          "(e.g. battery_voltage,soc); the gates of the others are not evaluated."),
@@ -38,7 +40,7 @@ def validate(
     from hevval.validation.pipeline import validate_file
 
     result = validate_file(run, mapping=mapping, dbc=dbc or None, vehicle_dir=vehicle, gates_path=gates, rate=rate,
-                           checks=checks, soc0=soc0)
+                           checks=checks, soc0=soc0, gates_only=gates_only)
     from hevval.report import write_outputs
 
     write_outputs(result, json=json_out, traces=traces, html=html, rerun=rrd, junit=junit)

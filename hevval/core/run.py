@@ -3,18 +3,27 @@
 A :class:`Run` is what every reader returns and what the simulator and the
 emulator produce.  Readers first collect :class:`Signal` objects (each with its
 own timestamps, at whatever rate the source logged it); the one resampler,
-:meth:`Run.from_signals`, puts them on a common grid:
+:meth:`Run.from_signals`, puts them on a common grid, one rule per channel kind:
 
-* continuous channels: linear interpolation;
-* discrete channels (gears, states, modes): previous-value hold.
+* continuous channels: linear interpolation between neighbouring samples; across a
+  *gap* (an interval longer than :func:`gap_limit`: more than :data:`GAP_FACTOR`
+  times the channel's median sample interval, i.e. three or more samples missing
+  in a row, and more than :data:`MIN_GAP_S`) the grid holds NaN, never a bridge;
+* discrete channels (gears, states, modes): previous-value hold (a state logged on
+  change holds until the next change, however long).
 
 The grid spans the interval in which *every* channel has data (the overlap),
-so no channel is ever extrapolated.
+so no channel is ever extrapolated.  The signals as they were logged stay with
+the run (:attr:`Run.native`): a check builds its own run from its own channels
+alone (:meth:`Run.subset`), so its window is its channels' span and mapping
+another channel never changes its score, and a check whose measured output is
+sparser than the grid is scored at the measured instants.
 """
 
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 from dataclasses import dataclass, field, replace
 from typing import Iterable, Mapping
@@ -25,6 +34,12 @@ from hevval.core.channels import DISCRETE, kind_of
 from hevval.core.errors import HevvalInputError
 
 DEFAULT_RATE = 20.0  # Hz, as on the paper's bench
+
+#: a continuous channel's interval is a gap when it is longer than GAP_FACTOR times the channel's
+#: median sample interval (three or more samples missing in a row: 4 intervals; two missing are 3)
+#: and longer than MIN_GAP_S: a few missed frames are bridged by interpolation, a hole is not
+GAP_FACTOR = 3.5
+MIN_GAP_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -104,6 +119,56 @@ def _without_gaps(path, signals: Mapping[str, Signal]) -> tuple[dict[str, Signal
     return out, dropped
 
 
+def gap_limit(ts: np.ndarray) -> float:
+    """The longest interval [s] of sample times ``ts`` that is still interpolated across:
+    :data:`GAP_FACTOR` x the median interval, at least :data:`MIN_GAP_S`."""
+    if ts.size < 3:
+        return math.inf  # two samples: one interval, nothing to compare it with
+    return max(GAP_FACTOR * float(np.median(np.diff(ts))), MIN_GAP_S)
+
+
+def gaps_of(ts: np.ndarray) -> list[tuple[float, float]]:
+    """The gaps (start, end) [s] of sample times ``ts``: intervals longer than :func:`gap_limit`."""
+    lim = gap_limit(ts)
+    if not math.isfinite(lim):
+        return []
+    d = np.diff(ts)
+    return [(float(ts[i]), float(ts[i + 1])) for i in np.flatnonzero(d > lim)]
+
+
+def _in_gap(ts: np.ndarray, grid: np.ndarray, tol: float) -> np.ndarray | None:
+    """Grid points strictly inside a gap of ``ts`` (None when there is no gap)."""
+    lim = gap_limit(ts)
+    if not math.isfinite(lim):
+        return None
+    d = np.diff(ts)
+    wide = d > lim
+    if not wide.any():
+        return None
+    j = np.searchsorted(ts, grid + tol, side="right") - 1  # last sample at or before each point
+    inside = (j >= 0) & (j < ts.size - 1)
+    jj = np.clip(j, 0, ts.size - 2)
+    return inside & wide[jj] & (grid > ts[jj] + tol) & (grid < ts[jj + 1] - tol)
+
+
+@dataclass(frozen=True, eq=False)
+class Native:
+    """A run's channels as they were logged: each :class:`Signal` with its own times.
+
+    ``signals`` are in their source's time coordinate (NaN samples left out), ``origin``
+    is that coordinate's value at the run's t = 0, ``start_time`` the POSIX time of the
+    coordinate's zero (when known), ``rate`` the run's grid rate [Hz]."""
+
+    signals: Mapping[str, Signal]
+    rate: float
+    origin: float
+    start_time: float | None = None
+
+    def sample_times(self, name: str) -> np.ndarray:
+        """Native sample times of ``name`` [s] in the *run's* time (t = 0 at the run's start)."""
+        return self.signals[name].t - self.origin
+
+
 def _hold_index(ts: np.ndarray, grid: np.ndarray, tol: float) -> np.ndarray:
     """Index of the last sample at or before each grid point (``tol`` absorbs rounding)."""
     return np.clip(np.searchsorted(ts, grid + tol, side="right") - 1, 0, ts.size - 1)
@@ -122,6 +187,8 @@ class Run:
     data: Mapping[str, np.ndarray]
     kinds: Mapping[str, str]
     meta: RunMeta = RunMeta()
+    #: the channels as logged (None for a run made on its grid: simulator, emulator's truth, tests)
+    native: Native | None = None
 
     # -- construction ---------------------------------------------------------------
     @classmethod
@@ -173,7 +240,7 @@ class Run:
         n = int(np.floor((t1 - t0) * rate + 1e-6)) + 1
         grid = t0 + np.arange(n) / rate
         tol = 1e-6 / rate
-        data, kinds = {}, {}
+        data, kinds, gaps = {}, {}, {}
         on_grid: dict = {}  # id(times) -> already exactly the grid (a log at the rate asked): no resampling
         for name, s in signals.items():
             kind = s.kind or kind_of(name)
@@ -186,13 +253,23 @@ class Run:
                 data[name] = s.v[_hold_index(ts, grid, tol)]
             else:
                 data[name] = np.interp(grid, ts, s.v)
+                hole = _in_gap(ts, grid, tol)
+                if hole is not None and hole.any():  # a hole in the log is a hole in the run
+                    data[name][hole] = np.nan
+                    gaps[name] = [(a - t0, b - t0) for a, b in gaps_of(ts) if b > t0 and a < t1]
             kinds[name] = kind
         # meta.start_time, when known, is the POSIX time of the signals' time origin (their t = 0);
         # the run's t = 0 is the start of the overlap, origin + t0 on that clock
-        start = None if meta.start_time is None else float(meta.start_time) + float(origin + t0)
+        raw_start = None if meta.start_time is None else float(meta.start_time)
+        start = None if raw_start is None else raw_start + float(origin + t0)
+        extra = dict(meta.extra)
         if dropped:
-            meta = replace(meta, extra={**meta.extra, "dropped_channels": dropped})
-        return cls(t=grid - t0, data=data, kinds=kinds, meta=replace(meta, start_time=start))
+            extra["dropped_channels"] = dropped
+        if gaps:
+            extra["gaps"] = {k: [[float(a), float(b)] for a, b in v] for k, v in gaps.items() if v}
+        native = Native(signals=dict(signals), rate=rate, origin=float(origin + t0), start_time=raw_start)
+        return cls(t=grid - t0, data=data, kinds=kinds, meta=replace(meta, start_time=start, extra=extra),
+                   native=native)
 
     @classmethod
     def from_arrays(cls, t, data: Mapping[str, Iterable[float]], meta: RunMeta = RunMeta(),
@@ -243,22 +320,85 @@ class Run:
         return {n: Signal(self.t, v, self.kinds[n]) for n, v in self.data.items()}
 
     def resample(self, rate: float) -> "Run":
-        """The same run on a grid at ``rate`` [Hz] (same rules as :meth:`from_signals`)."""
+        """The same run on a grid at ``rate`` [Hz] (same rules as :meth:`from_signals`), from the
+        channels as logged when the run keeps them."""
         meta = self.meta
+        if self.native is not None:
+            run = Run.from_signals(self.native.signals, rate=rate,
+                                   meta=replace(meta, start_time=self.native.start_time))
+            return replace(run, meta=replace(meta, extra=run.meta.extra))
         run = Run.from_signals(self.signals(), rate=rate, meta=replace(meta, start_time=None))
         return replace(run, meta=meta)
 
+    @property
+    def grid_rate(self) -> float:
+        """The rate [Hz] the grid was made at (exactly, when the run was resampled; else from ``t``)."""
+        return self.native.rate if self.native is not None else self.rate
+
+    def subset(self, names: Iterable[str]) -> "Run":
+        """The run that the channels ``names`` alone make: resampled from their logged samples
+        over the span they share (the window of a check), as if the log held nothing else.
+
+        Without logged samples (a run made on its grid) it is this run's grid with those
+        channels.  Raises :class:`HevvalInputError` when the channels do not overlap in time."""
+        names = list(dict.fromkeys(names))
+        if self.native is None:
+            return replace(self, data={n: self.data[n] for n in names}, kinds={n: self.kinds[n] for n in names})
+        nat = self.native
+        meta = replace(self.meta, start_time=nat.start_time,
+                       extra={k: v for k, v in self.meta.extra.items() if k not in ("gaps", "dropped_channels")})
+        sub = Run.from_signals({n: nat.signals[n] for n in names}, rate=nat.rate, meta=meta,
+                               path=self.meta.source)
+        return sub
+
+    def offset_in(self, parent: "Run") -> float:
+        """Where this run's t = 0 lies on ``parent``'s time axis [s] (0 when either has no logged samples)."""
+        if self.native is None or parent.native is None:
+            return 0.0
+        return float(self.native.origin - parent.native.origin)
+
+    def native_count(self, name: str, t0: float | None = None, t1: float | None = None) -> int:
+        """Logged samples of ``name`` with ``t0 <= t <= t1`` (run time [s]); on the grid when not kept."""
+        ts = self.native.sample_times(name) if self.native is not None else self.t
+        lo = -math.inf if t0 is None else t0 - 1e-9
+        hi = math.inf if t1 is None else t1 + 1e-9
+        return int(np.count_nonzero((ts >= lo) & (ts <= hi)))
+
+    def native_samples(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """(times in run time [s], values) of ``name`` as logged; the grid when not kept."""
+        if self.native is None:
+            return self.t, self.data[name]
+        s = self.native.signals[name]
+        return self.native.sample_times(name), s.v
+
+    def native_rate(self, name: str) -> float:
+        """Median logged rate of ``name`` [Hz] (the grid's when not kept)."""
+        ts = self.native_samples(name)[0]
+        if ts.size < 2:
+            return math.nan
+        return float(1.0 / np.median(np.diff(ts)))
+
     def window(self, t0: float, t1: float) -> "Run":
-        """The part of the run with ``t0 <= t <= t1`` [s]; time restarts at 0."""
+        """The part of the run with ``t0 <= t <= t1`` [s]; time restarts at 0.  A window is a run
+        on its grid: it does not keep the logged samples."""
         sel = (self.t >= t0 - 1e-12) & (self.t <= t1 + 1e-12)
         if sel.sum() < 2:
             raise ValueError(f"window [{t0}, {t1}] s holds fewer than 2 samples")
-        start = None if self.meta.start_time is None else self.meta.start_time + float(self.t[sel][0])
-        return Run(t=self.t[sel] - self.t[sel][0], data={k: v[sel] for k, v in self.data.items()},
+        return self.take(np.flatnonzero(sel))
+
+    def take(self, idx: np.ndarray) -> "Run":
+        """The grid samples ``idx`` (contiguous, increasing) as a run of their own; time restarts at 0."""
+        idx = np.asarray(idx)
+        if idx.size < 1:
+            raise ValueError("no samples to take")
+        start = None if self.meta.start_time is None else self.meta.start_time + float(self.t[idx[0]])
+        sl = slice(int(idx[0]), int(idx[-1]) + 1)
+        return Run(t=self.t[sl] - self.t[idx[0]], data={k: v[sl] for k, v in self.data.items()},
                    kinds=dict(self.kinds), meta=replace(self.meta, start_time=start))
 
     def with_channels(self, data: Mapping[str, np.ndarray], kinds: Mapping[str, str] | None = None) -> "Run":
-        """A copy with channels added or replaced (arrays on this run's grid)."""
+        """A copy with channels added or replaced (arrays on this run's grid).  A channel given
+        here counts as logged on the grid (so :meth:`subset` sees the new values)."""
         new = dict(self.data)
         new_kinds = dict(self.kinds)
         for k, v in data.items():
@@ -267,7 +407,14 @@ class Run:
                 raise ValueError(f"channel {k}: {v.shape} samples, run has {self.t.shape}")
             new[k] = v
             new_kinds[k] = (kinds or {}).get(k) or kind_of(k)
-        return replace(self, data=new, kinds=new_kinds)
+        native = self.native
+        if native is not None:
+            on_grid = self.t + native.origin
+            ok = {k: np.isfinite(new[k]) for k in data}
+            sig = dict(native.signals)
+            sig.update({k: Signal(on_grid[ok[k]], new[k][ok[k]], new_kinds[k]) for k in data})
+            native = replace(native, signals=sig)
+        return replace(self, data=new, kinds=new_kinds, native=native)
 
     def to_frame(self):
         """A pandas DataFrame with column ``t`` and one column per channel (sorted)."""

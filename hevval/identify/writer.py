@@ -80,11 +80,17 @@ def drop_sections(text: str, names: set[str]) -> str:
 
 
 def check_output(out: Path, force: bool, inputs: list[Path]) -> None:
-    """Refuse an existing ``out`` (unless ``force``) and any ``out`` that is an input directory."""
+    """Refuse an existing ``out`` (unless ``force``) and any ``out`` that is an input directory or
+    lies inside one, however either is spelled (links and ``..`` resolved)."""
     out = Path(out)
+    real = out.resolve()
     for p in inputs:
-        if p is not None and out.resolve() == Path(p).resolve():
-            raise HevvalInputError(out, "-o must be a new directory, not the input vehicle")
+        if p is None:
+            continue
+        src = Path(p).resolve()
+        if real == src or src in real.parents:
+            raise HevvalInputError(out, "-o must be a new directory, not the input vehicle"
+                                   + ("" if real == src else f" or a folder inside it ({src})"))
     if out.exists() and not force:
         raise HevvalInputError(out, "output exists (use --force to replace it)")
     if out.exists() and not out.is_dir():

@@ -133,7 +133,22 @@ def read(path, mapping=None, dbc=None, rate: float = DEFAULT_RATE) -> Run:
 
         print(f"warning: {escape(str(path))}: channel '{escape(name)}' left out ({why}); "
               "checks that need it are skipped", file=sys.stderr)
+    warn_gaps(run, path)
     return run
+
+
+def warn_gaps(run: Run, path) -> None:
+    """One line on stderr per channel with a gap (:func:`hevval.core.run.gap_limit`): not bridged."""
+    import sys
+
+    from hevval.core.errors import escape
+    from hevval.core.run import GAP_FACTOR, MIN_GAP_S
+
+    for name, gaps in (run.meta.extra.get("gaps") or {}).items():
+        longest = max(gaps, key=lambda g: g[1] - g[0])
+        print(f"warning: {escape(str(path))}: channel '{escape(name)}' has {len(gaps)} gap(s) longer than "
+              f"{GAP_FACTOR:g} sample intervals and {MIN_GAP_S:g} s (longest {longest[1] - longest[0]:.3g} s from "
+              f"t = {longest[0]:.6g} s): not interpolated across; checks score around them", file=sys.stderr)
 
 
 def write(run: Run, path) -> None:

@@ -18,10 +18,15 @@ FIT = 100 (1 - ||Y-X|| / ||X - mean(X)||) [%] (as MATLAB's ``compare``), the
 largest absolute error, and the lag at which the cross-correlation of X and Y
 peaks (positive when the simulation lags the measurement).
 
+The *bias* is the mean error, mean(Y − X) = (a − 1) mean(X) + b: slope, R² and
+SDFE are all blind to a constant offset, the bias is not.
+
 Samples where either series is NaN are left out of all of these, so they are
 blind to a model that gives no value over part of a run; the *coverage* is the
 share of the measured (finite) samples that also have a finite simulated value,
-and gating it (``coverage = { min = .. }``) catches that.
+and gating it (``coverage = { min = .. }``) catches that.  The lag is computed
+over the same valid samples (a masked cross-correlation), so a NaN never turns
+it into NaN; when it is NaN, ``reason`` says why.
 """
 
 from __future__ import annotations
@@ -36,11 +41,12 @@ MIN_SAMPLES = 3
 
 @dataclass(frozen=True)
 class FitMetrics:
-    """Fit statistics; units of offset, sdfe, rmse, max_abs_error are those of the signal."""
+    """Fit statistics; units of offset, bias, sdfe, rmse, max_abs_error are those of the signal."""
 
     n: int
     slope: float
     offset: float
+    bias: float  # mean(simulation - experiment), in the signal's unit
     r2: float
     sdfe: float
     rmse: float
@@ -54,7 +60,7 @@ class FitMetrics:
         return asdict(self)
 
 
-NAMES = ("slope", "offset", "r2", "sdfe", "rmse", "fit_percent", "max_abs_error", "lag_s", "coverage")
+NAMES = ("slope", "offset", "bias", "r2", "sdfe", "rmse", "fit_percent", "max_abs_error", "lag_s", "coverage")
 
 
 def _nan(n: int, reason: str, **known) -> FitMetrics:
@@ -128,6 +134,47 @@ def _blocked_correlation(xc: np.ndarray, yc: np.ndarray, k_max: int):
     return raw, ey, ex
 
 
+def _xcorr(a: np.ndarray, b: np.ndarray, k_max: int) -> np.ndarray:
+    """``r[k] = sum_j a[j] b[j + k]`` for ``-k_max <= k <= k_max`` (exact, by FFT; long series block by block)."""
+    n = a.size
+    if n > _BLOCKED_FROM and 4 * k_max < _BLOCK:
+        M, K = _BLOCK, k_max
+        L = M - 2 * K
+        out = np.zeros(2 * K + 1)
+        for s in range(0, n, L):
+            ab = a[s:s + L]
+            lo, hi = max(s - K, 0), min(s + L + K, n)
+            bb = np.zeros(M)
+            bb[lo - (s - K):hi - (s - K)] = b[lo:hi]
+            out += np.fft.irfft(np.fft.rfft(bb) * np.conj(np.fft.rfft(ab, M)), M)[:2 * K + 1]
+        return out
+    size = 1 << int(np.ceil(np.log2(2 * n)))
+    full = np.fft.irfft(np.fft.rfft(b, size) * np.conj(np.fft.rfft(a, size)), size)
+    return full[np.arange(-k_max, k_max + 1) % size]
+
+
+def masked_lag_seconds(x: np.ndarray, y: np.ndarray, dt: float, max_lag_s: float | None = 10.0) -> float:
+    """:func:`lag_seconds` of series with gaps (NaN): each lag's Pearson coefficient over the pairs
+    (x[j], y[j + k]) in which both are finite, centred on the means of the finite samples.  With
+    no NaN it is :func:`lag_seconds` (same lags, same normalisation)."""
+    wx, wy = np.isfinite(x).astype(float), np.isfinite(y).astype(float)
+    n = x.size
+    if wx.sum() < 2 or wy.sum() < 2:
+        return math.nan
+    xc = np.where(wx > 0, x - x[wx > 0].mean(), 0.0)
+    yc = np.where(wy > 0, y - y[wy > 0].mean(), 0.0)
+    k_max = n - 2 if max_lag_s is None else min(n - 2, int(np.floor(max_lag_s / dt + 1e-9)))
+    lags = np.arange(-k_max, k_max + 1)
+    raw = _xcorr(xc, yc, k_max)  # xc, yc are zero where not finite: the masks are in them
+    ey = _xcorr(wx, yc * yc, k_max)
+    ex = _xcorr(xc * xc, wy, k_max)
+    pairs = _xcorr(wx, wy, k_max)
+    # FFT round-off leaves tiny non-zero energies where an overlap holds no finite pair
+    ey = np.where(pairs > 1.5, np.maximum(ey, 0.0), 0.0)
+    ex = np.where(pairs > 1.5, np.maximum(ex, 0.0), 0.0)
+    return _best_lag(lags, raw, ey, ex, dt)
+
+
 def _best_lag(lags, raw, ey, ex, dt: float) -> float:
     den = np.sqrt(ey * ex)
     c = np.where(den > 0, raw / np.where(den > 0, den, 1.0), -np.inf)
@@ -161,10 +208,11 @@ def fit_metrics(experiment, simulation, dt: float | None = None, max_lag_s: floa
     n = int(x.size)
     coverage = n / n_measured if n_measured else math.nan
     if n < MIN_SAMPLES:
-        return _nan(n, f"only {n} valid samples (need {MIN_SAMPLES})", coverage=coverage)
+        return _nan(n, f"only {n} valid samples (need {MIN_SAMPLES}): no metric, no lag", coverage=coverage)
     # Temporaries are dropped as soon as their sums are taken: on a 10^7-sample run each
     # one is 80 MB (the same expressions as before, so the same numbers).
     e = y - x
+    bias = float(np.mean(e))
     rmse = float(np.sqrt(np.mean(e * e)))
     max_abs = float(np.max(np.abs(e)))
     e_norm = float(np.linalg.norm(e))
@@ -178,8 +226,8 @@ def fit_metrics(experiment, simulation, dt: float | None = None, max_lag_s: floa
     del dx, dy
     scale = max(abs(xm), float(np.max(np.abs(x))), 1e-300)
     if sxx <= (1e-12 * scale) ** 2 * n:
-        return _nan(n, "experiment is constant: slope, R^2 and FIT are undefined", rmse=rmse, max_abs_error=max_abs,
-                    coverage=coverage)
+        return _nan(n, "experiment is constant: slope, R^2, FIT and the lag are undefined", rmse=rmse,
+                    max_abs_error=max_abs, bias=bias, coverage=coverage)
     a = sxy / sxx
     b = float(ym - a * xm)
     res = a * x
@@ -191,11 +239,22 @@ def fit_metrics(experiment, simulation, dt: float | None = None, max_lag_s: floa
     reason = None
     if syy <= (1e-12 * scale) ** 2 * n:
         r2 = math.nan
-        reason = "simulation is constant: R^2 is undefined"
+        reason = "simulation is constant: R^2 and the lag are undefined"
     else:
         r2 = 1.0 - ss_res / syy
     fit = 100.0 * (1.0 - e_norm / math.sqrt(sxx))
     # a constant simulation has no lag (0 s would claim perfect alignment)
-    lag = lag_seconds(x, y, dt, max_lag_s) if dt and all_ok and reason is None else math.nan
-    return FitMetrics(n=n, slope=a, offset=b, r2=r2, sdfe=sdfe, rmse=rmse, fit_percent=fit,
+    if reason is not None:
+        lag = math.nan
+    elif not dt:
+        lag, reason = math.nan, "no sample period given: the lag is not computed"
+    elif all_ok:
+        lag = lag_seconds(x, y, dt, max_lag_s)
+    else:  # over the valid samples only, in their places on the time axis
+        x_full = np.asarray(experiment, dtype=float)
+        y_full = np.where(np.isfinite(x_full), np.asarray(simulation, dtype=float), np.nan)
+        lag = masked_lag_seconds(x_full, y_full, dt, max_lag_s)
+    if math.isnan(lag) and reason is None:
+        reason = "no lag: no shift within the search window correlates the series"
+    return FitMetrics(n=n, slope=a, offset=b, bias=bias, r2=r2, sdfe=sdfe, rmse=rmse, fit_percent=fit,
                       max_abs_error=max_abs, lag_s=lag, coverage=coverage, reason=reason)

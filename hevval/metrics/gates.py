@@ -12,8 +12,12 @@ that does not set the metric itself)::
     slope = [0.9, 1.1]         # [min, max]
     sdfe = { max = 6.0 }       # in the check's unit (V here)
 
-A metric that is NaN fails its gate.  The shipped defaults live in
-``datasets/gates/default.toml``.
+Besides the fit metrics of :mod:`hevval.metrics.fit` (``bias`` included), a gate may
+bound a cycle total's relative error in % (``total_fuel = [-1.95, 1.95]``,
+:mod:`hevval.metrics.totals`).  A metric that is NaN fails its gate.  The shipped
+defaults live in ``datasets/gates/default.toml``; a user's gate file is merged over
+them (:func:`merge`: its tables and keys replace the defaults' of the same check and
+metric, the rest stay) unless ``--gates-only`` says to use it alone.
 """
 
 from __future__ import annotations
@@ -24,7 +28,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hevval.core.errors import HevvalInputError, read_toml
-from hevval.metrics.fit import NAMES, FitMetrics
+from hevval.metrics.fit import NAMES as FIT_NAMES
+from hevval.metrics.totals import TOTALS
+
+#: every metric a gate may bound: the fit metrics and the cycle totals' errors [%]
+NAMES = FIT_NAMES + tuple(TOTALS)
 
 PASS, FAIL, SKIP = "pass", "fail", "skipped"
 
@@ -48,6 +56,7 @@ class GateSet:
     default: dict[str, Bound]
     on_skipped: str = FAIL
     source: str | None = None
+    sets_on_skipped: bool = True  # the file said on_skipped (for merge)
 
     def for_check(self, check: str) -> list[Bound]:
         merged = {m: Bound(check, m, b.min, b.max) for m, b in self.default.items()}
@@ -88,6 +97,7 @@ def load_gates(path: str | os.PathLike, known_checks: set[str] | None = None) ->
     """Read a gate file; errors name the file and the offending table or key."""
     path = Path(path)
     doc = read_toml(path, "gate file")
+    sets = "on_skipped" in doc
     on_skipped = doc.pop("on_skipped", FAIL)
     if on_skipped not in (FAIL, "ignore"):
         raise HevvalInputError(path, f"on_skipped must be 'fail' or 'ignore', got {on_skipped!r}")
@@ -102,27 +112,54 @@ def load_gates(path: str | os.PathLike, known_checks: set[str] | None = None) ->
             default = parsed
         else:
             bounds[check] = parsed
-    return GateSet(bounds=bounds, default=default, on_skipped=on_skipped, source=str(path))
+    return GateSet(bounds=bounds, default=default, on_skipped=on_skipped, source=str(path), sets_on_skipped=sets)
 
 
-def evaluate(gates: GateSet, check: str, metrics: FitMetrics | None, skipped_reason: str | None = None) -> list[GateResult]:
+def merge(base: GateSet, user: GateSet) -> GateSet:
+    """``user``'s gates over ``base``'s: a check's metric bound in ``user`` replaces ``base``'s
+    bound of that metric, every other bound of ``base`` stays; ``[default]`` merges the same way,
+    and ``user``'s ``on_skipped`` wins when it sets one."""
+    bounds = {c: dict(b) for c, b in base.bounds.items()}
+    for c, b in user.bounds.items():
+        bounds.setdefault(c, {}).update(b)
+    default = {**base.default, **user.default}
+    on_skipped = user.on_skipped if user.sets_on_skipped else base.on_skipped
+    return GateSet(bounds=bounds, default=default, on_skipped=on_skipped,
+                   source=f"{base.source} + {user.source}", sets_on_skipped=base.sets_on_skipped or user.sets_on_skipped)
+
+
+def _value(metrics, metric: str) -> float:
+    if isinstance(metrics, dict):
+        v = metrics.get(metric)
+    else:
+        v = getattr(metrics, metric, None)
+    return math.nan if v is None else float(v)
+
+
+def evaluate(gates: GateSet, check: str, metrics, skipped_reason: str | None = None,
+             reason: str | None = None) -> list[GateResult]:
     """Verdicts of every bound that applies to ``check``.
 
-    ``metrics`` is None when the check was skipped: each of its gates is then
-    ``skipped`` and counts as a failure unless the gate file says
-    ``on_skipped = "ignore"``.
+    ``metrics`` is a :class:`~hevval.metrics.fit.FitMetrics` or a mapping of metric name to
+    value (fit metrics and totals); a metric it lacks is NaN and fails.  ``metrics`` is None
+    when the check was skipped: each of its gates is then ``skipped`` and counts as a
+    failure unless the gate file says ``on_skipped = "ignore"``.  ``reason`` (default: the
+    fit's) is added to the message of a NaN metric.
     """
     out = []
+    if reason is None and metrics is not None and not isinstance(metrics, dict):
+        reason = metrics.reason
     for b in gates.for_check(check):
         if metrics is None:
             status = FAIL if gates.on_skipped == FAIL else SKIP
             out.append(GateResult(check, b.metric, b.min, b.max, None, status,
                                   f"check skipped ({skipped_reason}); gate {b.describe()} not evaluated"))
             continue
-        value = getattr(metrics, b.metric)
+        value = _value(metrics, b.metric)
         ok = (not math.isnan(value) and (b.min is None or value >= b.min) and (b.max is None or value <= b.max))
-        msg = f"{b.metric} = {value:.6g}, gate {b.describe()}"
-        if math.isnan(value) and metrics.reason:
-            msg += f" ({metrics.reason})"
+        unit = " %" if b.metric in TOTALS else ""
+        msg = f"{b.metric} = {value:.6g}{unit}, gate {b.describe()}{unit}"
+        if math.isnan(value) and reason:
+            msg += f" ({reason})"
         out.append(GateResult(check, b.metric, b.min, b.max, value, PASS if ok else FAIL, msg))
     return out

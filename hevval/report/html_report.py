@@ -165,11 +165,11 @@ def _header(result: ValidationResult | None, title: str, provenance: list | None
 
 def _gate_summary(result: ValidationResult) -> str:
     gates = result.gates
-    nothing = result.nothing_validated
+    nothing = result.verdict.nothing_validated
     if not gates:
         return ('<section id="gates"><h2>Gates</h2><p class="verdict none">no gates applied</p>'
                 + (f'<p class="verdict fail">FAIL: {_e(nothing)}</p>' if nothing else "") + "</section>")
-    failed = result.failed_gates
+    failed = result.verdict.failed_gates
     verdict = (f'<p class="verdict fail">FAIL: {len(failed)} of {len(gates)} gates failed</p>' if failed else
                f'<p class="verdict pass">PASS: all {len(gates)} gates passed</p>' if not nothing else "")
     if nothing:
@@ -188,22 +188,56 @@ def _gate_summary(result: ValidationResult) -> str:
             f'<th>status</th><th>message</th></tr></thead><tbody>{"".join(rows)}</tbody></table></section>')
 
 
-_METRIC_COLS = (("n", "n"), ("slope", "slope a"), ("offset", "offset b"), ("r2", "R²"), ("sdfe", "SDFE"),
-                ("rmse", "RMSE"), ("fit_percent", "FIT %"), ("max_abs_error", "max |e|"), ("lag_s", "lag s"),
-                ("coverage", "coverage"))
+_METRIC_COLS = (("n", "n"), ("slope", "slope a"), ("offset", "offset b"), ("bias", "bias"), ("r2", "R²"),
+                ("sdfe", "SDFE"), ("rmse", "RMSE"), ("fit_percent", "FIT %"), ("max_abs_error", "max |e|"),
+                ("lag_s", "lag s"), ("coverage", "coverage"))
+
+
+def _state_html(result: ValidationResult, name: str) -> str:
+    """A check's state as the verdict has it (never recomputed here)."""
+    v = result.verdict.checks.get(name)
+    if v is None:
+        return "–"
+    if v.state == "fail":
+        return f'<span class="fail">FAIL {_e(", ".join(v.failed))}</span>'
+    return '<span class="pass">pass</span>' if v.state == "pass" else "–"
+
+
+def _bound_text(g) -> str:
+    if g is None:
+        return ""
+    return (f"{_f(g.min)} … {_f(g.max)}" if g.min is not None and g.max is not None else
+            f"≥ {_f(g.min)}" if g.min is not None else f"≤ {_f(g.max)}")
+
+
+def _totals_table(result: ValidationResult) -> str:
+    """The cycle totals of the checks that have one, as Table 5."""
+    gate_of = {(g.check, g.metric): g for g in result.gates}
+    rows = []
+    for c in result.checks:
+        if c.status != OK:
+            continue
+        for tot in c.totals:
+            g = gate_of.get((c.name, tot.name))
+            cls = "" if g is None else {FAIL: "fail", PASS: "pass", SKIP: "skip"}.get(g.status, "")
+            rows.append(f'<tr class="{cls}"><td><a href="#check-{_e(slug(c.name))}">{_e(c.name)}</a></td>'
+                        f"<td>{_e(tot.quantity)}</td><td>{_e(tot.unit)}</td><td>{_e(_f(tot.measured, 6))}</td>"
+                        f"<td>{_e(_f(tot.simulated, 6))}</td><td>{_e(_f(tot.error_percent, 3))}</td>"
+                        f'<td>{_e(_bound_text(g))}</td><td class="status">{_e("" if g is None else g.status)}</td></tr>')
+    if not rows:
+        return ""
+    return ('<section id="totals"><h2>Cycle totals (as Table 5)</h2><p class="note">integrals over the samples '
+            "each check scored; error = (simulated − measured) / measured in %, its gate in %</p>"
+            '<table class="data"><thead><tr><th>check</th><th>total</th><th>unit</th><th>measured</th>'
+            "<th>simulated</th><th>error %</th><th>gate %</th><th>status</th></tr></thead>"
+            f'<tbody>{"".join(rows)}</tbody></table></section>')
 
 
 def _checks_table(result: ValidationResult) -> str:
-    by_check: dict[str, list] = {}
-    for g in result.gates:
-        by_check.setdefault(g.check, []).append(g)
     head = "".join(f"<th>{_e(h)}</th>" for h in ("check", "unit", *(c[1] for c in _METRIC_COLS), "gates"))
     rows = []
     for c in result.checks:
-        gates = by_check.get(c.name, [])
-        fails = [g.metric for g in gates if g.status == FAIL]
-        verdict = (f'<span class="fail">FAIL {_e(", ".join(fails))}</span>' if fails else
-                   '<span class="pass">pass</span>' if gates and all(g.status == PASS for g in gates) else "–")
+        verdict = _state_html(result, c.name)
         link = f'<a href="#check-{_e(slug(c.name))}">{_e(c.name)}</a>'
         if c.status != OK:
             cells = f'<td colspan="{len(_METRIC_COLS)}" class="skip">skipped: {_e(c.reason)}</td>'
@@ -216,7 +250,8 @@ def _checks_table(result: ValidationResult) -> str:
     return ('<section id="table3"><h2>Fit of each subsystem model (as Table 3)</h2>'
             "<p class=\"note\">X experiment, Y simulation; least-squares line Y = a X + b; R² and SDFE of that "
             "line; RMSE and max |e| of Y − X; FIT = 100 (1 − ‖Y − X‖ / ‖X − mean X‖); lag of the "
-            "cross-correlation peak. Units: the check's SI unit.</p>"
+            "cross-correlation peak; bias = mean(Y − X). n counts the samples scored: the logged instants of an "
+            "output logged sparser than the grid. Units: the check's SI unit.</p>"
             f'<table class="data"><thead><tr>{head}</tr></thead><tbody>{"".join(rows)}</tbody></table>'
             f"{skipped_html}</section>")
 
@@ -239,12 +274,13 @@ def _check_section(page: _Page, result: ValidationResult, c) -> str:
     r_ref = page.array(f"c/{sid}/residual", res)
     qty = c.title
     ov, rs, sc = f"fig-{sid}-overlay", f"fig-{sid}-residual", f"fig-{sid}-scatter"
+    tc = c.t if c.t is not None else result.t  # the check's own window on the run's time axis
     overlay = page.figure(ov, [
-        page.time("t", result.t, _line("experiment", COLOURS[EXPERIMENT], e_ref)),
-        page.time("t", result.t, _line("simulation", COLOURS[SIMULATION], s_ref, dash="dot")),
+        page.time(f"c/{sid}/t", tc, _line("experiment", COLOURS[EXPERIMENT], e_ref)),
+        page.time(f"c/{sid}/t", tc, _line("simulation", COLOURS[SIMULATION], s_ref, dash="dot")),
     ], _layout(f"{qty}: experiment and simulation over time", "time [s]", _label(qty.lower(), shown)), link=rs)
     residual = page.figure(rs, [
-        page.time("t", result.t, _line("residual (simulation − experiment)", COLOURS[RESIDUAL], r_ref, width=1.0)),
+        page.time(f"c/{sid}/t", tc, _line("residual (simulation − experiment)", COLOURS[RESIDUAL], r_ref, width=1.0)),
     ], _layout(f"{qty}: residual (simulation − experiment) over time", "time [s]", _label("residual", shown),
                height=240,
                showlegend=False), link=ov)
@@ -288,7 +324,23 @@ def _check_section(page: _Page, result: ValidationResult, c) -> str:
             f"≥ {_f(g.min)}" if g.min is not None else f"≤ {_f(g.max)}")
         rows.append(f'<tr class="{cls}"><th>{_e(label)}</th><td>{_e(_f(getattr(m, k), 6))}</td>'
                     f'<td>{_e(bound)}</td><td class="status">{_e("" if g is None else g.status)}</td></tr>')
-    note = f'<p class="note">{_e(m.reason)}</p>' if m.reason else ""
+    for tot in c.totals:
+        g = gate_of.get(tot.name)
+        cls = "" if g is None else {FAIL: "fail", PASS: "pass", SKIP: "skip"}.get(g.status, "")
+        rows.append(f'<tr class="{cls}"><th>{_e(tot.quantity)} [%]</th><td>{_e(_f(tot.error_percent, 6))}</td>'
+                    f'<td>{_e(_bound_text(g))}</td><td class="status">{_e("" if g is None else g.status)}</td></tr>')
+    notes = [m.reason] if m.reason else []
+    s_ = c.sampling
+    if s_ is not None:
+        notes.append(f"{c.output} logged at {_f(s_.output_hz, 3)} Hz ({s_.output_samples} samples in the window "
+                     f"{_f(float(tc[0]), 6)} … {_f(float(tc[-1]), 6)} s), grid {s_.grid_hz:g} Hz: upsampling "
+                     f"×{_f(s_.upsampling, 3)}; scored at "
+                     + ("the logged instants" if s_.at_measured_instants else "the grid samples"))
+    notes += [f"{k} samples not scored ({why})" for why, k in c.excluded.items()]
+    notes += [f"model failure: no value at {k} samples where the model is declared defined, t = {_f(a, 6)} … "
+              f"{_f(b, 6)} s" for a, b, k in c.model_failures]
+    notes += list(c.notes)
+    note = "".join(f'<p class="note">{_e(x)}</p>' for x in notes)
     unit_note = f"; figures in {_unit_text(shown)}" if shown != unit else ""
     table = (f'<table class="data metrics"><caption>metrics (SI: {_e(_unit_text(unit))}{_e(unit_note)})</caption>'
              "<thead><tr><th>metric</th><th>value</th><th>gate</th><th>status</th></tr></thead>"
@@ -530,6 +582,7 @@ def render(result: ValidationResult | None, sections: tuple[Section, ...] | list
     if result is not None:
         body.append(_gate_summary(result))
         body.append(_checks_table(result))
+        body.append(_totals_table(result))
         nav += [("gates", "gates"), ("table3", "table")]
         for c in result.checks:
             body.append(_check_section(page, result, c))

@@ -35,9 +35,21 @@ def _metrics_text(c) -> str:
     unit = "" if c.unit in ("", "1") else f" {c.unit}"
     text = (f"{c.title}: {c.output} from {', '.join(c.inputs + tuple(f'{n}(t=0)' for n in c.initial))}, "
             f"eq. {c.equations}\n"
-            f"n = {m.n}, slope a = {_num(m.slope)}, offset b = {_num(m.offset)}{unit}, R2 = {_num(m.r2)}, "
-            f"SDFE = {_num(m.sdfe)}{unit}, RMSE = {_num(m.rmse)}{unit}, FIT = {_num(m.fit_percent)} %, "
+            f"n = {m.n}, slope a = {_num(m.slope)}, offset b = {_num(m.offset)}{unit}, bias = {_num(m.bias)}{unit}, "
+            f"R2 = {_num(m.r2)}, SDFE = {_num(m.sdfe)}{unit}, RMSE = {_num(m.rmse)}{unit}, FIT = {_num(m.fit_percent)} %, "
             f"max |error| = {_num(m.max_abs_error)}{unit}, lag = {_num(m.lag_s)} s, coverage = {_num(m.coverage)}")
+    s = c.sampling
+    if s is not None:
+        text += (f"\n{c.output} logged at {_num(s.output_hz)} Hz ({s.output_samples} samples), grid {s.grid_hz:g} Hz: "
+                 f"upsampling x{_num(s.upsampling)}; scored at "
+                 + ("the logged instants" if s.at_measured_instants else "the grid samples"))
+    for tot in c.totals:
+        text += (f"\ntotal {tot.quantity}: measured {_num(tot.measured)} {tot.unit}, simulated {_num(tot.simulated)} "
+                 f"{tot.unit}, error {_num(tot.error_percent)} %")
+    for why, k in c.excluded.items():
+        text += f"\nnot scored: {k} samples ({why})"
+    for a, b, k in c.model_failures:
+        text += f"\nmodel failure: no value at {k} samples, t = {a:.6g}..{b:.6g} s"
     return text + (f"\nnote: {m.reason}" if m.reason else "")
 
 

@@ -26,7 +26,6 @@ from pathlib import Path
 
 import numpy as np
 
-from hevval.metrics.gates import FAIL, PASS, SKIP
 from hevval.report.sections import EXPERIMENT, RESIDUAL, SIMULATION, compare_sections, is_compare_result, slug
 from hevval.validation.result import OK, ValidationResult
 
@@ -37,7 +36,7 @@ COLOURS = {EXPERIMENT: (31, 95, 191), SIMULATION: (214, 39, 40), RESIDUAL: (106,
 _CYCLE = ((31, 95, 191), (214, 39, 40), (44, 160, 44), (255, 127, 14), (148, 103, 189), (140, 86, 75))
 STATE_CHANNELS = ("amt.gear", "amt.gear_cmd", "amt.state", "clutch.state", "engine.mode", "hcu.mode")
 
-_METRICS = (("n", "n"), ("slope", "slope a"), ("offset", "offset b"), ("r2", "R²"), ("sdfe", "SDFE"),
+_METRICS = (("n", "n"), ("slope", "slope a"), ("offset", "offset b"), ("bias", "bias"), ("r2", "R²"), ("sdfe", "SDFE"),
             ("rmse", "RMSE"), ("fit_percent", "FIT %"), ("max_abs_error", "max |e|"), ("lag_s", "lag [s]"),
             ("coverage", "coverage"))
 
@@ -80,10 +79,9 @@ def summary_markdown(result: ValidationResult) -> str:
               "| check | unit | " + " | ".join(lbl for _, lbl in _METRICS) + " | gates |",
               "|---|---|" + "---:|" * len(_METRICS) + "---|"]
     for c in result.checks:
-        gates = [g for g in result.gates if g.check == c.name]
-        fails = [g.metric for g in gates if g.status == FAIL]
-        verdict = ("FAIL " + ", ".join(fails)) if fails else ("pass" if gates and all(g.status == PASS for g in gates)
-                                                             else "–")
+        v = result.verdict.checks.get(c.name)  # the verdict as judged, never recomputed here
+        verdict = "–" if v is None else ("FAIL " + ", ".join(v.failed)) if v.state == "fail" else (
+            "pass" if v.state == "pass" else "–")
         if c.status != OK:
             cells = ["skipped: " + _md_cell(c.reason)] + [""] * (len(_METRICS) - 1)
         else:
@@ -154,9 +152,10 @@ def _log_result(rec, result: ValidationResult, views: dict) -> None:
         if c.status != OK:
             continue
         unit = c.unit if c.unit not in ("", "1") else "-"
-        _series(rec, f"{base}/experiment", t, c.experiment, f"experiment [{unit}]", COLOURS[EXPERIMENT])
-        _series(rec, f"{base}/simulation", t, c.simulation, f"simulation [{unit}]", COLOURS[SIMULATION])
-        _series(rec, f"{base}/residual", t, c.residual, f"residual [{unit}]", COLOURS[RESIDUAL], 1.0)
+        tc = np.asarray(c.t if c.t is not None else result.t, dtype=float)  # the check's own window
+        _series(rec, f"{base}/experiment", tc, c.experiment, f"experiment [{unit}]", COLOURS[EXPERIMENT])
+        _series(rec, f"{base}/simulation", tc, c.simulation, f"simulation [{unit}]", COLOURS[SIMULATION])
+        _series(rec, f"{base}/residual", tc, c.residual, f"residual [{unit}]", COLOURS[RESIDUAL], 1.0)
         m = c.metrics
         rec.log(f"{base}/metrics", rr.AnyValues(**{k: float(getattr(m, k)) for k, _ in _METRICS}, unit=c.unit),
                 static=True)

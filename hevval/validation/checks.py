@@ -8,6 +8,12 @@ value may also be given instead of measured (``--soc0``, :mod:`hevval.validation
 channel the check does not declare, so a check cannot quietly use more of the
 measurement than Table 2 allows.  Adding a check is adding an entry to
 :data:`CHECKS`.
+
+Each check also declares where its model is *undefined* (:class:`Undefined`, e.g. the AMT
+in neutral): those samples are not scored, by the declaration.  A NaN from the model
+anywhere else is a model failure: it counts against the coverage and the report says
+where it happened.  A check whose output has a total the paper judges (Table 5) names it
+(``totals``): fuel mass, battery energy and charge in and out, distance.
 """
 
 from __future__ import annotations
@@ -29,11 +35,11 @@ class Inputs:
     """Read-only view of the declared input channels of one check."""
 
     def __init__(self, run: Run, inputs: tuple[str, ...], initial: tuple[str, ...],
-                 given: Mapping[str, float] | None = None):
+                 given: Mapping[str, float] | None = None, rate: float | None = None):
         self._run, self._inputs, self._initial = run, inputs, initial
         self._given = dict(given or {})  # initial values given by the user, not measured
         self.t = run.t
-        self.rate = run.rate
+        self.rate = run.rate if rate is None else float(rate)  # [Hz] of the grid
 
     def __getitem__(self, name: str) -> np.ndarray:
         if name not in self._inputs:
@@ -49,6 +55,30 @@ class Inputs:
 
 
 @dataclass(frozen=True)
+class Undefined:
+    """A part of a run where a check's model is not defined: its samples are not scored."""
+
+    what: str  # the state, e.g. "neutral (amt.gear = 0)"
+    why: str  # the modelling reason, citing the paper
+    where: Callable[[Inputs], np.ndarray]  # True at the grid samples where the model is undefined
+
+
+@dataclass(frozen=True)
+class TotalsInput:
+    """What a check's totals are computed from, on the check's grid: time [s], the measured and
+    simulated output, the samples scored (``ok``), the check's inputs, the vehicle and
+    ``context(name)``: another channel of the run at the check's instants (None if absent)."""
+
+    t: np.ndarray
+    experiment: np.ndarray
+    simulation: np.ndarray
+    ok: np.ndarray
+    x: Inputs
+    vehicle: Vehicle
+    context: Callable[[str], np.ndarray | None]
+
+
+@dataclass(frozen=True)
 class Check:
     name: str
     title: str
@@ -59,6 +89,8 @@ class Check:
     equations: str
     verifies: str  # which parameters a good fit vouches for
     needs: tuple[str, ...] = ()  # sections of vehicle.toml the model reads
+    undefined: tuple[Undefined, ...] = ()  # where the model is not defined (not scored)
+    totals: Callable[[TotalsInput], list] | None = None  # -> [hevval.metrics.totals.Total]
 
     @property
     def required(self) -> tuple[str, ...]:
@@ -144,25 +176,71 @@ def _vehicle_speed(x: Inputs, v: Vehicle) -> np.ndarray:
                                             x.initial("vehicle.speed"), v.body)
 
 
+# -- where a model is undefined ------------------------------------------------------
+
+NEUTRAL = Undefined(
+    "neutral (amt.gear = 0)",
+    "eq. (16) carries no torque through neutral; what the output shaft measures then is the "
+    "synchroniser's and the output side's inertial torque during a shift, a transient the paper "
+    "does not validate by comparison (Section 4.3)",
+    lambda x: np.rint(x["amt.gear"]) == 0)
+
+
+# -- cycle totals (Table 5) -----------------------------------------------------------
+
+def _fuel_totals(s: TotalsInput) -> list:
+    from hevval.metrics.totals import Total, integral
+
+    out = [Total("total_fuel", integral(s.t, s.experiment, s.ok), integral(s.t, s.simulation, s.ok))]
+    v = s.context("vehicle.speed")
+    if v is not None:
+        ok = s.ok & np.isfinite(v)
+        km = integral(s.t, v, ok) / 1e3
+        if km > 0:  # L/100 km: fuel mass / density per distance, the same distance for both
+            rho = s.vehicle.engine.fuel_density
+            per = lambda y: 100.0 * integral(s.t, y, ok) / rho * 1e3 / km  # noqa: E731
+            out.append(Total("total_fuel_per_100km", per(s.experiment), per(s.simulation)))
+    return out
+
+
+def _battery_totals(s: TotalsInput) -> list:
+    from hevval.metrics.totals import Total, integral, positive
+
+    v = s.x["battery.voltage"]
+    kj = lambda y: integral(s.t, y, s.ok) / 1e3  # noqa: E731
+    ah = lambda y: integral(s.t, y, s.ok) / 3600.0  # noqa: E731
+    e, m = s.experiment, s.simulation
+    return [Total("total_energy_stored", kj(positive(v * e)), kj(positive(v * m))),
+            Total("total_energy_drawn", kj(positive(-v * e)), kj(positive(-v * m))),
+            Total("total_charge_in", ah(positive(e)), ah(positive(m))),
+            Total("total_charge_out", ah(positive(-e)), ah(positive(-m)))]
+
+
+def _distance_total(s: TotalsInput) -> list:
+    from hevval.metrics.totals import Total, integral
+
+    return [Total("total_distance", integral(s.t, s.experiment, s.ok) / 1e3, integral(s.t, s.simulation, s.ok) / 1e3)]
+
+
 CHECKS: tuple[Check, ...] = (
     Check("battery_voltage", "Battery voltage", ("battery.current",), ("battery.soc",), "battery.voltage",
           _battery_voltage, "(8), (9), (11)", "open-circuit voltage and charge/discharge resistance vs SOC",
           needs=("battery",)),
     Check("battery_current", "Battery current", ("motor.torque", "motor.speed", "battery.voltage"), (),
           "battery.current", _battery_current, "(6), (7), (10)", "motor/inverter electric power map",
-          needs=("motor", "battery")),
+          needs=("motor", "battery"), totals=_battery_totals),
     Check("soc", "State of charge", ("battery.current",), ("battery.soc",), "battery.soc",
           _soc, "(11)", "capacity and coulombic efficiency", needs=("battery",)),
     Check("fuel_rate", "Fuel rate", ("engine.throttle", "engine.speed"), (), "engine.fuel_rate",
-          _fuel_rate, "(2), (3)", "engine torque and fuel maps", needs=("engine",)),
+          _fuel_rate, "(2), (3)", "engine torque and fuel maps", needs=("engine",), totals=_fuel_totals),
     Check("amt_torque", "AMT output torque",
           ("engine.throttle", "engine.speed", "clutch.position", "motor.torque", "amt.gear"), (),
           "amt.output_torque", _amt_torque, "(2), (13)-(16)",
           "engine torque map, inertias, clutch torque curve, gear ratios and efficiencies",
-          needs=("engine", "clutch", "amt", "motor")),
+          needs=("engine", "clutch", "amt", "motor"), undefined=(NEUTRAL,)),
     Check("vehicle_speed", "Vehicle speed", ("amt.output_torque", "vehicle.brake_torque"), ("vehicle.speed",),
           "vehicle.speed", _vehicle_speed, "(23)-(27)", "final drive, wheel radius, mass, road load",
-          needs=("body",)),
+          needs=("body",), totals=_distance_total),
 )
 
 BY_NAME = {c.name: c for c in CHECKS}

@@ -87,6 +87,9 @@ def resolve_soc0(spec: float | str | None, run, vehicle) -> InitialValue | None:
         return InitialValue(SOC, float(spec), "given (--soc0)")
     if vehicle.battery is None or run.missing(("battery.voltage", "battery.current")):
         return None
-    v0, i0 = float(run["battery.voltage"][0]), float(run["battery.current"][0])
+    # the first sample of the span these two channels share, not of the whole run: another channel
+    # that starts later must not move the initial SOC (each check's window is its own channels')
+    own = run.subset(("battery.voltage", "battery.current"))
+    v0, i0 = float(own["battery.voltage"][0]), float(own["battery.current"][0])
     soc = soc_from_voltage(v0, i0, vehicle.battery, vehicle.path)
     return InitialValue(SOC, soc, f"from the OCV table, eq. (8), at the first sample {v0:.6g} V, {i0:.3g} A")
