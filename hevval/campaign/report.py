@@ -5,7 +5,7 @@ Every verdict here is the one ``validate`` judged and the table stores (``run_pa
 ``nothing_validated``, ``check_verdict``: :mod:`hevval.validation.verdict`); nothing is
 recomputed from the metrics.  Where a run was validated by several campaigns, the latest
 campaign's rows count, and a later successful reading of a file supersedes the earlier rows
-that could not read it (the same path, the same path spelled relatively, or the same content).
+that could not read it (the same path, or the same path spelled relatively).
 """
 
 from __future__ import annotations
@@ -30,24 +30,20 @@ def _same_file_keys(run: str) -> set[str]:
 def latest(df, since: str | None = None):
     """Rows of each run's latest campaign; ``since`` (ISO date) keeps runs that started then or later.
 
-    Rows that could not read a file (status ``error``) are dropped when a later campaign read the
-    same file: the same run key, the same path spelled otherwise, or the same content (SHA-256)."""
+    A run is a file: rows of the same file under another spelling (relative and absolute, as a
+    campaign started elsewhere wrote it) count as the same run, and only the latest campaign's rows
+    of that file stay, so a later successful reading supersedes the rows that could not read it."""
     if df.empty:
         return df
-    last = df.groupby("run")["campaign"].transform("max")
-    df = df[df["campaign"] == last]
-    err = df["status"] == "error"
-    if err.any() and (~err).any():
-        good = df[~err]
-        newest: dict = {}  # a file's spelling or content -> the latest campaign that read it
-        for run, sha, camp in zip(good["run"], good["sha256"], good["campaign"]):
-            for k in _same_file_keys(run) | ({("sha", sha)} if isinstance(sha, str) and sha else set()):
-                newest[k] = max(newest.get(k, camp), camp)
-        superseded = [
-            e and any(newest.get(k, "") > camp for k in _same_file_keys(run) | (
-                {("sha", sha)} if isinstance(sha, str) and sha else set()))
-            for e, run, sha, camp in zip(err, df["run"], df["sha256"], df["campaign"])]
-        df = df[[not x for x in superseded]]
+    camp = df["campaign"].astype(str)
+    last_of_run = camp.groupby(df["run"]).max()  # per run key (spelling): its latest campaign
+    spellings = {run: _same_file_keys(run) for run in last_of_run.index}
+    newest: dict = {}  # a spelling of a file -> the latest campaign that has rows for it
+    for run, c in last_of_run.items():
+        for k in spellings[run]:
+            newest[k] = max(newest.get(k, c), c)
+    keep = {run: max(newest[k] for k in keys) for run, keys in spellings.items()}
+    df = df[camp.to_numpy() == df["run"].map(keep).to_numpy()]
     if since:
         try:
             t0 = _dt.datetime.fromisoformat(since)
