@@ -146,8 +146,9 @@ def test_battery_limits_and_advance_are_the_rc_steps_of_the_state():
 def test_driver_motor_mu_and_watch_records():
     accel, brake, ds = py(driver.step)(DriverState(0.5), 10.0, 0.2, 9.0, M_EFF, 20.0, 0.9, 2000.0, p)
     assert accel > 0.0 and brake == 0.0 and ds.i_drv == pytest.approx(0.5 + 1.0 * p.run.dt, rel=1e-15)
-    cmd, ms = py(motor.step)(MotorState(10.0), 500.0, -100.0, 200.0, -300.0, 300.0, 0.5)
-    assert cmd == 200.0 and ms.t_m == pytest.approx(105.0, rel=1e-15)
+    ms = py(motor.step)(MotorState(10.0), 200.0, -300.0, 300.0, 0.5)  # the HCU's command, already within the pack's
+    assert ms.t_m == pytest.approx(105.0, rel=1e-15)
+    assert py(motor.step)(MotorState(290.0), 500.0, -300.0, 300.0, 0.5).t_m == 300.0  # within the envelope (4)
     mu, mus = py(strategy.equivalence_factor)(MuState(2.0), 0.55, p)
     assert mus.i_mu == pytest.approx(2.0 + (p.hcu.soc_ref - 0.55) * p.run.dt, rel=1e-15)
     assert p.hcu.mu_min <= mu <= p.hcu.mu_max

@@ -233,12 +233,17 @@ MuState.__doc__ = """The equivalence factor's PI adaptation (31):
 * ``i_mu`` (float) [s]: integral of the SOC error
 """
 
-SignalsState = namedtuple('SignalsState', ('a_in', 't_gi', 't_e', 'te_tgt', 'tm_tgt', 't_sum', 'brake'))
-SignalsState.__doc__ = """The last step's values the controllers and state machines read (the loop's one-step delay):
+SignalsState = namedtuple('SignalsState', ('a_in', 't_gi', 't_e'))
+SignalsState.__doc__ = """The last step's plant values the HCU and the state machines read (the loop's one-step delay):
 
 * ``a_in`` (float) [rad/s^2]: input-shaft acceleration
 * ``t_gi`` (float) [N m]: gearbox input torque
 * ``t_e`` (float) [N m]: engine torque
+"""
+
+SetpointsState = namedtuple('SetpointsState', ('te_tgt', 'tm_tgt', 't_sum', 'brake'))
+SetpointsState.__doc__ = """The HCU's own last set points, after every limit (hcu/controller.py):
+
 * ``te_tgt`` (float) [N m]: engine torque target
 * ``tm_tgt`` (float) [N m]: motor torque target
 * ``t_sum`` (float) [N m]: summed torque target after the anti-jerk limit

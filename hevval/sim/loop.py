@@ -39,16 +39,14 @@ from numba import njit
 from hevval.sim import (amt, battery_rc, clutch, clutch_friction, driveline, driver, energy, engine, engine_delay,
                         motor, record, shaft)
 from hevval.sim._jit import OPTIONS, component
-from hevval.sim._records import (AmtState, BatteryState, ClutchState, DriverState, EmsState, EngineState, MotorState,
-                                 MuState, ShiftState, SignalsState, VehicleState, WatchState, params)
-from hevval.sim.hcu import antijerk, braking, engagement, gearshift, strategy
-from hevval.sim.hcu.coordination import motor_limits_within_battery
-from hevval.sim.hcu.interface import EmsInput, StrategyMaps
-from hevval.sim.hcu.modes import ENGINE_ONLY, EV, HEV, REGEN
-from hevval.sim.hcu.strategy import ems_step
+from hevval.sim._records import (AmtState, BatteryState, ClutchState, DriverState, EngineState, MotorState,
+                                 SignalsState, VehicleState, WatchState, params)
+from hevval.sim.hcu import controller
+from hevval.sim.hcu.controller import HcuInput
+from hevval.sim.hcu.interface import StrategyMaps
 from hevval.sim.layout import *  # noqa: F403  (index constants)
 from hevval.sim.engine import ENG_THROTTLE
-from hevval.sim.plant import interp1, motor_limits, motor_power, road_load
+from hevval.sim.plant import motor_power, road_load
 from hevval.sim.spec import loop_signature
 from hevval.sim.states import ENGAGED, LOCK, OPEN
 
@@ -96,11 +94,9 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
     cl_temp, cl_booked, th_b, th_gdt, cl_fric = clutch_friction.start(S, p)  # facings' thermal node
     cl = ClutchState(OPEN, 0.0, cl_temp, cl_booked)
     ams = AmtState(ENGAGED, 1, 0.0)
-    drv, mus = DriverState(0.0), MuState(0.0)
-    ems_st = EmsState(EV, 0.0, 0.0, 0.0)
-    sh = ShiftState(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.5, 0.0, False, -1e9, 1)  # no shift, first gear commanded
-    eng_st = engagement.IDLE
-    sig = SignalsState(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    drv = DriverState(0.0)
+    hcu = controller.initial_state()  # EV, no shift (first gear commanded), no engagement
+    sig = SignalsState(0.0, 0.0, 0.0)
     watch = WatchState(0.0, 0.0)
     S[S_KE0] = kinetic_energy(veh, m_eff, j_in + j_m, j_e)
     row = 0
@@ -109,59 +105,34 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         v, w_in, w_e = veh.v, veh.w_in, veh.w_e
         gear, engaged = ams.gear, ams.state == ENGAGED
         locked = cl.state == LOCK
-        # ---------------- cycle and driver ----------------------------------------
-        g_drv = gear if engaged else sh.gear_cmd
-        t_m_lo, t_m_hi = motor_limits(w_in, ml_x, ml_max, ml_min)
-        t_e_max = interp1(fl_x, fl_max, min(max(w_in, w_idle), p.engine.w_emax))
-        t_max_in = t_e_max + t_m_hi
+        # ---------------- cycle and driver (the HCU's envelope gives the driver's feed-forward) ----
+        g_drv = gear if engaged else hcu.shift.gear_cmd
+        env = controller.envelope(w_in, maps, p)
         accel, brake, drv = driver.step(drv, ref_v[k], ref_a[k], v, m_eff, ratios[g_drv - 1] * i0,
-                                        effs[g_drv - 1] * eta0, t_max_in, p)
+                                        effs[g_drv - 1] * eta0, env[0] + env[2], p)
 
-        # ---------------- HCU: demand, mu (31), battery limits ------------------------
-        t_dem = accel * t_max_in
-        mu, mus = strategy.equivalence_factor(mus, bat.soc, p)
+        # ---------------- HCU: the device under test, from the bus signals (hcu/controller.py) ----
+        # the BMS: open-circuit voltage, resistances and power limits at this state (8)-(9)
         voc, r_d, r_c, p_dis, p_chg = battery_rc.limits(bat, p, b_soc, b_ocv, b_rd, b_rc)
-        t_m_lo_b, t_m_hi_b = motor_limits_within_battery(t_m_lo, t_m_hi, w_in, p_dis, p_chg, mp_x, mp_y, mp_z, p)
-
-        # ---------------- HCU: energy management (pluggable, hcu/strategy.py) ---------------
-        ems_in = EmsInput(t_dem, accel, v, w_in, gear if engaged else 0, bat.soc, mu, t_e_max,
-                          t_m_lo_b, t_m_hi_b, p_dis, p_chg, voc, r_d, r_c, dt)
-        ems_out, ems_st = ems_step(sid, ems_in, ems_st, P, maps)
-        mode, t_e_tgt, t_m_tgt = ems_out.mode, ems_out.t_e, ems_out.t_m
-        t_m_tgt, brake_wheel = braking.blend(mode, accel, brake, v, t_m_tgt, t_m_lo_b, ams.state, sh.phase,
-                                             ratios[g_drv - 1], effs[g_drv - 1], p)
-
-        # ---------------- HCU: shift map and gearshift phases (3.2), hcu/gearshift.py ----------
-        w_out = v * i0 / r
-        sh, t_e_tgt, t_m_tgt, brake_wheel, eng_speed_mode, w_e_ref, spd_ff, shift_done = gearshift.step(
-            sh, t, v, ref_v[k], gear, ams.state, cl.state, eng_st.phase, mode, ems_out.gear, w_in, w_idle, sig.t_e,
-            mot.t_m, brake, t_dem, t_e_tgt, t_m_tgt, brake_wheel, t_m_lo, t_m_hi, t_m_lo_b, t_m_hi_b, t_e_max, g_drv,
-            sig.te_tgt, sig.tm_tgt, ratios, effs, S, P)
-
-        # ---------------- HCU: clutch intention (28) and engagement phases (3.3), hcu/engagement.py ----
-        eng_st, cl_pos_cmd, t_e_tgt, t_m_tgt, eng_speed_mode, w_e_ref, spd_ff, t_sum = engagement.step(
-            eng_st, sh, t, mode, cl.state, gear, w_in, w_e, w_out, sig.te_tgt, sig.t_e, t_dem, t_e_tgt, t_m_tgt,
-            t_m_lo_b, t_m_hi_b, eng_speed_mode, w_e_ref, spd_ff, sig.a_in, sig.t_sum, maps, c_x, c_t, S, p)
-
-        # ---------------- HCU: anti-jerk and acceleration limits (hcu/antijerk.py) -----------
-        t_e_tgt, t_m_tgt, t_sum, brake_wheel = antijerk.limit(
-            t_e_tgt, t_m_tgt, t_sum, sig.te_tgt, sig.tm_tgt, brake_wheel, sig.brake,
-            gear if engaged else 0, sh.phase == 2, locked, eng_st.phase == 2, v, t_e_max,
-            t_m_lo_b, t_m_hi_b, m_eff, ratios, effs, p)
+        hcu_in = HcuInput(t, accel, brake, v, ref_v[k], w_in, w_e, sig.a_in, gear, ams.state, cl.state, bat.soc,
+                          voc, r_d, r_c, p_dis, p_chg, sig.t_e, mot.t_m)
+        cmd, hcu = controller.step(hcu, hcu_in, env, sid, maps, c_x, c_t, S, P, p)
+        t_e_max, t_m_lo, t_m_hi = env
 
         # ---------------- plant: engine ECU (1), transport delay, engine (2)-(3) ----------------
         eng, thr_cmd, eng_mode, w_e_ref, t_e, mf = engine.advance(
-            eng, eng_speed_mode, locked, w_e, w_e_ref, spd_ff, t_e_tgt, t_e_max, eng_buf, eng_ring, a_thr, p,
+            eng, cmd.eng_speed_mode, locked, w_e, cmd.w_e_ref, cmd.spd_ff, cmd.t_e, t_e_max, eng_buf, eng_ring, a_thr, p,
             fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z)
 
         # ---------------- plant: motor (4)-(5), clutch actuator (12)-(13), brake ----------
-        t_m_cmd, mot = motor.step(mot, t_m_tgt, t_m_lo_b, t_m_hi_b, t_m_lo, t_m_hi, a_m)
+        mot = motor.step(mot, cmd.t_m, t_m_lo, t_m_hi, a_m)
         t_m = mot.t_m
-        cl, cap = clutch.actuate(cl, cl_pos_cmd, a_c, c_x, c_t, cl_fric, w_e - w_in, p)
-        f_b = brake_wheel / r
+        cl, cap = clutch.actuate(cl, cmd.cl_pos, a_c, c_x, c_t, cl_fric, w_e - w_in, p)
+        f_b = cmd.brake / r
 
         # ---------------- plant: AMT state machine (Fig. 5) ---------------------------------
-        ams, veh, w_out, e_sync = amt.advance(ams, sh.gear_cmd, sig.t_gi, veh, w_out, locked, m_eff, ratios, p)
+        w_out = v * i0 / r
+        ams, veh, w_out, e_sync = amt.advance(ams, cmd.gear_cmd, sig.t_gi, veh, w_out, locked, m_eff, ratios, p)
         S[S_E_SYNC_LOSS] += e_sync  # the synchroniser's and the clutch's impacts (below) as losses
 
         # ---------------- plant: dynamics (14)-(27) -----------------------------------------
@@ -187,10 +158,10 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
                     t_go, t_w, f_b_app, f_rl, veh0.v, veh.v, veh0.w_e, veh.w_e, veh0.w_in, veh.w_in, r, veh.rel)
         cl = clutch_friction.warm(cl, th_b, th_gdt, S, p)
         # the values of this step the controllers and state machines read in the next
-        sig = SignalsState((veh.w_in - veh0.w_in) / dt, t_gi, t_e, t_e_tgt, t_m_tgt, t_sum, brake_wheel)
+        sig = SignalsState((veh.w_in - veh0.w_in) / dt, t_gi, t_e)
 
         # ---------------- tracking statistics and the can-not-follow check (record.py) -------
-        watch = record.follow(watch, S, cyc_v[k], veh.v, sh.phase == 0 and accel < 0.999, shift_done, p)
+        watch = record.follow(watch, S, cyc_v[k], veh.v, cmd.shift_phase == 0 and accel < 0.999, cmd.shift_done, p)
         if watch.follow_t > p.run.follow_time:
             record.failed(S, k, t, veh.v, cyc_v[k])
             return row
@@ -199,12 +170,11 @@ def run_loop(P, fl_x, fl_max, fl_mot, fm_x, fm_y, fm_z, ml_x, ml_max, ml_min, mp
         if k % decim == 0 and row < rec.shape[0]:
             record.write_row(
                 rec[row], (thr_cmd, eng.thr, veh.w_e, t_e, mf, eng_mode, w_e_ref if eng_mode != ENG_THROTTLE else veh.w_e),
-                (t_m_cmd, t_m, veh.w_in, p_el), (i_b, u_b, bat.soc, u_b * i_b),
-                (cl_pos_cmd, cl.pos, veh.w_in, cl.state, t_c),
-                (sh.gear_cmd, ams.gear, ams.state, veh.w_in, veh.w_in / i_g if comp and engaged else veh.v * i0 / r, t_go),
+                (cmd.t_m, t_m, veh.w_in, p_el), (i_b, u_b, bat.soc, u_b * i_b),
+                (cmd.cl_pos, cl.pos, veh.w_in, cl.state, t_c),
+                (cmd.gear_cmd, ams.gear, ams.state, veh.w_in, veh.w_in / i_g if comp and engaged else veh.v * i0 / r, t_go),
                 (veh.v, f_b_app * r, veh.x, a_v), (accel, brake, cyc_v[k]),
-                (t_dem, t_e_tgt, t_m_tgt, ENGINE_ONLY if (mode == HEV and abs(t_m_tgt) < 1.0) else mode, mu,
-                 sh.phase, eng_st.phase))
+                (cmd.t_dem, cmd.t_e, cmd.t_m_target, cmd.mode, cmd.mu, cmd.shift_phase, cmd.engage_phase))
             row += 1
 
     record.finish(S, kinetic_energy(veh, m_eff, j_in + j_m, j_e), veh.x, bat.soc, n_steps)

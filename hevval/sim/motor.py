@@ -13,12 +13,10 @@ from hevval.sim.plant import lag
 
 
 @component
-def step(ms, t_target, lo_batt, hi_batt, lo, hi, a_m):
-    """(command [N m], the state after, :class:`~hevval.sim._records.MotorState`, whose ``t_m`` is the
-    torque [N m] after the step) from the state ``ms``: the HCU's ``t_target`` within the battery's limits
-    ``lo_batt``..``hi_batt`` (the HCU never commands beyond the pack's SOC/voltage limits), then
-    the current loop's lag (5) with ``a_m`` = exp(-dt / tau_m), within the envelope (4)
-    ``lo``..``hi`` at this step's speed."""
-    cmd = min(max(t_target, lo_batt), hi_batt)
-    t_m = lag(ms.t_m, cmd, a_m)
-    return cmd, MotorState(min(max(t_m, lo), hi))
+def step(ms, t_cmd, lo, hi, a_m):
+    """The state after one step, :class:`~hevval.sim._records.MotorState`, whose ``t_m`` is the
+    torque [N m] after the step, from the state ``ms`` and the HCU's command ``t_cmd`` [N m]
+    (already within the battery's limits, :func:`hevval.sim.hcu.controller.step`): the current
+    loop's lag (5) with ``a_m`` = exp(-dt / tau_m), within the envelope (4) ``lo``..``hi`` [N m]
+    at this step's speed."""
+    return MotorState(min(max(lag(ms.t_m, t_cmd, a_m), lo), hi))

@@ -183,10 +183,12 @@ STATES = (
     ("mu", "the equivalence factor's PI adaptation (31)", (
         ("i_mu", "f8", "s", "integral of the SOC error"),
     )),
-    ("signals", "the last step's values the controllers and state machines read (the loop's one-step delay)", (
+    ("signals", "the last step's plant values the HCU and the state machines read (the loop's one-step delay)", (
         ("a_in", "f8", "rad/s^2", "input-shaft acceleration"),
         ("t_gi", "f8", "N m", "gearbox input torque"),
         ("t_e", "f8", "N m", "engine torque"),
+    )),
+    ("setpoints", "the HCU's own last set points, after every limit (hcu/controller.py)", (
         ("te_tgt", "f8", "N m", "engine torque target"),
         ("tm_tgt", "f8", "N m", "motor torque target"),
         ("t_sum", "f8", "N m", "summed torque target after the anti-jerk limit"),
