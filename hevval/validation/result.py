@@ -79,6 +79,11 @@ class CheckResult:
     verifies = property(lambda self: self.check.verifies)
 
     @property
+    def ran(self) -> bool:
+        """The check ran (it was not skipped)."""
+        return self.status == OK
+
+    @property
     def residual(self) -> np.ndarray | None:
         return None if self.experiment is None else self.simulation - self.experiment
 

@@ -83,23 +83,21 @@ def nothing_validated(checks_ran: list[bool], gates) -> str | None:
 
 def judge(result) -> Verdict:
     """The verdict of a :class:`~hevval.validation.result.ValidationResult` (duck-typed: its
-    ``checks`` with ``name``/``status``/``reason`` and its ``gates``)."""
-    from hevval.validation.result import OK
-
+    ``checks`` with ``name``/``ran``/``reason`` and its ``gates``)."""
     by_check: dict[str, list] = {}
     for g in result.gates:
         by_check.setdefault(g.check, []).append(g)
     checks = {}
     for c in result.checks:
         gates = by_check.get(c.name, [])
-        checks[c.name] = CheckVerdict(c.name, check_state(c.status == OK, (g.status for g in gates)),
+        checks[c.name] = CheckVerdict(c.name, check_state(c.ran, (g.status for g in gates)),
                                       tuple(g.metric for g in gates if g.status == _GATE_FAIL),
-                                      None if c.status == OK else c.reason)
+                                      None if c.ran else c.reason)
     for name, gates in by_check.items():  # gates of checks that were not selected: reported as their own
         if name not in checks:
             checks[name] = CheckVerdict(name, check_state(False, (g.status for g in gates)),
                                         tuple(g.metric for g in gates if g.status == _GATE_FAIL))
-    nothing = nothing_validated([c.status == OK for c in result.checks], result.gates)
+    nothing = nothing_validated([c.ran for c in result.checks], result.gates)
     failed = tuple(g for g in result.gates if g.status == _GATE_FAIL)
     return Verdict(passed=nothing is None and not failed, nothing_validated=nothing, checks=checks,
                    failed_gates=failed, n_gates=len(result.gates))
