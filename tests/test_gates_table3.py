@@ -257,3 +257,23 @@ def test_a_model_that_gives_nan_where_it_is_defined_fails_the_default_gates(hole
     assert all(s == "pass" for m, s in verdicts.items() if m != "coverage")
     ok = {g.metric: g.status for g in evaluate(gates, "battery_voltage", fit_metrics(x, x, dt=0.05))}
     assert set(ok.values()) == {"pass"}
+
+
+# -- the docs explain the verdict in one table --------------------------------------------------
+
+@pytest.mark.parametrize("doc", ["README.md", "docs/validate.md"])
+def test_the_docs_explain_every_gated_metric_in_one_table(doc):
+    """README and docs/validate.md each hold one table: metric, what it catches, its bound, where the
+    bound comes from; it names every metric the default gates bound."""
+    text = (ROOT / doc).read_text(encoding="utf-8")
+    head = "| metric | what it catches | bound | where the bound comes from |"
+    assert text.count(head) == 1, doc
+    table = text[text.index(head):].split("\n\n", 1)[0]
+    rows = [ln for ln in table.splitlines()[2:] if ln.startswith("|")]
+    doc_gates = tomllib.loads((GATES / "default.toml").read_text(encoding="utf-8"))
+    metrics = {m for k, v in doc_gates.items() if isinstance(v, dict) for m in v}
+    cells = [re.split(r"(?<!\\)\|", r)[1:-1] for r in rows]  # a cell may hold an escaped \|
+    named = " ".join(c[0] for c in cells)
+    missing = [m for m in metrics if f"`{m}" not in named and f"`{m.rsplit('_', 1)[0]}" not in named]
+    assert not missing, (doc, missing)
+    assert all(len(c) == 4 and all(x.strip() for x in c) for c in cells), doc

@@ -91,8 +91,8 @@ def test_half_the_bias_bound_leaves_the_verdict(bench, name, sign):
         assert r.passed and _states(r) == _states(base)
         return
     # A finding, not a pass: on battery_current half the Table 3 bias bound (1.0 A on a +-40 A signal)
-    # moves the energy stored by ~4.5 % and fails Table 5's tighter energy gates (1.95 %, 4.5 %); the
-    # bias gate itself and every fit gate still pass.
+    # moves the energy stored by +4.5 / -3.2 points (to +3.2 % / -4.5 %) and fails Table 5's tighter
+    # energy gates (1.95 %, 4.5 %); the bias gate itself and every fit gate still pass.
     failed = set(r.verdict.checks[name].failed)
     assert "bias" not in failed and failed and failed <= set(ENERGY_TOTALS)
 
