@@ -163,12 +163,13 @@ def _expected_bounds() -> dict[str, dict]:
         dev = abs(a - 1.0) + SLOPE_MARGIN
         sdfe = SDFE_FACTOR * float(r["sdfe"]) * to_si * (_impedance_ratio() if c in IMPEDANCE_SCALED else 1.0)
         x = pts[c]
-        if c in BIAS_FROM_TABLE5:
-            bias = TOTAL_FACTOR * abs(float(t5[BIAS_FROM_TABLE5[c]]["error_percent"])) / 100 * x * to_si
+        if c in BIAS_FROM_TABLE5:  # relative, of the run's own mean: {percent = ..}
+            bias = {"percent": TOTAL_FACTOR * abs(float(t5[BIAS_FROM_TABLE5[c]]["error_percent"]))}
         else:
-            bias = (abs((a - 1.0) * x + b) + SLOPE_MARGIN * abs(x)) * to_si
+            half = (abs((a - 1.0) * x + b) + SLOPE_MARGIN * abs(x)) * to_si
+            bias = [-half, half]
         g = {"slope": [1.0 - dev, 1.0 + dev], "r2": {"min": float(r["r2"]) - R2_MARGIN}, "sdfe": {"max": sdfe},
-             "bias": [-bias, bias]}
+             "bias": bias}
         out[c] = g
     owner = {"total_fuel": "fuel_rate", "total_energy_stored": "battery_current",
              "total_energy_drawn": "battery_current"}
@@ -217,12 +218,14 @@ def test_the_papers_own_fits_pass_the_default_gates():
         b = {b.metric: b for b in gates.for_check(r["check"])}
         a, off, to_si = float(r["slope"]), float(r["offset"]), float(r["to_si"])
         r2, sdfe = float(r["r2"]), float(r["sdfe"]) * to_si
+        x = pts[r["check"]] * to_si
         mean_error = ((a - 1.0) * pts[r["check"]] + off) * to_si
         if r["check"] in BIAS_FROM_TABLE5:
-            mean_error = t5["total_fuel"] / 100 * pts["fuel_rate"] * to_si
+            mean_error = t5["total_fuel"] / 100 * x
+        lo, hi = b["bias"].limits(x)
         assert b["slope"].min <= a <= b["slope"].max
         assert r2 >= b["r2"].min and sdfe <= b["sdfe"].max
-        assert b["bias"].min <= mean_error <= b["bias"].max, r["check"]
+        assert lo <= mean_error <= hi, r["check"]
         for name, err in t5.items():
             if name in b:
                 assert b[name].min <= err <= b[name].max

@@ -210,5 +210,5 @@ def test_slope_r2_and_fit_are_scale_invariant(k):
 def test_as_dict_carries_every_metric_and_the_reason():
     d = fit_metrics(np.zeros(4), np.arange(4.0)).as_dict()
     assert set(d) == {"n", "reason", "slope", "offset", "bias", "r2", "sdfe", "rmse", "fit_percent", "max_abs_error",
-                      "lag_s", "coverage"}
+                      "lag_s", "coverage", "mean_x"}
     assert d["n"] == 4 and "constant" in d["reason"] and d["max_abs_error"] == 3.0

@@ -260,7 +260,12 @@ def test_every_check_has_its_figures(browser):
         n = c.t.size  # each check on its own window
         ov, rs, sc = (by_id[f"fig-{c.name}-{k}"] for k in ("overlay", "residual", "scatter"))
         assert ov["section"] == rs["section"] == sc["section"] == f"check-{c.name}"
-        assert [(t["name"], t["n"]) for t in ov["traces"]] == [("experiment", n), ("simulation", n)]
+        assert [(t["name"], t["n"]) for t in ov["traces"]][:2] == [("experiment", n), ("simulation", n)]
+        if c.points is not None:  # an output logged sparser than the grid: its scored instants as markers
+            k = int(np.isfinite(c.points[1]).sum())
+            assert [(t["name"], t["n"]) for t in ov["traces"]][2:] == [(f"logged samples scored ({k})", k)]
+        else:
+            assert len(ov["traces"]) == 2
         assert rs["traces"][0]["n"] == n
         names = [t["name"] for t in sc["traces"]]
         assert names[1] == "1:1" and names[2].startswith("fit Y = ") and sc["traces"][0]["n"] <= html.MAX_SCATTER_POINTS

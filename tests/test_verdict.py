@@ -36,10 +36,12 @@ def bench(vehicle):
     return run, vehicle, gates, validate(run, vehicle, gates)
 
 
-def _bound(gates, check: str, metric: str = "bias") -> float:
+def _bound(gates, check: str, metric: str = "bias", result=None) -> float:
+    """A symmetric bound's half width for ``result`` (a relative bound: of its measured mean)."""
     (b,) = [b for b in gates.for_check(check) if b.metric == metric]
-    assert b.min == -b.max
-    return b.max
+    lo, hi = b.limits(float("nan") if result is None else result.check(check).metrics.mean_x)
+    assert lo == -hi and hi > 0
+    return hi
 
 
 def _checks_with(name: str, change, checks=C.CHECKS) -> tuple:
@@ -69,7 +71,7 @@ def test_the_unmodified_sample_passes_every_gate(bench):
 @pytest.mark.parametrize("name", [c.name for c in C.CHECKS])
 def test_twice_the_bias_bound_fails_that_check_on_bias(bench, name, sign):
     run, vehicle, gates, base = bench
-    bias = 2 * sign * _bound(gates, name)
+    bias = 2 * sign * _bound(gates, name, result=base)
     r = validate(run, vehicle, gates, checks=_checks_with(name, lambda y, x: y + bias))
     assert not r.passed
     assert r.verdict.checks[name].state == "fail" and "bias" in r.verdict.checks[name].failed
@@ -85,7 +87,7 @@ def test_twice_the_bias_bound_fails_that_check_on_bias(bench, name, sign):
 @pytest.mark.parametrize("name", [c.name for c in C.CHECKS])
 def test_half_the_bias_bound_leaves_the_verdict(bench, name, sign):
     run, vehicle, gates, base = bench
-    bias = 0.5 * sign * _bound(gates, name)
+    bias = 0.5 * sign * _bound(gates, name, result=base)
     r = validate(run, vehicle, gates, checks=_checks_with(name, lambda y, x: y + bias))
     if name != "battery_current":
         assert r.passed and _states(r) == _states(base)
@@ -100,7 +102,7 @@ def test_half_the_bias_bound_leaves_the_verdict(bench, name, sign):
 @pytest.mark.parametrize("name", [c.name for c in C.CHECKS])
 def test_the_cli_exits_1_naming_the_check_and_bias(cli, monkeypatch, bench, name):
     run, vehicle, gates, base = bench
-    bias = 2 * _bound(gates, name)
+    bias = 2 * _bound(gates, name, result=base)
     changed = _checks_with(name, lambda y, x: y + bias)
     monkeypatch.setattr(C, "CHECKS", changed)
     monkeypatch.setattr(C, "BY_NAME", {c.name: c for c in changed})
@@ -124,6 +126,15 @@ def test_a_fuel_model_a_few_percent_high_fails_on_the_fuel_total(bench, factor):
     if factor == 1.05:
         slope = next(g for g in r.gates if g.check == "fuel_rate" and g.metric == "slope")
         assert slope.status == "pass"  # what let it through before
+
+
+def test_the_cli_exits_1_on_the_fuel_total_for_a_fuel_model_5_percent_high(cli, monkeypatch):
+    changed = _checks_with("fuel_rate", lambda y, x: 1.05 * y)
+    monkeypatch.setattr(C, "CHECKS", changed)
+    monkeypatch.setattr(C, "BY_NAME", {c.name: c for c in changed})
+    code, out, err = cli("validate", SAMPLE)
+    assert code == 1, out + err
+    assert "  fuel_rate: total_fuel = " in out and "fuel_rate: slope =" not in out
 
 
 def _worst(result, name: str, share: float = 0.01) -> tuple[np.ndarray, int]:
@@ -211,7 +222,7 @@ def test_the_real_bev_logs_pass_and_say_wrong_when_they_are(bev):
     bound fails on bias, half of it passes, NaN on the worst 1 % fails on coverage."""
     run, vehicle, gates, checks, base = bev
     assert base.passed, base.verdict.summary
-    bound = _bound(gates, "battery_voltage")
+    bound = _bound(gates, "battery_voltage", result=base)
     for k, ok in ((2, False), (-2, False), (0.5, True), (-0.5, True)):
         r = validate(run, vehicle, gates, checks=_checks_with("battery_voltage", lambda y, x: y + k * bound, checks),
                      soc0="ocv")

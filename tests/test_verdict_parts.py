@@ -113,3 +113,34 @@ def test_gates_only_is_part_of_a_campaigns_settings(tmp_path):
     merged = ValidateSettings(gates=str(g)).resolved().fingerprint
     alone = ValidateSettings(gates=str(g), gates_only=True).resolved().fingerprint
     assert merged != alone != ValidateSettings().resolved().fingerprint
+
+
+def test_a_percent_bound_is_of_the_runs_own_mean(tmp_path):
+    """``bias = { percent = 2 }``: |bias| <= 2 % of |mean(X)| of this run, whatever its level."""
+    from hevval.core.errors import HevvalInputError
+    from hevval.metrics.gates import evaluate, load_gates
+
+    p = tmp_path / "g.toml"
+    p.write_text("[fuel_rate]\nbias = { percent = 2.0 }\n")
+    g = load_gates(p)
+    rng = np.random.default_rng(2)
+    for level in (1e-3, 4e-3):  # a city and a highway fuel rate [kg/s]
+        x = level * (1 + 0.3 * rng.random(500))
+        for rel, status in ((0.019, "pass"), (0.021, "fail"), (-0.021, "fail")):
+            m = fit_metrics(x, x * (1 + rel), dt=0.1)
+            (r,) = evaluate(g, "fuel_rate", m)
+            assert r.status == status, (level, rel)
+            assert r.max == pytest.approx(0.02 * np.mean(x)) and r.min == -r.max
+            assert "2 % of |mean(X)|" in r.message
+    p.write_text("[fuel_rate]\nr2 = { percent = 2.0 }\n")
+    with pytest.raises(HevvalInputError, match="percent bound is for a metric in the signal's unit"):
+        load_gates(p)
+
+
+@pytest.mark.parametrize("name", ["ece15_bench.mcap", "hwfet_bench.mcap"])
+def test_the_other_shipped_bench_runs_pass_too(cli, name):
+    """The relative fuel bias bound transfers to a cycle burning four times CTCBC's fuel rate."""
+    from conftest import ROOT
+
+    code, out, err = cli("validate", ROOT / "datasets" / "bench" / name, "-q")
+    assert code == 0, out + err

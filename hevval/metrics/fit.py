@@ -54,6 +54,7 @@ class FitMetrics:
     max_abs_error: float
     lag_s: float
     coverage: float  # share of the finite experiment samples with a finite simulation [-]
+    mean_x: float = math.nan  # mean of the experiment over the samples scored (a relative bound's scale)
     reason: str | None = None  # why some metrics are NaN
 
     def as_dict(self) -> dict:
@@ -208,7 +209,8 @@ def fit_metrics(experiment, simulation, dt: float | None = None, max_lag_s: floa
     n = int(x.size)
     coverage = n / n_measured if n_measured else math.nan
     if n < MIN_SAMPLES:
-        return _nan(n, f"only {n} valid samples (need {MIN_SAMPLES}): no metric, no lag", coverage=coverage)
+        return _nan(n, f"only {n} valid samples (need {MIN_SAMPLES}): no metric, no lag", coverage=coverage,
+                    mean_x=float(x.mean()) if n else math.nan)
     # Temporaries are dropped as soon as their sums are taken: on a 10^7-sample run each
     # one is 80 MB (the same expressions as before, so the same numbers).
     e = y - x
@@ -227,7 +229,7 @@ def fit_metrics(experiment, simulation, dt: float | None = None, max_lag_s: floa
     scale = max(abs(xm), float(np.max(np.abs(x))), 1e-300)
     if sxx <= (1e-12 * scale) ** 2 * n:
         return _nan(n, "experiment is constant: slope, R^2, FIT and the lag are undefined", rmse=rmse,
-                    max_abs_error=max_abs, bias=bias, coverage=coverage)
+                    max_abs_error=max_abs, bias=bias, coverage=coverage, mean_x=float(xm))
     a = sxy / sxx
     b = float(ym - a * xm)
     res = a * x
@@ -257,4 +259,4 @@ def fit_metrics(experiment, simulation, dt: float | None = None, max_lag_s: floa
     if math.isnan(lag) and reason is None:
         reason = "no lag: no shift within the search window correlates the series"
     return FitMetrics(n=n, slope=a, offset=b, bias=bias, r2=r2, sdfe=sdfe, rmse=rmse, fit_percent=fit,
-                      max_abs_error=max_abs, lag_s=lag, coverage=coverage, reason=reason)
+                      max_abs_error=max_abs, lag_s=lag, coverage=coverage, mean_x=float(xm), reason=reason)

@@ -37,17 +37,32 @@ NAMES = FIT_NAMES + tuple(TOTALS)
 PASS, FAIL, SKIP = "pass", "fail", "skipped"
 
 
+#: metrics in the signal's unit, which may be bounded relative to the run's mean measured value
+RELATIVE = ("bias", "offset", "sdfe", "rmse", "max_abs_error")
+
+
 @dataclass(frozen=True)
 class Bound:
     check: str
     metric: str
     min: float | None
     max: float | None
+    #: a bound relative to the run: |metric| <= percent / 100 x |mean of the measurement| (min, max None)
+    percent: float | None = None
 
     def describe(self) -> str:
+        if self.percent is not None:
+            return f"|{self.metric}| <= {self.percent:g} % of |mean(X)|"
         if self.min is not None and self.max is not None:
             return f"{self.min:g} <= {self.metric} <= {self.max:g}"
         return f"{self.metric} >= {self.min:g}" if self.min is not None else f"{self.metric} <= {self.max:g}"
+
+    def limits(self, mean_x: float) -> tuple[float | None, float | None]:
+        """(min, max) for a run whose measurement has the mean ``mean_x`` (NaN when it is not known)."""
+        if self.percent is None:
+            return self.min, self.max
+        half = self.percent / 100.0 * abs(mean_x) if math.isfinite(mean_x) else math.nan
+        return -half, half
 
 
 @dataclass(frozen=True)
@@ -59,7 +74,7 @@ class GateSet:
     sets_on_skipped: bool = True  # the file said on_skipped (for merge)
 
     def for_check(self, check: str) -> list[Bound]:
-        merged = {m: Bound(check, m, b.min, b.max) for m, b in self.default.items()}
+        merged = {m: Bound(check, m, b.min, b.max, b.percent) for m, b in self.default.items()}
         merged.update(self.bounds.get(check, {}))
         return list(merged.values())
 
@@ -78,14 +93,22 @@ class GateResult:
 def _bound(path, check: str, metric: str, spec) -> Bound:
     if metric not in NAMES:
         raise HevvalInputError(path, f"[{check}] unknown metric '{metric}' (known: {', '.join(NAMES)})")
+    from hevval.core.schema import number
+
     lo = hi = None
+    if isinstance(spec, dict) and set(spec) == {"percent"}:
+        if metric not in RELATIVE:
+            raise HevvalInputError(path, f"[{check}] {metric}: a percent bound is for a metric in the signal's unit "
+                                         f"({', '.join(RELATIVE)})")
+        pct = number(path, f"[{check}] {metric}.percent", spec["percent"], lo=0.0)
+        return Bound(check, metric, None, None, float(pct))
     if isinstance(spec, list) and len(spec) == 2:
         lo, hi = spec
     elif isinstance(spec, dict) and set(spec) <= {"min", "max"} and spec:
         lo, hi = spec.get("min"), spec.get("max")
     else:
-        raise HevvalInputError(path, f"[{check}] {metric}: give [min, max] or {{ min = .., max = .. }}")
-    from hevval.core.schema import number
+        raise HevvalInputError(path, f"[{check}] {metric}: give [min, max], {{ min = .., max = .. }} or "
+                                     "{ percent = .. } (of the mean measured value)")
 
     lo, hi = (None if v is None else number(path, f"[{check}] {metric}.{k}", v) for k, v in (("min", lo), ("max", hi)))
     if lo is not None and hi is not None and lo > hi:
@@ -156,10 +179,13 @@ def evaluate(gates: GateSet, check: str, metrics, skipped_reason: str | None = N
                                   f"check skipped ({skipped_reason}); gate {b.describe()} not evaluated"))
             continue
         value = _value(metrics, b.metric)
-        ok = (not math.isnan(value) and (b.min is None or value >= b.min) and (b.max is None or value <= b.max))
+        lo, hi = b.limits(_value(metrics, "mean_x"))
+        ok = (not math.isnan(value) and (lo is None or value >= lo) and (hi is None or value <= hi))
         unit = " %" if b.metric in TOTALS else ""
         msg = f"{b.metric} = {value:.6g}{unit}, gate {b.describe()}{unit}"
+        if b.percent is not None:
+            msg += f" = {hi:.6g}"
         if math.isnan(value) and reason:
             msg += f" ({reason})"
-        out.append(GateResult(check, b.metric, b.min, b.max, value, PASS if ok else FAIL, msg))
+        out.append(GateResult(check, b.metric, lo, hi, value, PASS if ok else FAIL, msg))
     return out

@@ -275,10 +275,16 @@ def _check_section(page: _Page, result: ValidationResult, c) -> str:
     qty = c.title
     ov, rs, sc = f"fig-{sid}-overlay", f"fig-{sid}-residual", f"fig-{sid}-scatter"
     tc = c.t if c.t is not None else result.t  # the check's own window on the run's time axis
-    overlay = page.figure(ov, [
-        page.time(f"c/{sid}/t", tc, _line("experiment", COLOURS[EXPERIMENT], e_ref)),
-        page.time(f"c/{sid}/t", tc, _line("simulation", COLOURS[SIMULATION], s_ref, dash="dot")),
-    ], _layout(f"{qty}: experiment and simulation over time", "time [s]", _label(qty.lower(), shown)), link=rs)
+    traces = [page.time(f"c/{sid}/t", tc, _line("experiment", COLOURS[EXPERIMENT], e_ref)),
+              page.time(f"c/{sid}/t", tc, _line("simulation", COLOURS[SIMULATION], s_ref, dash="dot"))]
+    if c.points is not None:  # an output logged sparser than the grid: the instants it was scored at
+        tp, xp, _ = c.points
+        keep = np.isfinite(xp)
+        traces.append({"type": "scatter", "mode": "markers", "name": f"logged samples scored ({int(keep.sum())})",
+                       "x": page.array(f"c/{sid}/points_t", tp[keep], "f8"),
+                       "y": page.array(f"c/{sid}/points_x", to_display(xp[keep], unit)),
+                       "marker": {"size": 5, "color": COLOURS[EXPERIMENT]}})
+    overlay = page.figure(ov, traces, _layout(f"{qty}: experiment and simulation over time", "time [s]", _label(qty.lower(), shown)), link=rs)
     residual = page.figure(rs, [
         page.time(f"c/{sid}/t", tc, _line("residual (simulation − experiment)", COLOURS[RESIDUAL], r_ref, width=1.0)),
     ], _layout(f"{qty}: residual (simulation − experiment) over time", "time [s]", _label("residual", shown),
