@@ -119,26 +119,31 @@ def _without_gaps(path, signals: Mapping[str, Signal]) -> tuple[dict[str, Signal
     return out, dropped
 
 
-def gap_limit(ts: np.ndarray) -> float:
+def median_interval(ts: np.ndarray) -> float:
+    """Median interval [s] of sample times ``ts`` (NaN for fewer than two)."""
+    return float(np.median(np.diff(ts))) if ts.size >= 2 else math.nan
+
+
+def gap_limit(ts: np.ndarray, median: float | None = None) -> float:
     """The longest interval [s] of sample times ``ts`` that is still interpolated across:
-    :data:`GAP_FACTOR` x the median interval, at least :data:`MIN_GAP_S`."""
+    :data:`GAP_FACTOR` x the median interval (``median`` when already known), at least :data:`MIN_GAP_S`."""
     if ts.size < 3:
         return math.inf  # two samples: one interval, nothing to compare it with
-    return max(GAP_FACTOR * float(np.median(np.diff(ts))), MIN_GAP_S)
+    return max(GAP_FACTOR * (median_interval(ts) if median is None else median), MIN_GAP_S)
 
 
-def gaps_of(ts: np.ndarray) -> list[tuple[float, float]]:
+def gaps_of(ts: np.ndarray, median: float | None = None) -> list[tuple[float, float]]:
     """The gaps (start, end) [s] of sample times ``ts``: intervals longer than :func:`gap_limit`."""
-    lim = gap_limit(ts)
+    lim = gap_limit(ts, median)
     if not math.isfinite(lim):
         return []
     d = np.diff(ts)
     return [(float(ts[i]), float(ts[i + 1])) for i in np.flatnonzero(d > lim)]
 
 
-def _in_gap(ts: np.ndarray, grid: np.ndarray, tol: float) -> np.ndarray | None:
+def _in_gap(ts: np.ndarray, grid: np.ndarray, tol: float, median: float | None = None) -> np.ndarray | None:
     """Grid points strictly inside a gap of ``ts`` (None when there is no gap)."""
-    lim = gap_limit(ts)
+    lim = gap_limit(ts, median)
     if not math.isfinite(lim):
         return None
     d = np.diff(ts)
@@ -163,10 +168,17 @@ class Native:
     rate: float
     origin: float
     start_time: float | None = None
+    #: median sample interval [s] per channel, filled when first asked (the arrays do not change)
+    medians: dict = field(default_factory=dict, compare=False, repr=False)
 
     def sample_times(self, name: str) -> np.ndarray:
         """Native sample times of ``name`` [s] in the *run's* time (t = 0 at the run's start)."""
         return self.signals[name].t - self.origin
+
+    def median_interval(self, name: str) -> float:
+        if name not in self.medians:
+            self.medians[name] = median_interval(self.signals[name].t)
+        return self.medians[name]
 
 
 def _hold_index(ts: np.ndarray, grid: np.ndarray, tol: float) -> np.ndarray:
@@ -198,12 +210,14 @@ class Run:
         rate: float = DEFAULT_RATE,
         meta: RunMeta = RunMeta(),
         path: str | os.PathLike | None = None,
+        medians: dict | None = None,
     ) -> "Run":
         """Resample ``signals`` onto one grid at ``rate`` [Hz] over their common span.
 
         Raises :class:`HevvalInputError` (naming ``path``) on empty input,
         non-increasing or duplicated timestamps, NaN values, or channels that
-        do not overlap in time.
+        do not overlap in time.  ``medians``: the channels' median sample intervals [s] by name,
+        where already known (filled in as they are computed).
         """
         from hevval.core.limits import check_grid, check_rate
 
@@ -241,6 +255,7 @@ class Run:
         grid = t0 + np.arange(n) / rate
         tol = 1e-6 / rate
         data, kinds, gaps = {}, {}, {}
+        medians = {} if medians is None else medians
         on_grid: dict = {}  # id(times) -> already exactly the grid (a log at the rate asked): no resampling
         for name, s in signals.items():
             kind = s.kind or kind_of(name)
@@ -253,10 +268,12 @@ class Run:
                 data[name] = s.v[_hold_index(ts, grid, tol)]
             else:
                 data[name] = np.interp(grid, ts, s.v)
-                hole = _in_gap(ts, grid, tol)
+                if name not in medians:  # of the stamps as logged: the same whatever else the run holds
+                    medians[name] = median_interval(s.t)
+                hole = _in_gap(ts, grid, tol, medians[name])
                 if hole is not None and hole.any():  # a hole in the log is a hole in the run
                     data[name][hole] = np.nan
-                    gaps[name] = [(a - t0, b - t0) for a, b in gaps_of(ts) if b > t0 and a < t1]
+                    gaps[name] = [(a - t0, b - t0) for a, b in gaps_of(ts, medians[name]) if b > t0 and a < t1]
             kinds[name] = kind
         # meta.start_time, when known, is the POSIX time of the signals' time origin (their t = 0);
         # the run's t = 0 is the start of the overlap, origin + t0 on that clock
@@ -267,7 +284,8 @@ class Run:
             extra["dropped_channels"] = dropped
         if gaps:
             extra["gaps"] = {k: [[float(a), float(b)] for a, b in v] for k, v in gaps.items() if v}
-        native = Native(signals=dict(signals), rate=rate, origin=float(origin + t0), start_time=raw_start)
+        native = Native(signals=dict(signals), rate=rate, origin=float(origin + t0), start_time=raw_start,
+                        medians=medians)
         return cls(t=grid - t0, data=data, kinds=kinds, meta=replace(meta, start_time=start, extra=extra),
                    native=native)
 
@@ -347,9 +365,8 @@ class Run:
         nat = self.native
         meta = replace(self.meta, start_time=nat.start_time,
                        extra={k: v for k, v in self.meta.extra.items() if k not in ("gaps", "dropped_channels")})
-        sub = Run.from_signals({n: nat.signals[n] for n in names}, rate=nat.rate, meta=meta,
-                               path=self.meta.source)
-        return sub
+        return Run.from_signals({n: nat.signals[n] for n in names}, rate=nat.rate, meta=meta,
+                                path=self.meta.source, medians=nat.medians)
 
     def offset_in(self, parent: "Run") -> float:
         """Where this run's t = 0 lies on ``parent``'s time axis [s] (0 when either has no logged samples)."""
@@ -373,10 +390,8 @@ class Run:
 
     def native_rate(self, name: str) -> float:
         """Median logged rate of ``name`` [Hz] (the grid's when not kept)."""
-        ts = self.native_samples(name)[0]
-        if ts.size < 2:
-            return math.nan
-        return float(1.0 / np.median(np.diff(ts)))
+        dt = self.native.median_interval(name) if self.native is not None else median_interval(self.t)
+        return 1.0 / dt if dt > 0 else math.nan
 
     def window(self, t0: float, t1: float) -> "Run":
         """The part of the run with ``t0 <= t <= t1`` [s]; time restarts at 0.  A window is a run

@@ -169,10 +169,9 @@ def masked_lag_seconds(x: np.ndarray, y: np.ndarray, dt: float, max_lag_s: float
     raw = _xcorr(xc, yc, k_max)  # xc, yc are zero where not finite: the masks are in them
     ey = _xcorr(wx, yc * yc, k_max)
     ex = _xcorr(xc * xc, wy, k_max)
-    pairs = _xcorr(wx, wy, k_max)
     # FFT round-off leaves tiny non-zero energies where an overlap holds no finite pair
-    ey = np.where(pairs > 1.5, np.maximum(ey, 0.0), 0.0)
-    ex = np.where(pairs > 1.5, np.maximum(ex, 0.0), 0.0)
+    ey = np.where(ey > 1e-9 * max(float(ey.max()), 0.0), ey, 0.0)
+    ex = np.where(ex > 1e-9 * max(float(ex.max()), 0.0), ex, 0.0)
     return _best_lag(lags, raw, ey, ex, dt)
 
 
