@@ -207,7 +207,7 @@ def test_bad_can_section(tmp_path, dbc):
     log = _frames_log(tmp_path)
     m = tmp_path / "m.toml"
     m.write_text('[can]\nj1939_sa = 3\n[channels]\n"engine.speed" = { source = "ECU_Status.EngSpeed", unit = "rpm" }\n')
-    with pytest.raises(HevvalInputError, match=r"m.toml: \[can\] unknown key\(s\) j1939_sa"):
+    with pytest.raises(HevvalInputError, match=r"m.toml: \[can\] unknown key 'j1939_sa' .* did you mean 'j1939_source_address'\?"):
         ingest.read(log, mapping=m, dbc=dbc)
 
 

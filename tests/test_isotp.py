@@ -390,9 +390,9 @@ def test_inspect_shows_responses_broken_responses_and_dids_per_pair(tmp_path):
 
 @pytest.mark.parametrize("section, msg", [
     ('[can.isotp]\npairs = [0x7E4, 0x7EC]\n', r"isotp pairs must be a list of \[request ID, response ID\]"),
-    ('[can.isotp]\npair = [[0x7E4, 0x7EC]]\n', "isotp must be a table with the one key 'pairs'"),
 ])
 def test_bad_isotp_section_is_one_line_naming_the_mapping(tmp_path, section, msg):
+    """(A misspelt key, ``pair``, is refused when the mapping is read: tests/test_mapping_keys.py.)"""
     m = tmp_path / "m.toml"
     m.write_text(section)
     with pytest.raises(ingest.HevvalInputError, match=rf"m.toml: \[can\] {msg}"):

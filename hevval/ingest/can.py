@@ -52,7 +52,9 @@ from hevval.ingest.mapping import Mapping
 from hevval.ingest.raw import RawLog
 from hevval.core.run import Signal
 
-CAN_KEYS = {"dbc", "buses", "j1939", "j1939_source_address", "isotp"}
+from hevval.ingest.mapping import SPEC as _MAPPING_SPEC
+
+CAN_KEYS = set(_MAPPING_SPEC["can"])  # one list of valid keys: the mapping's (checked when it is read)
 
 
 @dataclass(frozen=True)
@@ -77,9 +79,9 @@ def can_options(mapping: Mapping | None) -> CanOptions:
 
     if not isinstance(sec, dict):
         raise bad("must be a table")
-    unknown = set(sec) - CAN_KEYS
-    if unknown:
-        raise bad(f"unknown key(s) {', '.join(sorted(unknown))} (known: {', '.join(sorted(CAN_KEYS))})")
+    from hevval.core.schema import check_keys
+
+    check_keys(where, {"can": sec}, {"can": _MAPPING_SPEC["can"]})  # a Mapping made in code, not read from a file
     dbc = sec.get("dbc", [])
     if isinstance(dbc, str):
         dbc = [dbc]

@@ -8,6 +8,8 @@ names* differ by format (a CSV column, an MCAP ``topic.field`` path, a CAN
     source = "Time_ms"        # CSV: the time column (default "t")
     unit = "ms"               # s (default), ms, us, ns; or "datetime" for ISO stamps
     # rate_hz = 20            # instead of a column: time = row index / rate
+    # timezone = "Europe/Berlin"  # IANA zone of date-time stamps written without one (default UTC)
+    # duplicates = "error"    # repeated stamps: "error" (default), "first", "last" or "mean"
 
     [channels]
     "engine.speed"    = { source = "EngSpeed", unit = "rpm" }
@@ -25,7 +27,13 @@ for files whose unit is wrong),
 the unit: ``(raw * scale + offset)``, for raw counts), ``kind``
 (``continuous``/``discrete``, for channels outside the canonical table) and
 ``density`` [kg/m^3] for volume-to-mass fuel flows (default
-:data:`hevval.core.units.DIESEL_DENSITY`).
+:data:`hevval.core.units.DIESEL_DENSITY`) and ``custom = true`` for a channel
+name of your own that is one typo away from a canonical one (``battery.curent``
+is refused as the typo it almost always is).
+
+Nothing is forgiven silently: an unknown table or key anywhere in the file
+(``[channel]``, ``[time] rate``) is exit 2 naming it and the nearest valid key
+(:data:`SPEC`, :func:`hevval.core.schema.check_keys`).
 
 Format-specific sections (``[mcap]``, ``[can]``, ...) are kept in
 :attr:`Mapping.sections` for the reader that needs them.
@@ -44,9 +52,22 @@ from hevval.core.channels import CHANNELS, CONTINUOUS, DISCRETE, unit_of
 from hevval.core.errors import HevvalInputError, excerpt, read_toml
 from hevval.ingest.raw import RawLog
 from hevval.core.run import Signal
-from hevval.core.schema import number
+from hevval.core.schema import ANY, check_keys, nearest, number
 
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+#: what ``[time] duplicates`` may say: how rows with a repeated time stamp are treated
+DUPLICATE_POLICIES = ("error", "first", "last", "mean")
+#: keys of one ``[channels]`` entry
+CHANNEL_KEYS = ("source", "unit", "sign", "scale", "offset", "kind", "density", "override_source_unit", "custom")
+#: every table and key a mapping may hold (``None``: any value; ``ANY``: any key), for every
+#: format's reader: the ``[can]`` and ``[mcap]`` sections are checked here too
+SPEC = {
+    "time": {"source": None, "unit": None, "rate_hz": None, "timezone": None, "duplicates": None},
+    "channels": {ANY: None},  # each entry is checked with its own message (CHANNEL_KEYS)
+    "can": {"dbc": None, "buses": {ANY: None}, "j1939": None, "j1939_source_address": None,
+            "isotp": {"pairs": None}},
+    "mcap": {"topics": None},
+}
 
 
 @dataclass(frozen=True)
@@ -82,6 +103,8 @@ class Mapping:
     time_rate: float | None = None
     path: str | None = None
     sections: dict = field(default_factory=dict)
+    time_zone: str | None = None  # IANA zone of naive date-time stamps (None: UTC)
+    time_duplicates: str = "error"  # one of DUPLICATE_POLICIES
 
     def for_channel(self, name: str) -> ChannelMap | None:
         return next((c for c in self.channels if c.channel == name), None)
@@ -100,22 +123,35 @@ def from_dict(doc: dict, path: str | None = None) -> Mapping:
     def bad(what):
         return HevvalInputError(path, what)
 
+    for name in ("time", "channels"):
+        if name in doc and not isinstance(doc[name], dict):
+            raise bad(f"[{name}] must be a table")
+    check_keys(path, doc, SPEC)
     time = doc.get("time", {})
-    if not isinstance(time, dict):
-        raise bad("[time] must be a table")
     time_unit = time.get("unit", "s")
-    if time_unit not in TIME_UNITS and time_unit != "datetime":
-        raise bad(f"[time] unit '{time_unit}' unknown (use s, ms, us, ns or datetime)")
+    if not isinstance(time_unit, str) or (time_unit not in TIME_UNITS and time_unit != "datetime"):
+        raise bad(f"[time] unit {excerpt(repr(time_unit))} unknown (use s, ms, us, ns or datetime)")
     rate = time.get("rate_hz")
     if rate is not None:
         from hevval.core.limits import MAX_RATE
 
         rate = number(path, "[time] rate_hz", rate, 0.0, MAX_RATE.value, lo_open=True)
+    zone = time.get("timezone")
+    if zone is not None:
+        from hevval.ingest.timebase import check_zone
+
+        zone = check_zone(path, zone)
+        if time_unit != "datetime":
+            raise bad(f"[time] timezone applies to date-time stamps (unit = \"datetime\"), not to unit "
+                      f"'{time_unit}': numeric times are counted from their own origin")
+    dups = time.get("duplicates", "error")
+    if dups not in DUPLICATE_POLICIES:
+        near = nearest(str(dups), DUPLICATE_POLICIES)
+        raise bad(f"[time] duplicates = {excerpt(repr(dups))}: expected one of "
+                  f"{', '.join(repr(p) for p in DUPLICATE_POLICIES)} - did you mean '{near}'?")
 
     chans = []
     table = doc.get("channels", {})
-    if not isinstance(table, dict):
-        raise bad("[channels] must be a table")
     for name, spec in table.items():
         if isinstance(spec, str):
             spec = {"source": spec}
@@ -123,10 +159,11 @@ def from_dict(doc: dict, path: str | None = None) -> Mapping:
             raise bad(f"channel '{name}': needs a 'source'")
         if not isinstance(spec["source"], str):
             raise bad(f'channels."{name}".source: expected a signal name (a string), got {excerpt(repr(spec["source"]))}')
-        unknown = set(spec) - {"source", "unit", "sign", "scale", "offset", "kind", "density",
-                               "override_source_unit"}
+        unknown = [k for k in spec if k not in CHANNEL_KEYS]
         if unknown:
-            raise bad(f"channel '{name}': unknown key(s) {', '.join(sorted(unknown))}")
+            k = unknown[0]
+            raise bad(f"channel '{name}': unknown key '{excerpt(str(k))}' (known: {', '.join(CHANNEL_KEYS)}) "
+                      f"- did you mean '{nearest(str(k), CHANNEL_KEYS)}'?")
         unit = spec.get("unit")
         target = unit_of(name)
         if unit is not None:
@@ -145,6 +182,10 @@ def from_dict(doc: dict, path: str | None = None) -> Mapping:
             raise bad(f"channel '{name}': kind must be '{CONTINUOUS}' or '{DISCRETE}'")
         if "." not in name:
             raise bad(f"channel '{name}': canonical names look like 'subsystem.quantity'")
+        custom = spec.get("custom", False)
+        if not isinstance(custom, bool):
+            raise bad(f"channel '{name}': custom must be true or false")
+        _check_channel_name(path, name, custom)
         override = spec.get("override_source_unit", False)
         if not isinstance(override, bool) or (override and unit is None):
             raise bad(f"channel '{name}': override_source_unit must be true or false, and needs a unit")
@@ -156,9 +197,31 @@ def from_dict(doc: dict, path: str | None = None) -> Mapping:
             density=number(path, key + "density", spec.get("density", units.DIESEL_DENSITY), 0.0, 1e5, lo_open=True),
             override_source_unit=override,
         ))
+    source = time.get("source")
+    if source is not None and not isinstance(source, str):
+        raise bad(f"[time] source: expected a column name (a string), got {excerpt(repr(source))}")
     sections = {k: v for k, v in doc.items() if k not in ("time", "channels")}
-    return Mapping(channels=tuple(chans), time_source=time.get("source"), time_unit=time_unit,
-                   time_rate=None if rate is None else float(rate), path=path, sections=sections)
+    return Mapping(channels=tuple(chans), time_source=source, time_unit=time_unit,
+                   time_rate=None if rate is None else float(rate), path=path, sections=sections,
+                   time_zone=zone, time_duplicates=dups)
+
+
+def _check_channel_name(path, name: str, custom: bool) -> None:
+    """A channel name that is not canonical but one typo (:func:`~hevval.core.schema.edit_distance`
+    1) from a canonical one is refused unless declared ``custom = true``: mapped as written it
+    would become a channel no check reads, and the check that needs the real one is skipped."""
+    if name in CHANNELS:
+        if custom:
+            raise HevvalInputError(path, f"channel '{name}': custom = true, but '{name}' is a canonical channel")
+        return
+    if custom:
+        return
+    from hevval.core.schema import edit_distance
+
+    close = sorted(c for c in CHANNELS if edit_distance(name, c) == 1)
+    if close:
+        raise HevvalInputError(path, f"channel '{name}' is one typo from the canonical '{close[0]}': fix the name, "
+                                     f"or declare a channel of your own with custom = true")
 
 
 def unit_use(c: ChannelMap, found: str | None, where) -> UnitUse:

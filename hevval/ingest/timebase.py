@@ -66,3 +66,24 @@ def arrow_time_ns(column) -> np.ndarray | None:
     # cast to ns keeps the instant (Arrow scales by the unit); the tz only changes how it is shown
     ns = pc.cast(column, pa.timestamp("ns", tz=column.type.tz))
     return np.asarray(ns.cast(pa.int64()).to_numpy(zero_copy_only=False), dtype=np.int64)
+
+
+def check_zone(path, name) -> str:
+    """``name`` if it is an IANA time zone (``Europe/Berlin``, ``UTC``); otherwise a
+    :class:`HevvalInputError` naming the nearest known zone."""
+    import zoneinfo
+
+    if not isinstance(name, str) or not name:
+        raise HevvalInputError(path, f"[time] timezone: expected an IANA zone name such as 'Europe/Berlin', "
+                                     f"got {name!r}"[:200])
+    try:
+        zoneinfo.ZoneInfo(name)
+        return name
+    except (zoneinfo.ZoneInfoNotFoundError, ValueError, OSError):
+        pass
+    from hevval.core.errors import excerpt
+    from hevval.core.schema import nearest
+
+    near = nearest(name, sorted(zoneinfo.available_timezones()))
+    raise HevvalInputError(path, f"[time] timezone {excerpt(repr(name))} is not an IANA time zone"
+                                 + (f" - did you mean '{near}'?" if near else ""))

@@ -88,6 +88,17 @@ def load_gates(path: str | os.PathLike, known_checks: set[str] | None = None) ->
     """Read a gate file; errors name the file and the offending table or key."""
     path = Path(path)
     doc = read_toml(path, "gate file")
+    from hevval.core.schema import ANY, check_keys  # every unknown table, key or metric: exit 2, nearest named
+
+    metrics = dict.fromkeys(NAMES)  # a bound table with a stray key: _bound names the two valid forms
+    checks = {ANY: metrics} if known_checks is None else dict.fromkeys(sorted(known_checks), metrics)
+    check_keys(path, {k: v for k, v in doc.items() if isinstance(v, dict)}, {"default": metrics, **checks},
+               noun=("check", "metric"), hidden=("default",))
+    from hevval.core.schema import close_enough  # a value where a check's table belongs: said below
+
+    stray = {k: v for k, v in doc.items() if not isinstance(v, dict) and k != "default" and k not in checks
+             and (known_checks is not None or close_enough(k, "on_skipped"))}
+    check_keys(path, stray, {"on_skipped": None})
     on_skipped = doc.pop("on_skipped", FAIL)
     if on_skipped not in (FAIL, "ignore"):
         raise HevvalInputError(path, f"on_skipped must be 'fail' or 'ignore', got {on_skipped!r}")

@@ -7,11 +7,14 @@ everything to SI.  Map CSVs are long-format tables (one row per grid point);
 2-D maps must fill their grid completely.  Every problem is reported as a
 :class:`~hevval.core.errors.HevvalInputError` naming the file and the key or column.
 Sections the models do not know (``[hcu]``, ``[driver]``, ...) are kept in
-:attr:`Vehicle.raw` for the simulator.
+:attr:`Vehicle.raw` for the simulator.  A table or key that no part of hevval
+reads (``[bdy]``, ``road_load_a_N``) is refused naming the nearest valid one
+(:func:`vehicle_spec`): a typo would otherwise leave a default in its place.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from dataclasses import dataclass, field
@@ -144,6 +147,57 @@ class Vehicle:
                                    + " (a partial vehicle can only be validated)")
 
 
+#: keys the subsystem loaders below read (the simulator's own keys come from the reference file)
+SECTION_KEYS = {
+    "engine": ("full_load", "fuel_map", "inertia_kgm2", "idle_speed_rpm", "max_speed_rpm", "fuel_lhv_MJ_per_kg",
+               "fuel_density_kg_per_m3"),
+    "motor": ("torque_limits", "power_map", "inertia_kgm2", "time_constant_s"),
+    "battery": ("table", "capacity_Ah", "coulombic_efficiency", "soc_min", "soc_max", "voltage_min_V",
+                "voltage_max_V", "aux_power_W", "model", "rc_table", "tau1_s", "tau2_s"),
+    "clutch": ("torque_curve", "actuator_time_constant_s", "static_friction_factor", "lock_speed_threshold_rpm"),
+    "amt": ("ratios", "efficiencies", "input_inertia_kgm2", "disengage_torque_threshold_Nm", "sync_speed_window_rpm",
+            "min_speed_testing_time_s"),
+    "body": ("mass_kg", "wheel_radius_m", "wheel_inertia_kgm2", "road_load_A_N", "road_load_B_N_per_mps",
+             "road_load_C_N_per_mps2", "final_drive_ratio", "final_drive_efficiency"),
+}
+#: optional keys read by other parts of hevval that the reference bus does not set
+OPTIONAL_KEYS = {
+    "hcu": ("soc_ref",),  # hevval.sim.simulate: the charge-sustaining target of (31)
+    "fuel_meter": ("time_constant_s", "dead_time_s"),  # hevval identify fuel-meter, the fuel_rate check
+    # hevval identify roadload from battery power (a BEV without torque channels)
+    "electric_drive": ("drive_efficiency", "regen_efficiency", "aux_power_W"),
+}
+
+
+def vehicle_spec() -> dict:
+    """Every table and key a ``vehicle.toml`` may hold, for :func:`hevval.core.schema.check_keys`:
+    the subsystem keys (:data:`SECTION_KEYS`), every key of the reference bus's file (the
+    simulator's one source of defaults, so it lists every key the simulator reads:
+    ``tests/test_sim_defaults.py``), :data:`OPTIONAL_KEYS` and ``[provenance.*]`` (written by
+    ``hevval identify``)."""
+    from hevval.core.schema import ANY
+
+    spec: dict = {"name": None, "description": None, "provenance": {ANY: {ANY: None}}}
+    for sec, keys in list(SECTION_KEYS.items()) + list(OPTIONAL_KEYS.items()):
+        spec.setdefault(sec, {}).update(dict.fromkeys(keys))
+    for sec, table in _reference_doc().items():
+        if isinstance(table, dict):
+            spec.setdefault(sec, {}).update(dict.fromkeys(table))
+    return spec
+
+
+def _reference_doc() -> dict:
+    return _read_reference(str(default_vehicle_dir() / "vehicle.toml"))
+
+
+@functools.lru_cache(maxsize=2)
+def _read_reference(path: str) -> dict:
+    import tomllib
+
+    with open(path, "rb") as f:
+        return tomllib.load(f)
+
+
 # -- reading helpers -------------------------------------------------------------------
 
 class _Section:
@@ -274,6 +328,13 @@ def load_vehicle(directory: str | os.PathLike) -> Vehicle:
     if not path.exists():
         raise HevvalInputError(path, "vehicle file not found (a vehicle directory holds vehicle.toml)")
     doc = read_toml(path, "vehicle file")
+    from hevval.core.schema import check_keys
+
+    spec = vehicle_spec()
+    for s in doc:
+        if isinstance(spec.get(s), dict) and not isinstance(doc[s], dict):
+            raise HevvalInputError(path, f"[{s}] must be a table")
+    check_keys(path, doc, spec)
     if not any(s in doc for s in SECTIONS):
         raise HevvalInputError(path, "no subsystem section (give at least one of "
                                      + ", ".join(f"[{s}]" for s in SECTIONS) + ")")
