@@ -285,11 +285,14 @@ def build_cases(d: Path) -> list[dict]:
         case(f"blf_container_bomb_{name}", ["validate", d / f"container_{name}.blf", "--dbc", ok_dbc],
              "over the limit" if declared > 1024 else "inflates to more than the 1024 bytes it declares", warm=wc)
 
-    # files named inside data files stay in their lane
-    for name, value in (("absolute", "/etc/passwd"), ("dotdot", "../../../../../../../../etc/passwd")):
+    # a DBC a mapping names may lie anywhere (labs share a ../dbc/ folder, issue 20 item 3), but it
+    # must be a regular file within the size cap, and its contents are never echoed
+    for name, value, expect in (("absolute", "/etc/passwd", "not a readable DBC file"),
+                                ("dotdot", "../../../../../../../../etc/passwd", "not a readable DBC file"),
+                                ("device", "/dev/zero", "not a regular file")):
         m = d / f"dbc_{name}.toml"
         m.write_text(f'[can]\ndbc = "{value}"\n[channels]\n"battery.voltage" = "M.S"\n')
-        case(f"mapping_dbc_{name}_system_file", ["validate", frames, "--mapping", m], "leads outside", warm=wc)
+        case(f"mapping_dbc_{name}_system_file", ["validate", frames, "--mapping", m], expect, warm=wc)
     case("dbc_on_the_command_line_is_a_system_file", ["validate", frames, "--dbc", "/etc/passwd"],
          "not a readable DBC file", warm=wc)
     veh = d / "veh"
@@ -352,6 +355,7 @@ CASE_IDS = [c for c in (
     "ansi_escapes_in_topic_and_field_names", "csv_gz_inflating_past_the_cap", "mcap_gz_inflating_past_the_cap",
     "mf4_dz_block_bomb_correct_size", "mf4_dz_block_bomb_lying_size", "blf_container_bomb_correct_size",
     "blf_container_bomb_lying_size", "mapping_dbc_absolute_system_file", "mapping_dbc_dotdot_system_file",
+    "mapping_dbc_device_system_file",
     "dbc_on_the_command_line_is_a_system_file", "vehicle_map_etc_passwd", "vehicle_map_dev_zero",
     "vehicle_map_symlink_to_dev_zero", "vehicle_map_directory", "vehicle_map_fifo",
     "ecms_tables_outside_the_vehicle_dir", "control_characters_in_run_path_junit", "nan_in_a_column_no_check_uses",

@@ -13,7 +13,7 @@ TRC bus 1 and MF4 ``BusChannel`` 1 (CANedge ``CAN1``) are all ``can0``.
 The mapping's ``[can]`` section::
 
     [can]
-    dbc = ["powertrain.dbc"]              # used when no --dbc is given (relative to the mapping, inside its folder)
+    dbc = ["../dbc/powertrain.dbc"]       # used when no --dbc is given (relative to the mapping's folder, or absolute)
     buses = { can0 = "pt", can1 = "body" } # rename buses; frames of unlisted buses are ignored
     j1939 = true                          # PGN matching for every extended-ID message
     j1939_source_address = 0x00           # or a list: keep J1939 frames from these senders only
@@ -87,10 +87,10 @@ def can_options(mapping: Mapping | None) -> CanOptions:
         dbc = [dbc]
     if not isinstance(dbc, list) or not all(isinstance(d, str) for d in dbc):
         raise bad("dbc must be a file name or a list of them")
-    if where:  # relative to the mapping and inside its folder (a --dbc on the command line is not confined)
-        from hevval.core.schema import inside
+    if where:  # relative to the mapping's folder; ../dbc/ and absolute paths are fine (labs share DBCs)
+        from hevval.core.schema import named_file
 
-        dbc = tuple(str(inside(where, d, "[can] dbc")) for d in dbc)
+        dbc = tuple(str(named_file(where, d, "[can] dbc", "DBC file")) for d in dbc)
     buses = sec.get("buses")
     if buses is not None:
         if not isinstance(buses, dict) or not all(isinstance(v, str) and v for v in buses.values()):
