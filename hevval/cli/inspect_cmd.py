@@ -50,11 +50,14 @@ def render(rep) -> None:
         con.print(tab)
     if rep.channels:
         tab = Table(title="channels")
-        for col in ("channel", "count", "rate [Hz]", "max gap [s]", "jitter [s]", "unit"):
+        # a repeated stamp is no sample at twice the rate: rates are of distinct stamps, repeats counted apart
+        repeats = any(st.repeated for st in rep.channels.values())
+        for col in ("channel", "count", "rate [Hz]", "max gap [s]", "jitter [s]", "unit") + (
+                ("repeated stamps",) if repeats else ()):
             tab.add_column(escape(col), justify="left" if col in ("channel", "unit") else "right")
         for n, st in rep.channels.items():
             tab.add_row(escape(n), str(st.count), _f(st.rate, 2), _f(st.max_gap, 4), _f(st.jitter, 5),
-                        escape(rep.units.get(n, "")))
+                        escape(rep.units.get(n, "")), *((str(st.repeated),) if repeats else ()))
         con.print(tab)
     if rep.unknown_ids:
         tab = Table(title="frames with no DBC entry")

@@ -49,8 +49,11 @@ def _module(table: dict, path: Path, what: str):
     return importlib.import_module(table[suffix])
 
 
-def read_raw(path, mapping=None, dbc=None):
-    """The raw log of ``path`` (source names, no mapping applied) and the mapping used."""
+def read_raw(path, mapping=None, dbc=None, duplicates: str | None = None):
+    """The raw log of ``path`` (source names, no mapping applied) and the mapping used.
+
+    ``duplicates`` overrides the mapping's ``[time] duplicates`` for the time column of a
+    CSV or Parquet file ("keep" leaves repeated stamps in place, for ``inspect``)."""
     path = Path(path)
     if isinstance(mapping, (str, os.PathLike)):
         mapping = _mapping.load(mapping)
@@ -62,6 +65,8 @@ def read_raw(path, mapping=None, dbc=None):
     if path.stat().st_size == 0:
         raise HevvalInputError(path, "empty file")
     opts = {} if dbc is None else {"dbc": dbc}
+    if duplicates is not None:
+        opts["duplicates"] = duplicates
     if path.suffix.lower() != ".gz":
         return reader.read_raw(path, mapping=mapping, **opts), mapping
     return _read_gzipped(reader, path, mapping, opts), mapping

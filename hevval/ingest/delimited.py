@@ -19,7 +19,10 @@ from hevval.ingest.raw import RawLog
 from hevval.core.run import Run, Signal, iso_time
 
 
-def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, **_) -> RawLog:
+def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, duplicates: str | None = None,
+             **_) -> RawLog:
+    """The CSV's columns as signals on its time column (see the module text); ``duplicates``
+    overrides the mapping's ``[time] duplicates`` ("keep": ``inspect`` counts repeats)."""
     import pandas as pd
 
     from hevval.ingest.raw import read_long_csv
@@ -39,6 +42,9 @@ def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, **_) -> Ra
     if len(df) == 0:
         raise HevvalInputError(path, "no data rows")
 
+    from hevval.ingest.mapping import closest_names
+    from hevval.ingest.timebase import collapse_repeats
+
     wanted = None if mapping is None else set(mapping.sources) | {
         c for c in df.columns if "." in c}  # canonical names pass through
     time_col = (mapping.time_source if mapping else None) or "t"
@@ -48,22 +54,39 @@ def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, **_) -> Ra
         t = np.arange(len(df)) / rate
     else:
         if time_col not in df.columns:
-            raise HevvalInputError(path, f"no time column '{time_col}' (columns: {', '.join(df.columns[:10])})")
+            raise HevvalInputError(path, f"no time column '{time_col}' (columns: {closest_names(time_col, df.columns)})")
         unit = mapping.time_unit if mapping else "s"
         col = df[time_col]
         if unit != "datetime":
             col = _numeric(path, time_col, col)
-        t, start_of_column = time_from_column(col, unit, path)
+        t, start_of_column = time_from_column(col, unit, path, mapping.time_zone if mapping else None)
         start = start_of_column if start_of_column is not None else start
-    signals = {}
+        _check_order(path, time_col, t)
+    columns = {}
     for name in df.columns:
         if name == time_col or (wanted is not None and name not in wanted):
             continue
-        v = _numeric(path, name, df[name])
-        signals[name] = Signal(t, v)
+        columns[name] = _numeric(path, name, df[name])
     if len(df.columns) < 2:
         raise HevvalInputError(path, "no signal columns besides time")
-    return RawLog(signals=signals, start_time=start, format="csv")
+    policy = duplicates or (mapping.time_duplicates if mapping else "error")
+    t, columns, repeated = collapse_repeats(path, time_col, t, columns, policy) if rate is None else (t, columns, 0)
+    extra = {"columns": [c for c in df.columns if c != time_col]}
+    if repeated:
+        extra["time_repeats"] = {"column": time_col, "rows": repeated, "policy": policy}
+    return RawLog(signals={k: Signal(t, v) for k, v in columns.items()}, start_time=start, format="csv",
+                  extra=extra)
+
+
+def _check_order(path, name: str, t: np.ndarray) -> None:
+    """A time column that steps back is refused naming the column and the row (repeats are
+    :func:`hevval.ingest.timebase.collapse_repeats`'s)."""
+    back = np.flatnonzero(np.diff(t) < 0)
+    if back.size:
+        i = int(back[0]) + 1
+        raise HevvalInputError(path, f"time column '{name}' steps back at data row {i + 1} "
+                                     f"({t[i - 1]:.6g} s -> {t[i]:.6g} s; {back.size} step(s) back in all): "
+                                     "rows out of time order, or a clock reset")
 
 
 START_PREFIX = "# start_time="

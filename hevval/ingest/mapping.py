@@ -274,7 +274,9 @@ def apply(raw: RawLog, mapping: Mapping | None, path: str | os.PathLike | None =
     for c in mapping.channels:
         s = raw.signals.get(c.source)
         if s is None:
-            have = ", ".join(sorted(raw.signals)[:12]) + (" ..." if len(raw.signals) > 12 else "")
+            # every name the file holds (a reader may have decoded only the mapped ones), nearest first
+            names = raw.extra.get("columns") or list(raw.signals)
+            have = closest_names(c.source, names) if names else "nothing readable"
             raise HevvalInputError(mapping.path or path,
                                    f"channel '{c.channel}': source signal '{c.source}' not in {path} (it has: {have})")
         use = unit_use(c, raw.extra.get("units", {}).get(c.source), mapping.path or path)
@@ -291,14 +293,32 @@ def apply(raw: RawLog, mapping: Mapping | None, path: str | os.PathLike | None =
     return out
 
 
-def time_from_column(values, unit: str, path) -> tuple[np.ndarray, float | None]:
+def time_from_column(values, unit: str, path, zone: str | None = None) -> tuple[np.ndarray, float | None]:
     """Seconds from a time column in ``unit``; returns (t [s], POSIX start or None).
 
     Numeric times are kept as given (their origin may be anything); ISO date
-    strings (``unit = "datetime"``) become seconds from the first stamp.
+    strings (``unit = "datetime"``) become seconds from the first stamp, stamps
+    without a zone read as wall-clock times of ``zone`` (None: UTC).
     """
     if unit == "datetime":  # integer ns whatever pandas' datetime resolution
         from hevval.ingest.timebase import datetime_ns, seconds_from_ns
 
-        return seconds_from_ns(datetime_ns(values, path, getattr(values, "name", None) or "time"))
+        return seconds_from_ns(datetime_ns(values, path, getattr(values, "name", None) or "time", zone))
     return np.asarray(values, dtype=float) * TIME_UNITS[unit], None
+
+
+def closest_names(word: str, names, limit: int = 12) -> str:
+    """``names`` as a list for a message, those most like ``word`` first (a missing
+    column's hint: the one meant is usually first)."""
+    from hevval.core.schema import _abbreviates, edit_distance
+
+    w = word.lower()
+
+    def score(n: str):
+        c = str(n).lower()
+        if w and (w in c or c in w):
+            return 0, abs(len(c) - len(w))
+        return (1 if _abbreviates(w, c) or _abbreviates(c, w) else 2), edit_distance(w, c)
+
+    names = sorted(dict.fromkeys(str(n) for n in names), key=score)
+    return ", ".join(excerpt(n, 60) for n in names[:limit]) + (f" ... ({len(names)} in all)" if len(names) > limit else "")

@@ -19,7 +19,8 @@ from hevval.ingest.raw import RawLog
 from hevval.core.run import Run, Signal
 
 
-def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, **_) -> RawLog:
+def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, duplicates: str | None = None,
+             **_) -> RawLog:
     import pyarrow.parquet as pq
 
     try:
@@ -34,22 +35,36 @@ def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, **_) -> Ra
         return from_long(table["t"].to_numpy(), table["channel"].to_numpy(zero_copy_only=False),
                          table["value"].to_numpy(), None if start is None else parse_start(start.decode()),
                          "parquet-long")
+    from hevval.ingest.mapping import closest_names
+    from hevval.ingest.timebase import collapse_repeats
+
     time_col = (mapping.time_source if mapping else None) or "t"
     if time_col not in table.column_names:
-        raise HevvalInputError(path, f"no time column '{time_col}'")
+        raise HevvalInputError(path, f"no time column '{time_col}' (columns: "
+                                     f"{closest_names(time_col, table.column_names)})")
     t, start = _time(path, table, time_col, mapping)
+    from hevval.ingest.delimited import _check_order
+
+    _check_order(path, time_col, t)
     signals, units = {}, {}
     for field in table.schema:  # Arrow field metadata b"unit" (as other tools write it)
         meta = field.metadata or {}
         if b"unit" in meta:
             units[field.name] = meta[b"unit"].decode("utf-8", "replace")
+    columns = {}
     for name in table.column_names:
         if name != time_col:
             try:
-                signals[name] = Signal(t, table[name].to_numpy().astype(float))
+                columns[name] = table[name].to_numpy().astype(float)
             except (TypeError, ValueError):
                 raise HevvalInputError(path, f"column '{name}' is not numeric") from None
-    return RawLog(signals=signals, start_time=start, format="parquet", extra={"units": units} if units else {})
+    policy = duplicates or (mapping.time_duplicates if mapping else "error")
+    t, columns, repeated = collapse_repeats(path, time_col, t, columns, policy)
+    signals = {k: Signal(t, v) for k, v in columns.items()}
+    extra = {"units": units} if units else {}
+    if repeated:
+        extra["time_repeats"] = {"column": time_col, "rows": repeated, "policy": policy}
+    return RawLog(signals=signals, start_time=start, format="parquet", extra=extra)
 
 
 START_KEY = b"hevval.start_time"
@@ -62,7 +77,7 @@ def _time(path, table, name: str, mapping: Mapping | None) -> tuple[np.ndarray, 
 
     col = table[name]
     try:
-        ns = arrow_time_ns(col)
+        ns = arrow_time_ns(col, mapping.time_zone if mapping else None, path, name)
     except ValueError as e:
         raise HevvalInputError(path, f"time column '{name}': {e}") from None
     if ns is not None:

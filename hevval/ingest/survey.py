@@ -24,25 +24,33 @@ MDF_SUFFIXES = {".mf4", ".mdf"}
 class Timing:
     """Timing of one sample stream.
 
-    count: samples; rate: mean rate [Hz] = (count - 1) / span; max_gap:
+    count: samples; rate: mean rate [Hz] = (distinct stamps - 1) / span; max_gap:
     longest interval between samples [s]; jitter: standard deviation of the
-    intervals [s] (0 for a perfectly periodic stream).  NaN when undefined.
+    intervals [s] (0 for a perfectly periodic stream); repeated: samples whose
+    stamp equals the one before (rate, gap and jitter are those of the distinct
+    stamps: a repeat is not a sample at twice the rate).  NaN when undefined.
     """
 
     count: int
     rate: float
     max_gap: float
     jitter: float
+    repeated: int = 0
 
     @classmethod
     def of(cls, t: np.ndarray) -> "Timing":
         t = np.asarray(t, dtype=float)
+        n = int(t.size)
+        if n >= 2:
+            keep = np.r_[True, t[1:] != t[:-1]]
+            t = t[keep]
+        repeated = n - int(t.size)
         if t.size < 2:
-            return cls(int(t.size), float("nan"), float("nan"), float("nan"))
+            return cls(n, float("nan"), float("nan"), float("nan"), repeated)
         dt = np.diff(t)
         span = t[-1] - t[0]
         rate = (t.size - 1) / span if span > 0 else float("inf")
-        return cls(int(t.size), float(rate), float(dt.max()), float(dt.std()))
+        return cls(n, float(rate), float(dt.max()), float(dt.std()), repeated)
 
 
 @dataclass
@@ -219,8 +227,14 @@ def inspect_log(path: str | os.PathLike, dbc=None, mapping=None) -> LogReport:
         return rep
     from hevval.ingest import read_raw
 
-    raw, _ = read_raw(path, mapping, dbc)
+    raw, _ = read_raw(path, mapping, dbc, duplicates="keep")  # repeated stamps are counted, not refused
     rep = LogReport(str(path), raw.format or fmt, units=dict(raw.extra.get("units", {})))
+    reps = raw.extra.get("time_repeats")
+    if reps:
+        policy = mapping.time_duplicates if mapping is not None else "error"
+        rep.notes["repeated_stamps"] = (f"time column '{reps['column']}' repeats {reps['rows']} stamp(s); "
+                                        + ("reading it stops there: set [time] duplicates = \"first\", \"last\" "
+                                           "or \"mean\"" if policy == "error" else f"[time] duplicates = {policy!r}"))
     for name, s in sorted(raw.signals.items()):
         rep.channels[name] = Timing.of(s.t)
     if mapping is not None and mapping.channels:
