@@ -314,13 +314,15 @@ DBC_7EC = EV6_DBC
 @pytest.mark.parametrize("case, code, text", [
     ("flow_control_only", 2, "0 responses, 0 broken, 3 flow_control"),
     ("cf_without_ff", 2, "0 responses, 0 broken, 8 stray_cf"),
-    ("sequence_gap", 0, "warning: ISO-TP can0:0x7E4->0x7EC: 2 responses, 1 broken (seq_gap 1)"),
-    ("interrupted", 0, "warning: ISO-TP can0:0x7E4->0x7EC: 2 responses, 1 broken (interrupted 1)"),
-    ("too_long", 0, "warning: ISO-TP can0:0x7E4->0x7EC: 2 responses, 1 broken (too_long 1)"),
+    ("sequence_gap", 0, "ISO-TP can0:0x7E4->0x7EC: 2 responses, 1 broken (seq_gap 1)"),
+    ("interrupted", 0, "ISO-TP can0:0x7E4->0x7EC: 2 responses, 1 broken (interrupted 1)"),
+    ("too_long", 0, "ISO-TP can0:0x7E4->0x7EC: 2 responses, 1 broken (too_long 1)"),
 ])
 def test_broken_isotp_input_is_exit_2_or_one_counted_warning(tmp_path, case, code, text):
     good = segment(bytes.fromhex("620101") + bytes(range(59)))  # 62 bytes, as the DBC message
-    long = segment(bytes.fromhex("620101") + bytes(70))  # 73 > 62 bytes
+    # a first frame announcing 5000 bytes (the 32-bit escape): more than 12-bit ISO-TP and the DBC allow;
+    # a response merely longer than the DBC message is decoded (tests/test_vendor_files.py)
+    long = [bytes.fromhex("1000000013880000")]
     fc = [bytes.fromhex("3000000000000000")]
     rows = {"flow_control_only": fc * 3,
             "cf_without_ff": good[1:],
@@ -334,6 +336,7 @@ def test_broken_isotp_input_is_exit_2_or_one_counted_warning(tmp_path, case, cod
     assert res.exit_code == code, res.output
     lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and text in lines[0], res.stderr
+    assert lines[0].startswith("warning: " if code == 0 else "error: ") and str(log) in lines[0]
     assert log.read_bytes() == before
     if code == 2:
         assert not out.exists() and list(tmp_path.iterdir()) == [log]

@@ -3,19 +3,12 @@ or with ``--raw`` into the long table ``t, channel, value`` at the logged sample
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 from typing import List, Optional
 
 import typer
 
 from hevval.cli._common import guarded, output_option
-
-
-def _warn(extra: dict) -> None:
-    """One line on stderr per counted problem the reader kept going over (broken ISO-TP responses...)."""
-    for w in extra.get("warnings", []):
-        print(f"warning: {w}", file=sys.stderr)
 
 
 def register(app: typer.Typer) -> None:
@@ -45,13 +38,12 @@ def register(app: typer.Typer) -> None:
 
             got, m = ingest.read_raw(log, mapping, list(dbc) if dbc else None)
             signals = _mapping.apply(got, m, log)
-            _warn(got.extra)
+            ingest.warn(log, got.extra)
             rows = write_long(signals, got.start_time, output)
             typer.echo(f"{output}: {len(signals)} channels, {rows} samples as logged (long table t, channel, value)")
             return
         ingest._module(ingest.WRITERS, output, "write")
-        run = ingest.read(log, mapping=mapping, dbc=list(dbc) if dbc else None, rate=rate)
-        _warn(run.meta.extra)
+        run = ingest.read(log, mapping=mapping, dbc=list(dbc) if dbc else None, rate=rate)  # warns on stderr
         ingest.write(run, output)
         typer.echo(f"{output}: {len(run.names)} channels, {len(run)} samples at {run.rate:.6g} Hz, "
                    f"{run.duration:.6g} s")

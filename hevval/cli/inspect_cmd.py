@@ -93,6 +93,9 @@ def render(rep) -> None:
                                                                   if errs else ""))
     for k, v in rep.notes.items():
         con.print(escape(f"{k}: {v}"))
+    from hevval.ingest import warn
+
+    warn(rep.path, {"warnings": rep.warnings})  # on stderr, as validate and ingest print them
 
 
 def register(app: typer.Typer) -> None:

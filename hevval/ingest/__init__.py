@@ -138,7 +138,19 @@ def read(path, mapping=None, dbc=None, rate: float = DEFAULT_RATE) -> Run:
 
         print(f"warning: {escape(str(path))}: channel '{escape(name)}' left out ({why}); "
               "checks that need it are skipped", file=sys.stderr)
+    warn(path, run.meta.extra)
     return run
+
+
+def warn(path, extra: dict) -> None:
+    """One line on stderr per counted problem a reader kept going over (``extra["warnings"]``:
+    broken ISO-TP responses of a pair the mapping uses ...), for every command that reads a log."""
+    import sys
+
+    from hevval.core.errors import escape
+
+    for w in extra.get("warnings", []):
+        print(f"warning: {escape(str(path))}: {escape(w)}", file=sys.stderr)
 
 
 def write(run: Run, path) -> None:

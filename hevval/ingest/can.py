@@ -208,11 +208,15 @@ def rename_buses(frames: Frames, buses: dict | None) -> tuple[Frames, int]:
                   frames.data[keep], new_labels), dropped
 
 
-def decode_log(path, frames: Frames, mapping: Mapping | None, dbc, info: dict | None = None
-               ) -> tuple[DecodeResult, DbcSet, dict]:
+def decode_log(path, frames: Frames, mapping: Mapping | None, dbc, info: dict | None = None,
+               strict: bool = True) -> tuple[DecodeResult, DbcSet, dict]:
     """Decode frames of the log ``path``; returns (result, DBC set, facts for ``RawLog.extra``).
 
-    Raises :class:`HevvalInputError` when no frame can be decoded.
+    Raises :class:`HevvalInputError` when no frame can be decoded (unless not ``strict``:
+    ``inspect`` shows what is there, whatever it is).  ``facts["warnings"]`` holds one line
+    per ISO-TP pair with broken responses, stray or invalid frames, and ``facts["notices"]``
+    one per message decoded with a remark (a payload longer than the DBC says), both only
+    for the messages the mapping uses (all without one).
     """
     opts = can_options(mapping)
     dbcs = candecode.load_dbcs(dbc_paths(path, dbc, opts), j1939=opts.j1939)
@@ -229,14 +233,14 @@ def decode_log(path, frames: Frames, mapping: Mapping | None, dbc, info: dict | 
 
     pairs = isotp.pairs_for(dbcs, opts.isotp_pairs)
     result = candecode.decode(frames, dbcs, opts.source_addresses, wanted, isotp=pairs)
-    if not result.messages:
+    if strict and not result.messages:
         common = sorted(result.unknown_ids.items(), key=lambda kv: -kv[1])[:5]
         ids = ", ".join(f"{k} ({v})" for k, v in common)
         extra = f"; {result.filtered} J1939 frames from other source addresses" if result.filtered else ""
         extra += "".join(f"; ISO-TP {p.label}: {_pair_summary(p)}" for p in result.isotp)
         raise HevvalInputError(path, f"no frame decodable with {dbcs.label}: none of {len(frames)} frames "
                                      f"has an ID in the DBC (most common: {ids}){extra}")
-    if all(r.decoded == 0 for r in result.messages.values()):
+    if strict and all(r.decoded == 0 for r in result.messages.values()):
         reasons = "; ".join(f"{name}: {', '.join(f'{k} x{v}' for k, v in why.items())}"
                             for name, why in list(result.decode_error_reasons.items())[:3])
         raise HevvalInputError(path, f"no frame decodable with {dbcs.label}: every matching frame failed "
@@ -254,12 +258,22 @@ def decode_log(path, frames: Frames, mapping: Mapping | None, dbc, info: dict | 
         facts["filtered_source_address"] = result.filtered
     if result.transport:
         facts["j1939_transport"] = result.transport
+    used = None if wanted is None else {name for name, _ in wanted}
     if result.isotp:
         facts["isotp"] = {p.label: {**p.counts, "broken": p.broken, "dids": p.dids} for p in result.isotp}
+
+        def mapped(p) -> bool:  # a pair whose response carries a mapped message
+            m = candecode._resolve(dbcs, p.response, p.ext)
+            return used is None or (m is not None and m.name in used)
+
         warn = [f"ISO-TP {p.label}: {_pair_summary(p)}" for p in result.isotp
-                if p.broken or p.counts["stray_cf"] or p.counts["invalid"]]
+                if mapped(p) and (p.broken or p.counts["stray_cf"] or p.counts["invalid"])]
         if warn:
             facts["warnings"] = warn
+    notes = [f"{name} on {bus}: {k} {why}" for (bus, name), r in result.messages.items()
+             if used is None or name in used for why, k in r.notices.items()]
+    if notes:
+        facts["notices"] = notes
     if dropped:
         facts["ignored_bus_frames"] = dropped
     for k, v in (info or {}).items():
@@ -318,7 +332,10 @@ def signals_from_result(path, result: DecodeResult, mapping: Mapping | None, dbc
                 m = dbcs.message(msg)
                 how = (f"PGN 0x{candecode.j1939_pgn(m.frame_id):04X}" if dbcs.is_j1939(m)
                        else f"ID {candecode.id_label(m.frame_id, m.is_extended_frame)}")
-                raise HevvalInputError(path, f"{where}: no frame of message '{msg}' ({how}) in the log")
+                pairs = [p for p in result.isotp if candecode._resolve(dbcs, p.response, p.ext) is m]
+                tp = "".join(f"; ISO-TP {p.label}: {_pair_summary(p)}" for p in pairs)
+                raise HevvalInputError(path, f"{where}: no frame of message '{msg}' ({how}) in the log"
+                                             + (f" decoded{tp}" if tp else ""))
             if len(seen) > 1:
                 raise HevvalInputError(path, f"{where}: message '{msg}' is logged on buses {', '.join(seen)}; "
                                              f"name one, e.g. '{seen[0]}:{msg}.{sig}'")
@@ -329,12 +346,62 @@ def signals_from_result(path, result: DecodeResult, mapping: Mapping | None, dbc
         r = results[0]
         if r.decoded == 0:
             why = ", ".join(f"{k} x{v}" for k, v in r.errors.items())
-            raise HevvalInputError(path, f"{where}: all {r.frames} frames of message '{msg}' failed to decode ({why})")
+            p = pair_of(result, dbcs, r.bus, r.name)
+            raise HevvalInputError(path, f"{where}: all {r.frames} frames of message '{msg}' failed to decode ({why})"
+                                         + (f"; ISO-TP {p.label}: {_pair_summary(p)}" if p is not None else ""))
         n = r.signals[sig].t.size
         if n < 2:
-            raise HevvalInputError(path, f"{where}: signal '{msg}.{sig}' has {n} decoded sample(s) "
-                                         f"in {r.decoded} frames (multiplexed value never sent?)")
+            raise HevvalInputError(path, f"{where}: signal '{msg}.{sig}' has {n} decoded sample(s): "
+                                         + what_happened(result, dbcs, r, sig))
     return signals, units
+
+
+def _mux_values(msg, sig: str) -> str:
+    """``Service = 98, DID = 257``: the multiplexer values a signal needs, outermost first."""
+    by = {s.name: s for s in msg.signals}
+    chain, s = [], by.get(sig)
+    while s is not None and s.multiplexer_signal is not None and s.multiplexer_ids:
+        ids = sorted(s.multiplexer_ids)
+        chain.append(f"{s.multiplexer_signal} = {', '.join(map(str, ids[:4]))}{' ...' if len(ids) > 4 else ''}")
+        s = by.get(s.multiplexer_signal)
+    return ", ".join(reversed(chain))
+
+
+def pair_of(result: DecodeResult, dbcs: DbcSet, bus: str, name: str):
+    """The ISO-TP pair whose reassembled responses carry message ``name`` on ``bus``, or None."""
+    for p in result.isotp:
+        m = candecode._resolve(dbcs, p.response, p.ext)
+        if p.bus == bus and m is not None and m.name == name:
+            return p
+    return None
+
+
+def what_happened(result: DecodeResult, dbcs: DbcSet, r, sig: str | None = None) -> str:
+    """What became of the frames of one message (and of one of its signals): for a "no samples"
+    error.  ISO-TP responses reassembled and broken, frames decoded and failed (by reason),
+    frames with the signal's multiplexer values, those too short for it, payloads longer than
+    the DBC says."""
+    parts = []
+    p = pair_of(result, dbcs, r.bus, r.name)
+    if p is not None:
+        parts.append(f"ISO-TP {p.label}: {_pair_summary(p)}")
+    fails = "; ".join(f"{k} x{v}" for k, v in r.errors.items())
+    parts.append(f"{r.frames} frame(s) of message '{r.name}', {r.decoded} decoded"
+                 + (f", {r.n_errors} failed ({fails})" if r.n_errors else ""))
+    msg = dbcs.message(r.name)
+    if sig is not None and sig in r.presence and msg is not None:
+        with_mux, short, lengths = r.presence[sig]
+        mux = _mux_values(msg, sig)
+        if mux:
+            parts.append(f"{with_mux} had {mux}")
+        if short:
+            s = next(x for x in msg.signals if x.name == sig)
+            parts.append(f"{short} of those too short for '{sig}' ({', '.join(map(str, lengths))} bytes; it needs "
+                         f"{candecode._span(s)[1] + 1}, the DBC declares {msg.length})")
+        elif mux and with_mux == 0 and p is not None and p.dids:
+            parts.append(f"the responses were {', '.join(f'{k} x{v}' for k, v in p.dids.items())}")
+    parts += [f"{k} {why}" for why, k in r.notices.items()]
+    return "; ".join(parts)
 
 
 def rawlog_from_frames(path, frames: Frames, mapping: Mapping | None, dbc, fmt: str,

@@ -334,6 +334,11 @@ class MessageResult:
     errors: dict[str, int]  # reason -> frames that failed
     signals: dict[str, DecodedSignal]
     duplicates: int = 0  # samples dropped because a timestamp repeated (last one kept)
+    #: what was decoded but is worth a word, reason -> frames (a payload longer than the DBC says)
+    notices: dict[str, int] = field(default_factory=dict)
+    #: per signal: (decoded frames whose multiplexers hold the signal's values, of those the
+    #: frames too short to carry it, the lengths those short frames had): why a signal has no samples
+    presence: dict[str, tuple[int, int, tuple[int, ...]]] = field(default_factory=dict)
 
     @property
     def decoded(self) -> int:
@@ -658,8 +663,15 @@ def _merge(a: MessageResult, b: MessageResult) -> MessageResult:
         o = np.argsort(t, kind="stable")
         t, v, _ = _dedup(t[o], v[o])
         sigs[n] = DecodedSignal(t, v, sa.unit, sa.discrete)
+    notices = dict(a.notices)
+    for k, v in b.notices.items():
+        notices[k] = notices.get(k, 0) + v
+    presence = dict(a.presence)
+    for k, (m, sh, ln) in b.presence.items():
+        m0, sh0, ln0 = presence.get(k, (0, 0, ()))
+        presence[k] = (m0 + m, sh0 + sh, tuple(sorted(set(ln0) | set(ln))))
     return MessageResult(a.name, a.bus, a.frames + b.frames, np.sort(np.concatenate([a.t, b.t])), errors, sigs,
-                         a.duplicates + b.duplicates)
+                         a.duplicates + b.duplicates, notices, presence)
 
 
 def _dedup(t: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
@@ -719,19 +731,25 @@ def _decode_message(frames: Frames, idx: np.ndarray, msg, wanted, truncated: boo
     # multiplexer holds an id the DBC does not list fails, as in cantools.
     active: dict[str, np.ndarray] = {}
 
+    lengths_ok = frames.length[ok_idx]
+
+    def fits(s) -> np.ndarray | bool:
+        """The frames long enough to carry ``s`` (always, unless payloads may be short)."""
+        return lengths_ok > _span(s)[1] if truncated else True
+
+    def muxed(s) -> np.ndarray:
+        """The frames whose multiplexers (each itself carried) hold the values ``s`` needs."""
+        if s.multiplexer_signal is None or not s.multiplexer_ids:
+            return np.ones(m, dtype=bool)
+        mux = by_name[s.multiplexer_signal]
+        muxval = value(mux).astype(np.int64)  # cantools compares int(scaled value)
+        return present(mux) & np.isin(muxval, list(s.multiplexer_ids))
+
     def present(s) -> np.ndarray:
         a = active.get(s.name)
         if a is not None:
             return a
-        if s.multiplexer_signal is None or not s.multiplexer_ids:
-            a = np.ones(m, dtype=bool) if not truncated else frames.length[ok_idx] > _span(s)[1]
-        else:
-            mux = by_name[s.multiplexer_signal]
-            muxval = value(mux).astype(np.int64)  # cantools compares int(scaled value)
-            a = present(mux) & np.isin(muxval, list(s.multiplexer_ids))
-            if truncated:
-                a &= frames.length[ok_idx] > _span(s)[1]
-        active[s.name] = a
+        a = active[s.name] = muxed(s) & fits(s)
         return a
 
     bad = np.zeros(m, dtype=bool)
@@ -748,6 +766,16 @@ def _decode_message(frames: Frames, idx: np.ndarray, msg, wanted, truncated: boo
     else:
         good = None
 
+    # a reassembled payload longer than the DBC message: its declared bytes are decoded (as
+    # cantools does), and that is said once, counted; shorter ones carry only the signals that fit
+    notices = {}
+    longer = np.zeros(m, dtype=bool)
+    if truncated and m:
+        longer = (lengths_ok > need) & (True if good is None else good)
+        if longer.any():
+            got = np.unique(lengths_ok[longer])
+            notices[f"payload(s) longer than the DBC's {need} bytes (got {', '.join(map(str, got[:5].tolist()))}): "
+                    f"the declared {need} bytes decoded"] = int(longer.sum())
     t_all = frames.t[ok_idx]
     bus_all = frames.bus[ok_idx]
     t_ok = t_all if good is None else t_all[good]
@@ -780,7 +808,15 @@ def _decode_message(frames: Frames, idx: np.ndarray, msg, wanted, truncated: boo
             bus_sel_ok = bus_ok == code
         else:
             errs, bus_sel_ok = dict(errors), None
-        sigs, dups = {}, 0
+        sigs, dups, presence = {}, 0, {}
+        on_bus = bus_all == code
+        for sname in decoded:
+            sig = by_name[sname]
+            with_mux = muxed(sig) & on_bus & (True if good is None else good)
+            short = with_mux & ~fits(sig) if truncated else np.zeros(m, dtype=bool)
+            presence[sname] = (int(with_mux.sum()), int(short.sum()),
+                               tuple(np.unique(lengths_ok[short])[:5].tolist()))
+        n_long = {k: int(np.sum(on_bus & longer)) for k in notices} if len(codes) > 1 else notices
         for sname, (sel, v) in decoded.items():
             s = by_name[sname]
             if sel is None:
@@ -794,7 +830,8 @@ def _decode_message(frames: Frames, idx: np.ndarray, msg, wanted, truncated: boo
             dups = max(dups, d)
             sigs[sname] = DecodedSignal(ts, vs, _unit(s), bool(s.choices) or bool(s.is_multiplexer))
         t_bus = t_ok if bus_sel_ok is None else t_ok[bus_sel_ok]
-        out.append(MessageResult(msg.name, bus, n_frames, t_bus, errs, sigs, dups))
+        out.append(MessageResult(msg.name, bus, n_frames, t_bus, errs, sigs, dups,
+                                 {k: v for k, v in n_long.items() if v}, presence))
     return out
 
 

@@ -22,10 +22,12 @@ frame can be tens of ms later (separation time from the flow control).
 A response is *broken* and dropped, counted per reason, when a consecutive
 frame has the wrong sequence number (lost or reordered frame), when a new
 SF/FF arrives before it completed, when the log ends before it completed, or
-when its first frame announces more bytes than the DBC message at the
-response ID holds (the decoder could not use the extra bytes, and a 32-bit
-length must not size a buffer).  Consecutive frames with no response in
-progress are counted as ``stray_cf``.
+when its first frame announces more than 4095 bytes (the 12-bit ISO-TP
+limit) and more than the DBC message at the response ID holds (a 32-bit CAN
+FD length must not size a buffer).  A response longer than its DBC message
+but within that limit is complete: the decoder reads the bytes the DBC
+declares, as cantools does, and says so.  Consecutive frames with no
+response in progress are counted as ``stray_cf``.
 
 Reassembly is one compiled loop over the frames of the response IDs only (a
 small part of a log), one state per (bus, response ID) stream.
@@ -279,7 +281,9 @@ def pairs_for(dbcs, declared=()) -> dict[tuple[int, bool], tuple[int | None, int
     when the DBC has a message at the response ID that is longer than 8
     bytes: a message of <= 8 bytes there is the common OBD2 DBC layout that
     describes the raw frame with its PCI byte first, decoded frame by frame.
-    The byte limit is the DBC message's length (4095 without one).
+    The byte limit is 4095 (the 12-bit length of classic ISO-TP), or the DBC message's
+    length where it is longer: a vendor's DBC that declares 61 bytes for an ECU that answers
+    62 must not lose the answers (the declared bytes are decoded).
     """
     out: dict[tuple[int, bool], tuple[int | None, int]] = {}
 
@@ -287,12 +291,12 @@ def pairs_for(dbcs, declared=()) -> dict[tuple[int, bool], tuple[int | None, int
         from hevval.ingest.candecode import _resolve
 
         m = _resolve(dbcs, rid, ext)  # by ID, or by PGN for a J1939 DBC (0x18DAF1xx responses)
-        return int(m.length) if m is not None else MAX_12BIT
+        return max(int(m.length), MAX_12BIT) if m is not None else MAX_12BIT
 
     for (rid, ext), m in dbcs.by_id.items():
         if marked_response(m):
             req = rid - 8 if not ext and 0x7E8 <= rid <= 0x7EF else None
-            out[(rid, ext)] = (req, int(m.length))
+            out[(rid, ext)] = (req, max(int(m.length), MAX_12BIT))
     for req, rid in declared:
         ext = rid > 0x7FF or req > 0x7FF
         out[(rid, ext)] = (req, limit(rid, ext))
@@ -300,7 +304,7 @@ def pairs_for(dbcs, declared=()) -> dict[tuple[int, bool], tuple[int | None, int
         key = (req + 8, False)
         m = dbcs.by_id.get(key)
         if key not in out and m is not None and int(m.length) > 8:
-            out[key] = (req, int(m.length))
+            out[key] = (req, max(int(m.length), MAX_12BIT))
     return out
 
 

@@ -67,6 +67,7 @@ class MessageReport:
     errors: dict[str, int]
     signals: dict[str, Timing] = field(default_factory=dict)
     units: dict[str, str] = field(default_factory=dict)
+    notices: dict[str, int] = field(default_factory=dict)  # decoded with a remark -> frames
 
 
 @dataclass
@@ -99,6 +100,9 @@ class LogReport:
     notes: dict = field(default_factory=dict)  # transport, filtered, skipped frame types
     mapped: list[MappedChannel] = field(default_factory=list)  # with --mapping
     isotp: list = field(default_factory=list)  # hevval.ingest.isotp.PairStats per pair and bus
+    #: counted problems decoding went on over (broken ISO-TP responses of a pair the mapping
+    #: uses), the same lines ``validate`` and ``ingest`` print as warnings
+    warnings: list[str] = field(default_factory=list)
 
     @property
     def decode_errors(self) -> dict[str, int]:
@@ -188,14 +192,14 @@ def inspect_log(path: str | os.PathLike, dbc=None, mapping=None) -> LogReport:
         got = _frames_of(path)
     if got is not None:
         frames, info = got
-        from hevval.ingest import can
+        from hevval.ingest import can, candecode
 
         opts = can.can_options(mapping)
         if dbc is None and not opts.dbc:
             return _frame_report(path, fmt, frames, info)
         # inspect everything in the log, not just what the mapping's channels need
         scan = None if mapping is None else _mapping.Mapping(path=mapping.path, sections=mapping.sections)
-        result, dbcs, facts = can.decode_log(path, frames, scan, dbc, info)
+        result, dbcs, facts = can.decode_log(path, frames, scan, dbc, info, strict=False)
         rep = LogReport(str(path), fmt, frames=facts["frames"], buses=facts["buses"],
                         unknown_ids=dict(sorted(result.unknown_ids.items(), key=lambda kv: -kv[1])))
         for k in ("j1939_transport", "filtered_source_address", "ignored_bus_frames",
@@ -213,15 +217,26 @@ def inspect_log(path: str | os.PathLike, dbc=None, mapping=None) -> LogReport:
             m = dbcs.message(name)
             fid = (f"PGN 0x{j1939_pgn(m.frame_id):04X}" if dbcs.is_j1939(m)
                    else id_label(m.frame_id, m.is_extended_frame))
-            mr = MessageReport(bus, name, fid, Timing.of(r.t), decoded=r.decoded, errors=dict(r.errors))
+            mr = MessageReport(bus, name, fid, Timing.of(r.t), decoded=r.decoded, errors=dict(r.errors),
+                               notices=dict(r.notices))
             mr.timing = Timing(r.frames, mr.timing.rate, mr.timing.max_gap, mr.timing.jitter)
             for sname, s in r.signals.items():
                 mr.signals[sname] = Timing.of(s.t)
                 mr.units[sname] = s.unit
             rep.messages.append(mr)
         rep.isotp = list(result.isotp)
+        used = None
         if mapping is not None and mapping.channels:
-            can.check_mapping(mapping, dbcs)
+            used = {name for name, _ in can.check_mapping(mapping, dbcs)}
+        # warnings and notices as validate prints them: for the messages the mapping uses
+        rep.warnings = [f"ISO-TP {p.label}: {can._pair_summary(p)}" for p in result.isotp
+                        if (p.broken or p.counts["stray_cf"] or p.counts["invalid"])
+                        and (used is None or getattr(candecode._resolve(dbcs, p.response, p.ext), "name", None) in used)]
+        notes = [f"{m.name} on {m.bus}: {k} {why}" for m in rep.messages if used is None or m.name in used
+                 for why, k in m.notices.items()]
+        if notes:
+            rep.notes["decoding"] = "; ".join(notes)
+        if mapping is not None and mapping.channels:
             signals, units = can.signals_from_result(path, result, mapping, dbcs)
             rep.mapped = _mapped(mapping, signals, units, path)
         return rep

@@ -158,6 +158,11 @@ def _header(result: ValidationResult | None, title: str, provenance: list | None
                  ("time base", f"{result.rate:g} Hz, {dur:.1f} s, {result.t.size} samples"),
                  ("gates", result.gates_source or "none applied")]
         rows += [(f"initial {v.channel}", f"{v.value:.6g} {v.how}") for v in result.initial]
+        # what the reader said about the log: decoding notices and the problems it went on over
+        extra = getattr(getattr(result, "run", None), "meta", None)
+        extra = getattr(extra, "extra", None) or {}
+        rows += [("decoding notice", n) for n in extra.get("notices") or []]
+        rows += [("reader warning", w) for w in extra.get("warnings") or []]
     rows += list(provenance or [])
     body = "".join(f"<tr><th>{_e(k)}</th><td><code>{_e(v)}</code></td></tr>" for k, v in rows)
     return f'<header><h1>{_e(title)}</h1><table class="prov">{body}</table></header>'

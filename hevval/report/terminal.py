@@ -60,6 +60,9 @@ def render(result: ValidationResult, console=None, verbose: bool = False) -> Non
         for ch, u in ((getattr(meta, "extra", None) or {}).get("unit_sources") or {}).items():
             how = "taken as SI (the source has no unit)" if u["from"] is None else f"{u['from']} -> {u['to']} ({u['by']})"
             console.print(f"  unit of {ch}: {how}")
+        # decoded with a remark (a UDS answer longer than its DBC message): said once, here
+        for n in (getattr(meta, "extra", None) or {}).get("notices") or []:
+            console.print(f"  decoding: {esc(n)}")
     for c in result.checks:
         if c.status == OK and c.metrics.reason:
             console.print(f"  [yellow]{c.name}[/]: {esc(c.metrics.reason)}")
