@@ -40,7 +40,12 @@ def test_ingest_raw_long_table_round_trip(tmp_path, suffix, log, mapping):
     t = np.concatenate([s.t for s in back.signals.values()])
     assert t.min() >= 0  # seconds since the log's own start (MF4 header / first frame)
     if suffix == ".csv":
-        assert out.read_text().splitlines()[0] == f"# start_time={format_start(raw.start_time)}"
+        lines = out.read_text().splitlines()
+        assert lines[0] == "t,time_utc,channel,value"  # the header first: pandas, DuckDB, spreadsheets
+        first_t, first_utc = lines[1].split(",")[:2]
+        assert first_utc == format_start(raw.start_time + float(first_t)).replace("+00:00", "Z") or \
+            np.datetime64(first_utc.removesuffix("Z"), "ns") == np.datetime64(format_start(raw.start_time)[:29], "ns") \
+            + np.timedelta64(round(float(first_t) * 1e9), "ns")
     else:
         import pyarrow.parquet as pq
 

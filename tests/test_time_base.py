@@ -158,7 +158,8 @@ def test_start_time_in_every_validation_output(cli, tmp_path):
     assert doc["input"]["start_time"] == pytest.approx(T0.timestamp(), rel=0, abs=1e-6)
     assert doc["input"]["start_time_iso"] == iso
     assert iso in outs["html"].read_text() and iso in outs["xml"].read_text()
-    assert traces["csv"].read_text().splitlines()[0].startswith(f"# start_time={T0.timestamp()!r}")
+    head, first = traces["csv"].read_text().splitlines()[:2]
+    assert head.split(",")[:2] == ["t", "time_utc"] and first.split(",")[1] == "2022-11-16T13:44:44.441000000Z"
     meta = pq.read_schema(traces["parquet"]).metadata
     assert float(meta[b"hevval.start_time"]) == pytest.approx(T0.timestamp(), rel=0, abs=1e-6)
 

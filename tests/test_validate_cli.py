@@ -64,8 +64,8 @@ CSV_HEAD = "t,battery.current,battery.voltage\n"
     ("noheader.csv", "\n\n", "empty file"),
     ("text.csv", CSV_HEAD + "0,1,300\n0.05,abc,300\n0.1,1,300\n", "column 'battery.current' is not numeric"),
     ("notime.csv", "x,battery.current\n0,1\n1,2\n", "no time column 't'"),
-    ("dup.csv", CSV_HEAD + "0,1,300\n0.05,1,300\n0.05,1,300\n0.1,1,300\n", "duplicated"),
-    ("back.csv", CSV_HEAD + "0,1,300\n0.1,1,300\n0.05,1,300\n0.2,1,300\n", "not increasing"),
+    ("dup.csv", CSV_HEAD + "0,1,300\n0.05,1,300\n0.05,1,300\n0.1,1,300\n", "time column 't' repeats 1 stamp(s)"),
+    ("back.csv", CSV_HEAD + "0,1,300\n0.1,1,300\n0.05,1,300\n0.2,1,300\n", "time column 't' steps back at data row 3"),
     ("run.xyz", "whatever", "unknown file type"),
 ])
 def test_bad_logs_exit_2_one_line(cli, tmp_path, name, text, msg):

@@ -50,9 +50,11 @@ def _block(vals: np.ndarray) -> bytes:
     return text.tobytes().replace(b"null", b"")
 
 
-def write_csv(f, names: list[str], columns: list[np.ndarray]) -> None:
-    """Write ``columns`` (equal lengths) under ``names`` as CSV to the binary file ``f``."""
-    f.write(header(names))
+def write_csv(f, names: list[str], columns: list[np.ndarray], text: tuple[str, np.ndarray] | None = None) -> None:
+    """Write ``columns`` (equal lengths) under ``names`` as CSV to the binary file ``f``;
+    ``text`` = (name, strings) adds one column of plain text (no commas, quotes or line
+    breaks: ISO time stamps) as the second column."""
+    f.write(header(names[:1] + [text[0]] + names[1:] if text is not None else names))
     if not columns:
         return
     cols = [np.asarray(c, dtype=float) for c in columns]
@@ -62,4 +64,10 @@ def write_csv(f, names: list[str], columns: list[np.ndarray]) -> None:
         vals = np.empty((b - a, len(cols)))
         for j, c in enumerate(cols):
             vals[:, j] = c[a:b]
-        f.write(_block(vals))
+        body = _block(vals)
+        if text is not None:  # splice the text cell in after each row's first cell
+            lines = body.split(b"\n")[:-1]
+            cells = [x.encode() for x in text[1][a:b].tolist()]
+            body = b"".join(head + b"," + cell + (b"," + tail if sep else b"") + b"\n"
+                            for (head, sep, tail), cell in zip((ln.partition(b",") for ln in lines), cells))
+        f.write(body)

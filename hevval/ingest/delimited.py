@@ -1,8 +1,12 @@
 """CSV logs.
 
-Native layout: a column ``t`` [s] and one column per canonical channel in SI
-units (what :func:`write` produces); a first line ``# start_time=<POSIX s>``,
-when present, gives the absolute time of ``t = 0``.  Any other layout goes through a mapping
+Native layout: a column ``t`` [s], a column ``time_utc`` of each row's
+absolute time (ISO 8601 UTC with nine fraction digits, when the start is known)
+and one column per canonical channel in SI units (what :func:`write`
+produces).  The header is the first line, so ``pandas.read_csv(path)``, DuckDB
+and a spreadsheet read the file as it is; hevval reads its start time back
+exactly from the first row's ``time_utc`` (files of before, with a first line
+``# start_time=<POSIX s>``, are still read).  Any other layout goes through a mapping
 (:mod:`hevval.ingest.mapping`): its ``[time]`` section names the time column
 and unit, or gives ``rate_hz`` for logs whose stamps are unusable.
 """
@@ -16,7 +20,7 @@ import numpy as np
 from hevval.core.errors import HevvalInputError, excerpt
 from hevval.ingest.mapping import Mapping, time_from_column
 from hevval.ingest.raw import RawLog
-from hevval.core.run import Run, Signal, iso_time
+from hevval.core.run import Run, Signal
 
 
 def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, duplicates: str | None = None,
@@ -64,11 +68,23 @@ def read_raw(path: str | os.PathLike, mapping: Mapping | None = None, duplicates
         _check_order(path, time_col, t)
     columns = {}
     for name in df.columns:
-        if name == time_col or (wanted is not None and name not in wanted):
+        if name == time_col or (wanted is not None and name not in wanted) or (
+                name == "time_utc" and time_col != "time_utc" and rate is None):
             continue
         columns[name] = _numeric(path, name, df[name])
     if len(df.columns) < 2:
         raise HevvalInputError(path, "no signal columns besides time")
+    from hevval.ingest.raw import TIME_COLUMN, start_from_utc
+
+    if rate is None and time_col != TIME_COLUMN and TIME_COLUMN in df.columns and len(df):
+        # hevval's own CSV: every row's absolute time beside t; the start time is exact from the first
+        columns.pop(TIME_COLUMN, None)
+        if start is None or start_line is not None:
+            try:
+                start = start_from_utc(df[TIME_COLUMN].iloc[0], float(t[0]))
+            except (ValueError, TypeError):
+                raise HevvalInputError(path, f"column '{TIME_COLUMN}': {excerpt(repr(df[TIME_COLUMN].iloc[0]))} "
+                                             "is not an ISO 8601 time") from None
     policy = duplicates or (mapping.time_duplicates if mapping else "error")
     t, columns, repeated = collapse_repeats(path, time_col, t, columns, policy) if rate is None else (t, columns, 0)
     extra = {"columns": [c for c in df.columns if c != time_col]}
@@ -200,16 +216,17 @@ def _numeric(path, name, col) -> np.ndarray:
 
 
 def write(run: Run, path: str | os.PathLike) -> None:
-    """Write ``run`` in the native CSV layout (``t`` plus canonical names, SI units), atomically.
+    """Write ``run`` in the native CSV layout (``t``, ``time_utc``, canonical names, SI units), atomically.
 
     Floats in their shortest exact decimal form (the same numbers as the MCAP
     copy), NaN as an empty cell: the bytes pandas' ``to_csv`` writes, without
-    pandas (:mod:`hevval.ingest._csvwrite`); a first line ``# start_time=`` when
-    the run knows the absolute time of its t = 0 (read back by :func:`read_raw`)."""
+    pandas (:mod:`hevval.ingest._csvwrite`).  When the run knows the absolute
+    time of its t = 0, the column ``time_utc`` holds each row's time as ISO 8601
+    UTC in ns (read back exactly by :func:`read_raw`); the first line is the header."""
     from hevval.core.atomic import atomic_path
     from hevval.ingest._csvwrite import write_csv
+    from hevval.ingest.raw import TIME_COLUMN, utc_column
 
+    text = None if run.meta.start_time is None else (TIME_COLUMN, utc_column(run.t, run.meta.start_time))
     with atomic_path(path) as tmp, open(tmp, "wb") as f:
-        if run.meta.start_time is not None:
-            f.write(f"{START_PREFIX}{float(run.meta.start_time)!r} ({iso_time(run.meta.start_time)})\n".encode())
-        write_csv(f, ["t", *run.names], [run.t, *(run.data[n] for n in run.names)])
+        write_csv(f, ["t", *run.names], [run.t, *(run.data[n] for n in run.names)], text)

@@ -1,8 +1,9 @@
 """The aligned series behind every check: ``t`` plus ``<check>.experiment``,
 ``<check>.simulation`` for each check that ran, in SI units.  Parquet or CSV
-by the file's extension.  The absolute time of ``t = 0``, when known, is the
-first line ``# start_time=<POSIX s> (<ISO>)`` of a CSV and the key-value
-metadata ``hevval.start_time`` of a Parquet file, as in hevval's run files."""
+by the file's extension.  The absolute time of ``t = 0``, when known, is in
+the column ``time_utc`` of a CSV (each row's time, ISO 8601 UTC in ns, as in
+hevval's run files) and the key-value metadata ``hevval.start_time`` of a
+Parquet file."""
 
 from __future__ import annotations
 
@@ -39,12 +40,11 @@ def write(result: ValidationResult, path: str | os.PathLike) -> None:
     start = result.start_time
     with atomic_path(path) as tmp:
         if suffix == ".csv":
-            from hevval.ingest.delimited import START_PREFIX
-            from hevval.core.run import iso_time
+            from hevval.ingest.raw import TIME_COLUMN, utc_column
 
+            if start is not None:  # every row's absolute time, ISO 8601 UTC (ns): no comment line
+                df.insert(1, TIME_COLUMN, utc_column(df["t"].to_numpy(), start))
             with open(tmp, "w", newline="") as f:
-                if start is not None:
-                    f.write(f"{START_PREFIX}{float(start)!r} ({iso_time(start)})\n")
                 df.to_csv(f, index=False)
         else:
             import pyarrow as pa
