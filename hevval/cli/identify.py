@@ -22,6 +22,7 @@ _JSON = output_option("--json", help="Write parameters and the train/test table 
 _HTML = output_option("--html", help="Write parameters and the train/test table as HTML.")
 _FORCE = typer.Option(False, "--force", help="Replace an existing output directory.")
 _RATE = typer.Option(20.0, "--rate", help="Common time base [Hz].")
+_DBC = typer.Option(None, "--dbc", help="DBC file(s) for raw CAN logs (repeatable).")
 
 
 def register(app: typer.Typer) -> None:
@@ -52,11 +53,12 @@ def battery(
                                                                "first run's start (only OCV per Ah is identified)."),
     base: Optional[Path] = _BASE, test: Optional[list[Path]] = _TEST, mapping: Optional[Path] = _MAP,
     json_out: Optional[Path] = _JSON, html_out: Optional[Path] = _HTML, force: bool = _FORCE, rate: float = _RATE,
+    dbc: Optional[list[Path]] = _DBC,
 ) -> None:
     """OCV, resistances and RC branches of the pack from battery current and voltage."""
     from hevval.identify.job import identify_files
 
-    job = identify_files("battery", runs, output, test or [], mapping=mapping, rate=rate, base=base, force=force,
+    job = identify_files("battery", runs, output, test or [], mapping=mapping, rate=rate, base=base, force=force, dbc=dbc,
                          model=model, capacity_ah=capacity_ah, soc_anchor=soc_anchor, coulombic_efficiency=eta)
     _finish(job, json_out, html_out)
 
@@ -68,11 +70,12 @@ def roadload(
     mass_kg: Optional[float] = typer.Option(None, "--mass-kg", help="Vehicle mass [kg] (default: --base's)."),
     base: Optional[Path] = _BASE, test: Optional[list[Path]] = _TEST, mapping: Optional[Path] = _MAP,
     json_out: Optional[Path] = _JSON, html_out: Optional[Path] = _HTML, force: bool = _FORCE, rate: float = _RATE,
+    dbc: Optional[list[Path]] = _DBC,
 ) -> None:
     """Road-load coefficients A, B, C (eq. (25)) from coast-down segments or measured traction."""
     from hevval.identify.job import identify_files
 
-    job = identify_files("roadload", runs, output, test or [], mapping=mapping, rate=rate, base=base, force=force,
+    job = identify_files("roadload", runs, output, test or [], mapping=mapping, rate=rate, base=base, force=force, dbc=dbc,
                          mass_kg=mass_kg)
     _finish(job, json_out, html_out)
 
@@ -83,9 +86,11 @@ def fuel_meter(
     runs: list[Path] = _RUNS, output: Path = _OUT,
     base: Optional[Path] = _BASE, test: Optional[list[Path]] = _TEST, mapping: Optional[Path] = _MAP,
     json_out: Optional[Path] = _JSON, html_out: Optional[Path] = _HTML, force: bool = _FORCE, rate: float = _RATE,
+    dbc: Optional[list[Path]] = _DBC,
 ) -> None:
     """Fuel meter lag and fuel-map scale from a bench run (needs --base for the engine maps)."""
     from hevval.identify.job import identify_files
 
-    job = identify_files("fuel_meter", runs, output, test or [], mapping=mapping, rate=rate, base=base, force=force)
+    job = identify_files("fuel_meter", runs, output, test or [], mapping=mapping, rate=rate, base=base, force=force,
+                         dbc=dbc)
     _finish(job, json_out, html_out)

@@ -46,6 +46,8 @@ UNITS: dict[str, tuple[str, float]] = {
     "bar": ("Pa", 1e5),
     "mbar": ("Pa", 1e2),
     "hPa": ("Pa", 1e2),
+    "MPa": ("Pa", 1e6),
+    "psi": ("Pa", 6894.757293168361),  # lbf/in^2: 4.4482216152605 N / (0.0254 m)^2, exact by definition
     # ratio
     "1": ("1", 1.0),
     "-": ("1", 1.0),
@@ -126,7 +128,8 @@ ALIASES: dict[str, str] = {
     "Unit_DegreeOfArc": "deg", "Unit_DegreOfArcPerSecon": "deg/s", "Unit_DegreePerSecond": "deg/s",
     "Unit_rad": "rad", "Unit_Amper": "A", "Unit_MilliAmper": "mA", "Unit_AmperHour": "Ah", "Unit_Volt": "V",
     "Unit_MilliVolt": "mV", "Unit_Watt": "W", "Unit_KiloWatt": "kW", "Unit_WattHour": "Wh",
-    "Unit_Bar": "bar", "Unit_MilliBar": "mbar",
+    "Unit_Bar": "bar", "Unit_MilliBar": "mbar", "Unit_KiloPascal": "kPa", "Unit_Pascal": "Pa",
+    "lbf/in^2": "psi", "lbf/in2": "psi", "lb/in2": "psi", "lb/in^2": "psi", "Bar": "bar", "mBar": "mbar",
 }
 
 

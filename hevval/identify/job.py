@@ -28,20 +28,23 @@ class Job:
                 "flagged": [e.name for e in i.flagged()], "runs_table": [r.as_dict() for r in self.rows]}
 
 
-def read_runs(paths, mapping=None, rate: float = 20.0) -> list[tuple[str, object]]:
+def read_runs(paths, mapping=None, rate: float = 20.0, dbc=None) -> list[tuple[str, object]]:
+    """(file name, Run) of each log; ``dbc``: DBC file(s) for raw CAN logs (``--dbc``)."""
     from hevval import ingest
-    return [(Path(p).name, ingest.read(p, mapping=mapping, rate=rate)) for p in paths]
+    return [(Path(p).name, ingest.read(p, mapping=mapping, dbc=dbc, rate=rate)) for p in paths]
 
 
 def identify_files(kind: str, train: list, out, test: list = (), mapping=None, rate: float = 20.0,
-                   base=None, force: bool = False, **options) -> Job:
+                   base=None, force: bool = False, dbc=None, **options) -> Job:
     """Identify ``kind`` ("battery", "roadload", "fuel_meter") from the ``train`` logs, write
-    the vehicle directory ``out`` and score the ``train`` and ``test`` logs on it."""
+    the vehicle directory ``out`` and score the ``train`` and ``test`` logs on it.  ``dbc``:
+    DBC file(s) for raw CAN logs, as ``validate --dbc``."""
     from hevval.identify import writer
 
     writer.check_output(Path(out), force, [base] if base else [])  # before any work
-    runs = read_runs(train, mapping, rate)
-    tests = read_runs(test, mapping, rate) if test else []
+    dbc = list(dbc) if dbc else None
+    runs = read_runs(train, mapping, rate, dbc)
+    tests = read_runs(test, mapping, rate, dbc) if test else []
     sections, files, ident = _identify(kind, runs, base, **options)
     writer.write_vehicle_dir(Path(out), sections, files, [ident], base=base, force=force,
                              name=f"{kind} identified from {', '.join(n for n, _ in runs)}")

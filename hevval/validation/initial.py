@@ -89,4 +89,31 @@ def resolve_soc0(spec: float | str | None, run, vehicle) -> InitialValue | None:
         return None
     v0, i0 = float(run["battery.voltage"][0]), float(run["battery.current"][0])
     soc = soc_from_voltage(v0, i0, vehicle.battery, vehicle.path)
-    return InitialValue(SOC, soc, f"from the OCV table, eq. (8), at the first sample {v0:.6g} V, {i0:.3g} A")
+    how = f"from the OCV table, eq. (8), at the first sample {v0:.6g} V, {i0:.3g} A"
+    trained = identified_soc_range(vehicle)
+    if trained is not None and not trained[0] - FAR <= soc <= trained[1] + FAR:
+        import sys
+
+        from hevval.core.errors import escape
+
+        print(f"warning: {escape(str(vehicle.path))}: --soc0 ocv puts the initial SOC at {soc:.3f}, far outside the "
+              f"SOC range {trained[0]:.3f}..{trained[1]:.3f} the battery was identified on: the OCV table is "
+              "extrapolated there, and the check's score says more about that than about the model", file=sys.stderr)
+        how += f" (outside the identified SOC range {trained[0]:.3f}..{trained[1]:.3f})"
+    return InitialValue(SOC, soc, how)
+
+
+#: how far [SOC] outside the identified range an initial SOC may lie before it is worth a warning:
+#: one OCV knot step of ``hevval identify battery`` (hevval.identify.battery.OCV_STEP)
+FAR = 0.05
+
+
+def identified_soc_range(vehicle) -> tuple[float, float] | None:
+    """The SOC range the vehicle's OCV table was identified on (its measured knots, from
+    ``[provenance.battery]`` written by ``hevval identify battery``), or None when the file
+    does not say (a hand-made table)."""
+    prov = ((vehicle.raw or {}).get("provenance") or {}).get("battery") or {}
+    at = [p.get("at") for p in prov.get("parameters", []) if isinstance(p, dict)
+          and str(p.get("name", "")).startswith("ocv@") and p.get("measured", True) and p.get("at") is not None]
+    at = [float(a) for a in at if isinstance(a, (int, float))]
+    return (min(at), max(at)) if at else None

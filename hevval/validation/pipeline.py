@@ -23,17 +23,31 @@ from hevval.core.run import DEFAULT_RATE, Run
 DEFAULT_GATES = resources.default_gates()
 
 
-def run_check(check: Check, run: Run, vehicle: Vehicle, given: dict[str, float] | None = None) -> CheckResult:
+def run_check(check: Check, run: Run, vehicle: Vehicle, given: dict[str, float] | None = None,
+              soc0: float | str | None = None) -> CheckResult:
     """One check: its model driven by the measured inputs (and the initial values
     in ``given``, by channel), scored against the measured output.  Skipped, with
-    the reason, when the vehicle lacks a section the check needs or the run a channel."""
+    the reason, when the vehicle lacks a section the check needs or the run a channel.
+    ``soc0`` is what ``--soc0`` asked for (None: nothing): the reason never names an
+    initial SOC as missing when it was given, and suggests ``--soc0`` when it was not."""
     base = dict(check=check, unit=unit_of(check.output) or "")
     absent = vehicle.missing(check.needs)
     if absent:
         return CheckResult(**base, status=SKIPPED, reason="vehicle has no " + ", ".join(f"[{s}]" for s in absent))
     missing = run.missing(check.channels_needed(given))
     if missing:
-        return CheckResult(**base, status=SKIPPED, reason="missing channel(s): " + ", ".join(missing))
+        initial_only = [n for n in missing if n in check.initial and n not in check.inputs and n != check.output]
+        if soc0 is not None:  # asked for: the initial value is not what is missing
+            missing = [n for n in missing if n not in initial_only]
+            reason = "missing channel(s): " + ", ".join(missing) if missing else ""
+            if initial_only:
+                reason += ("; " if reason else "") + ("--soc0 ocv needs battery.voltage and battery.current at t = 0"
+                                                      if soc0 == "ocv" else "--soc0 could not be applied")
+        else:
+            reason = "missing channel(s): " + ", ".join(missing)
+            if initial_only:
+                reason += f" (only its value at t = 0: give it with --soc0 VALUE or --soc0 ocv)"
+        return CheckResult(**base, status=SKIPPED, reason=reason)
     x = Inputs(run, check.inputs, check.initial, {k: v for k, v in (given or {}).items() if k in check.initial})
     sim = np.asarray(check.model(x, vehicle), dtype=float)
     exp = np.asarray(run[check.output], dtype=float)
@@ -52,7 +66,7 @@ def validate(run: Run, vehicle: Vehicle, gates: _gates.GateSet | None = None,
     from hevval.validation.initial import resolve_soc0
 
     given = [v for v in (resolve_soc0(soc0, run, vehicle),) if v is not None]
-    results = [run_check(c, run, vehicle, {v.channel: v.value for v in given}) for c in checks]
+    results = [run_check(c, run, vehicle, {v.channel: v.value for v in given}, soc0) for c in checks]
     verdicts = []
     if gates is not None:
         for r in results:
