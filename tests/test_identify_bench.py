@@ -157,7 +157,8 @@ def test_simulate_runs_an_identified_rc2_vehicle(cli, tmp_path):
 
 @pytest.mark.parametrize("edit, message", [
     (('model = "rc1"', 'model = "rc3"'), "model = 'rc3': expected one of rint, rc1, rc2"),
-    (("tau1_s =", "tau9_s ="), "needs a positive 'tau1_s'"),
+    (("tau1_s =", "tau9_s ="), "unknown key 'tau9_s'"),  # misspelt: refused by name (issue 20 item 4)
+    (("tau1_s =", "tau1_s = -1.0 #"), "needs a positive 'tau1_s'"),
     (('rc_table = "identified_battery_rc.csv"', ""), "needs 'rc_table'"),
 ])
 def test_validate_refuses_a_bad_rc_battery_naming_the_file(cli, tmp_path, edit, message):

@@ -21,11 +21,25 @@ data barely touch to their neighbours; such knots are reported as not
 measured.  Intervals: :func:`hevval.identify.lsq.sandwich_covariance` on the
 full Jacobian (knots and log tau).
 
+Physical signs: V_oc and every resistance are >= 0 and every time constant
+> 0.  The linear sub-problem is a bounded least-squares problem
+(``scipy.optimize.lsq_linear``, BVLS, on the Cholesky factor of its
+penalised normal equations), the time constants are bounded in log space.
+
 SOC: from the log's ``battery.soc`` when every run has it (capacity from
 SOC against charge throughput, eq. (11)); otherwise charge throughput with a
 given capacity.  Then the SOC axis has no absolute anchor: the first run
-starts at ``soc_anchor`` and the others where the identified V_oc equals their
-first resting voltage -- only V_oc per ampere-hour is identified.
+starts at ``soc_anchor`` and **every other run gets its own free initial SOC**,
+fitted with the time constants (outer least squares, the knots inside): one
+state per run that no log tells.  Its start is the SOC where a first linear
+fit with one OCV offset per run puts the run (offset / local OCV slope).
+Tying a run's start to its first "resting" voltage instead (as before) put
+a polarised sample on the OCV curve, and the shared knots then bent to fit
+both runs: R1 < 0 and tau1 = 6,843 s for HWFET + NYCC.  Only V_oc per
+ampere-hour is identified, not V_oc against an absolute SOC.
+
+Per-run fit quality (R^2, RMSE with each run's fitted start) is reported, and a
+run that fits far worse than the others is named in a note.
 """
 
 from __future__ import annotations
@@ -89,6 +103,7 @@ class BatteryFit:
     tau: list = field(default_factory=list)
     soc0: dict = field(default_factory=dict)  # run -> initial SOC used
     soc_from_log: bool = True
+    free_starts: bool = False  # True: each run but the first had its own fitted initial SOC
     identified: Identified | None = None
     prediction: dict = field(default_factory=dict)  # run -> fitted voltage [V]
 
@@ -127,11 +142,6 @@ def _capacity_from_soc(runs, q) -> tuple[float, float, list[float]]:
     if inv_q <= 0:
         raise HevvalInputError(runs[0].name, "logged SOC does not rise with charge: capacity not identifiable")
     return 1.0 / inv_q, s_inv / inv_q ** 2, list(beta[:-1])
-
-
-def _first_resting(r: BatteryRun, c_rate: float) -> int:
-    rest = np.nonzero(np.abs(r.current) < 0.01 * c_rate)[0]
-    return int(rest[0]) if rest.size else 0
 
 
 def _static_columns(runs, socs, k_ocv, k_r):
@@ -175,12 +185,22 @@ class _Problem:
     """The penalised linear sub-problem for given time constants, solved by its normal
     equations on unit-norm columns (the static columns' Gram matrix is formed once)."""
 
-    def __init__(self, runs, socs, k_ocv, k_r, n_branch, y):
+    def __init__(self, runs, socs, k_ocv, k_r, n_branch, y, offsets: bool = False):
         self.runs, self.socs, self.k_ocv, self.k_r, self.n_branch, self.y = runs, socs, k_ocv, k_r, n_branch, y
         self.blocks = _blocks(k_ocv.size, k_r.size, n_branch)
         self.n = self.blocks[-1].stop
         self.penalty = None
         self.xs = _static_columns(runs, socs, k_ocv, k_r)
+        if offsets:  # one OCV offset per run after the first (free sign), after the knots of every block
+            ind = np.zeros((self.xs.shape[0], len(runs) - 1))
+            start = 0
+            for k, r in enumerate(runs):
+                if k:
+                    ind[start:start + r.t.size, k - 1] = 1.0
+                start += r.t.size
+            self.offsets = ind
+        else:
+            self.offsets = None
         self.inputs = _branch_inputs(runs, socs, k_r) if n_branch else []
         self.gs, self.ys = self.xs.T @ self.xs, self.xs.T @ y
 
@@ -190,16 +210,41 @@ class _Problem:
         self.penalty = np.vstack(rows)
 
     def fit(self, taus):
-        """Knot values (and the full design matrix) for time constants ``taus`` [s]."""
+        """Knot values (and the full design matrix) for time constants ``taus`` [s]: every
+        knot of V_oc and of every resistance >= 0 (:func:`nonneg_solve`)."""
         xb = _branch_columns(self.inputs, list(taus)) if taus else np.zeros((self.xs.shape[0], 0))
+        if self.offsets is not None:  # (only without branches: the start's first pass)
+            xb = np.hstack([xb, self.offsets])
         g = np.block([[self.gs, self.xs.T @ xb], [xb.T @ self.xs, xb.T @ xb]])
         rhs = np.concatenate([self.ys, xb.T @ self.y])
         if self.penalty is not None:
             g = g + self.penalty.T @ self.penalty
-        scale = np.sqrt(np.diag(g))
-        scale[scale == 0] = 1.0
-        beta = np.linalg.lstsq(g / np.outer(scale, scale), rhs / scale, rcond=1e-12)[0] / scale
-        return beta, np.hstack([self.xs, xb])
+        lower = np.zeros(g.shape[0])
+        lower[self.n:] = -np.inf  # columns after the knots (per-run OCV offsets) have no sign
+        return nonneg_solve(g, rhs, lower), np.hstack([self.xs, xb])
+
+
+def nonneg_solve(g: np.ndarray, rhs: np.ndarray, lower: np.ndarray) -> np.ndarray:
+    """argmin b'Gb - 2 b'rhs subject to b >= ``lower`` (``-inf``: free), G = X'X + P'P.
+
+    The unconstrained solution when it keeps the signs; otherwise bounded least squares
+    (``scipy.optimize.lsq_linear``, BVLS) on ||R b - z|| with R'R = G (Cholesky, on
+    unit-diagonal scaling) and R'z = rhs, which has the same minimiser."""
+    from scipy.optimize import lsq_linear
+
+    scale = np.sqrt(np.diag(g))
+    scale[scale == 0] = 1.0
+    gs, rs = g / np.outer(scale, scale), rhs / scale
+    b = np.linalg.lstsq(gs, rs, rcond=1e-12)[0]
+    lo = np.where(np.isfinite(lower), lower * scale, -np.inf)
+    if np.all(b >= lo - 1e-12 * np.abs(b).max(initial=1.0)):
+        return b / scale
+    n = gs.shape[0]
+    ridge = 1e-12 * np.trace(gs) / max(n, 1)
+    r = np.linalg.cholesky(gs + ridge * np.eye(n)).T  # upper: r'r = gs
+    z = np.linalg.solve(r.T, rs)
+    sol = lsq_linear(r, z, bounds=(lo, np.full(n, np.inf)), method="bvls", tol=1e-12)
+    return sol.x / scale
 
 
 def fit_battery(runs: list[BatteryRun], model: str = "rc1", capacity_ah: float | None = None,
@@ -232,24 +277,66 @@ def _fit_battery(runs, model, capacity_ah, coulombic_efficiency, soc_anchor) -> 
     _check_excitation(runs, cap / 3600.0)
     y = np.concatenate([r.voltage for r in runs])
     groups = np.concatenate([np.full(r.t.size, k) for k, r in enumerate(runs)])
-    if socs is not None:
-        fit = _fit_on(runs, socs, y, groups, nb, model)
-    else:
-        soc0 = [soc_anchor] * len(runs)
-        for it in range(3 if len(runs) > 1 else 1):
-            if it:  # later runs start where the identified V_oc equals their first resting voltage
-                for k in range(1, len(runs)):
-                    j = _first_resting(runs[k], cap / 3600.0)
-                    soc0[k] = _invert_ocv(fit, runs[k].voltage[j], q[k][j] / cap)
-            socs = [s + qr / cap for s, qr in zip(soc0, q)]
-            fit = _fit_on(runs, socs, y, groups, nb, model)
+    free = None
+    if socs is None:  # no SOC logged: the first run at the anchor, each other run its own start
+        soc0 = _starts_from_offsets(runs, q, cap, soc_anchor, y, groups)
+        socs = [s + qr / cap for s, qr in zip(soc0, q)]
+        if len(runs) > 1:
+            free = [qr / cap for qr in q]
+    fit = _fit_on(runs, socs, y, groups, nb, model, free)
     fit.capacity, fit.capacity_identified, fit.coulombic_efficiency = cap, cap_est is not None, coulombic_efficiency
-    fit.soc0 = {r.name: float(s[0]) for r, s in zip(runs, socs)}
     fit.soc_from_log = all(r.soc is not None for r in runs)
     est = ([cap_est] if cap_est else []) + fit.identified.estimates
-    fit.identified = Identified("battery", [r.name for r in runs], est, notes + fit.identified.notes,
+    notes = notes + fit.identified.notes + _run_quality(fit, runs)
+    fit.identified = Identified("battery", [r.name for r in runs], est, notes,
                                 train_metrics=fit.identified.train_metrics, extra=fit.identified.extra)
     return fit
+
+
+#: a run whose fitted RMSE is this many times the median of the runs' is named as fitting badly
+BAD_RUN_FACTOR = 3.0
+
+
+def _run_quality(fit: "BatteryFit", runs) -> list[str]:
+    """One note with every run's fit (R^2, RMSE, its initial SOC), and one naming a run that
+    fits far worse than the others: a bad run is visible, not averaged away."""
+    m = fit.identified.train_metrics
+    parts = [f"{r.name}: R^2 {m[r.name].r2:.4f}, RMSE {m[r.name].rmse:.3g} V, initial SOC {fit.soc0[r.name]:.4f}"
+             for r in runs]
+    out = ["fit per run (" + ("free initial SOC per run, the first at the anchor" if fit.free_starts else
+                              "initial SOC " + ("from the log" if len(runs) == 1 or fit.soc_from_log else "anchored"))
+           + "): " + "; ".join(parts)]
+    if len(runs) > 1:
+        rmse = np.array([m[r.name].rmse for r in runs])
+        med = float(np.median(rmse))
+        for r, e in zip(runs, rmse):
+            if med > 0 and e > BAD_RUN_FACTOR * med:
+                out.append(f"run {r.name} fits far worse than the others (RMSE {e:.3g} V against a median of "
+                           f"{med:.3g} V): check its channels, or leave it out")
+    return out
+
+
+def _starts_from_offsets(runs, q, cap, anchor, y, groups) -> list[float]:
+    """Initial SOC per run for a log without SOC: the first at ``anchor``; each other where a
+    linear R-int fit with one OCV offset per run puts it (offset / local OCV slope), all runs
+    first laid from the anchor.  The start of the outer fit, not its result."""
+    if len(runs) == 1:
+        return [anchor]
+    socs = [anchor + qr / cap for qr in q]
+    s_all = np.concatenate(socs)
+    k_ocv = lsq.knot_axis(s_all.min(), s_all.max(), OCV_STEP)
+    k_r = lsq.knot_axis(s_all.min(), s_all.max(), R_STEP)
+    prob = _Problem(runs, socs, k_ocv, k_r, 0, y, offsets=True)
+    beta, _ = prob.fit(())
+    ocv = beta[:k_ocv.size]
+    out = [anchor]
+    for k in range(1, len(runs)):
+        c = beta[prob.n + k - 1]
+        mid = float(np.mean(socs[k]))
+        j = int(np.clip(np.searchsorted(k_ocv, mid) - 1, 0, k_ocv.size - 2))
+        slope = (ocv[j + 1] - ocv[j]) / (k_ocv[j + 1] - k_ocv[j])
+        out.append(float(np.clip(anchor + c / slope, 0.0, 1.0)) if slope > 0 else anchor)
+    return out
 
 
 def _soc_of_runs(runs, q, capacity_ah, soc_anchor):
@@ -287,61 +374,106 @@ def _check_excitation(runs, c_rate: float) -> None:
                                    f"for a second: {what} resistance not identifiable")
 
 
-def _invert_ocv(fit: BatteryFit, v_rest: float, dsoc: float) -> float:
-    """SOC at which the identified V_oc (linearly extrapolated) equals ``v_rest``, less ``dsoc``."""
-    s, v = fit.ocv_soc, fit.ocv
-    if v_rest <= v[0] or v_rest >= v[-1]:
-        k = 0 if v_rest <= v[0] else -2
-        slope = (v[k + 1] - v[k]) / (s[k + 1] - s[k])
-        return float(s[k] + (v_rest - v[k]) / slope) - dsoc if slope > 0 else float(s[k]) - dsoc
-    return float(np.interp(v_rest, v, s)) - dsoc
-
-
-def _fit_on(runs, socs, y, groups, nb, model) -> BatteryFit:
+def _fit_on(runs, socs, y, groups, nb, model, free=None) -> BatteryFit:
+    """Fit the knots and time constants on the SOC of each run (``socs``).  ``free``: None,
+    or per run its SOC change from its start (q / Q): every run but the first then gets its
+    own free initial SOC, fitted with the time constants (``socs`` holds the starting guess)."""
     from scipy.optimize import least_squares
 
     s_all = np.concatenate(socs)
-    k_ocv = lsq.knot_axis(s_all.min(), s_all.max(), OCV_STEP)
-    k_r = lsq.knot_axis(s_all.min(), s_all.max(), R_STEP)
-    prob = _Problem(runs, socs, k_ocv, k_r, nb, y)
+    pad = 0.2 * OCV_STEP if free else 0.0  # room for the starts to move within the knot axis
+    k_ocv = lsq.knot_axis(s_all.min() - pad, s_all.max() + pad, OCV_STEP)
+    k_r = lsq.knot_axis(s_all.min() - pad, s_all.max() + pad, R_STEP)
+    starts0 = [float(s[0]) for s in socs]
+    n_free = len(runs) - 1 if free else 0
+
+    def problem(starts, n_branch):
+        ss = socs if not free else [socs[0]] + [st + d for st, d in zip(starts, free[1:])]
+        return _Problem(runs, ss, k_ocv, k_r, n_branch, y)
+
     # a first rint pass for the residual level and the mean resistance of the penalty weights
-    first = _Problem(runs, socs, k_ocv, k_r, 0, y)
+    first = problem(starts0[1:], 0)
     b0, x0 = first.fit(())
     e0 = y - x0 @ b0
     r_mean = float(np.mean(np.abs(b0[k_ocv.size:]))) or 1e-3
-    prob.set_penalty(float(np.std(e0)), float(np.mean(y)), r_mean)
+    weights = (float(np.std(e0)), float(np.mean(y)), r_mean)
+    cache: dict = {}
 
+    def prob_at(starts):
+        key = tuple(np.round(starts, 14))
+        if key not in cache:
+            cache.clear()
+            p = problem(list(starts), nb)
+            p.set_penalty(*weights)
+            cache[key] = p
+        return cache[key]
+
+    def split(theta):
+        return _taus_of(theta[:nb]) if nb else (), theta[nb:]
+
+    def resid(theta):
+        taus, starts = split(theta)
+        prob = prob_at(starts)
+        beta, x = prob.fit(taus)
+        return x @ beta - y
+
+    theta0_s = np.array(starts0[1:], float) if n_free else np.zeros(0)
+    if free:  # a start may move while the run stays on the knot axis
+        lo_s = [k_ocv[0] - float(np.min(d)) for d in free[1:]]
+        hi_s = [k_ocv[-1] - float(np.max(d)) for d in free[1:]]
+        theta0_s = np.clip(theta0_s, lo_s, hi_s)
+    else:
+        lo_s = hi_s = []
     taus: tuple = ()
-    if nb:
-        def resid(theta):
-            beta, x = prob.fit(_taus_of(theta))
-            return x @ beta - y
-
-        best = min(TAU_GRID[nb], key=lambda g: float(np.sum(resid(_theta_of(g)) ** 2)))
-        lo = [math.log(uniform_step(runs[0].t))] + [math.log(1.2)] * (nb - 1)
-        sol = least_squares(resid, _theta_of(best), bounds=(lo, [math.log(1e4)] * nb), x_scale=1.0,
-                            diff_step=1e-3, xtol=1e-6, ftol=1e-9)
+    theta = theta0_s
+    if nb or n_free:
+        grid = TAU_GRID[nb] if nb else [()]
+        best = min(grid, key=lambda g: float(np.sum(resid(np.concatenate([_theta_of(g), theta0_s])) ** 2)))
+        lo = ([math.log(uniform_step(runs[0].t))] + [math.log(1.2)] * (nb - 1) if nb else []) + list(lo_s)
+        hi = [math.log(1e4)] * nb + list(hi_s)
+        x0 = np.clip(np.concatenate([_theta_of(best), theta0_s]), np.array(lo) + 1e-12, np.array(hi) - 1e-12)
+        sol = least_squares(resid, x0, bounds=(lo, hi), x_scale=1.0, diff_step=1e-3 if not n_free else 1e-4,
+                            xtol=1e-8, ftol=1e-10)
         theta = sol.x
-        taus = _taus_of(theta)
+        taus, _ = split(theta)
+    starts = theta[nb:] if n_free else np.zeros(0)
+    prob = prob_at(starts) if (nb or n_free) else problem([], nb)
+    if prob.penalty is None:
+        prob.set_penalty(*weights)
     beta, x = prob.fit(taus)
     pred = x @ beta
     e = y - pred
     jac = x
-    if nb:  # d prediction / d theta at fixed knots, for the time-constant intervals
+    n_outer = nb + n_free
+    if n_outer:  # d prediction / d theta at fixed knots, for the intervals of tau and the starts
         cols = []
-        for k in range(nb):
+        for k in range(n_outer):
             th = np.array(theta, float)
-            h = 1e-4
+            h = 1e-4 if k < nb else 1e-5
             th[k] += h
-            xp = np.hstack([prob.xs, _branch_columns(prob.inputs, list(_taus_of(th)))])
-            cols.append((xp @ beta - pred) / h)
+            t2, s2 = split(th)
+            p2 = problem(list(s2), nb) if n_free else prob
+            xp = np.hstack([p2.xs, _branch_columns(p2.inputs, list(t2))]) if nb else p2.xs
+            cols.append((xp @ beta[:xp.shape[1]] - pred) / h)
         jac = np.hstack([x, np.column_stack(cols)])
     pen = prob.penalty
-    if nb:
-        pen = np.hstack([pen, np.zeros((pen.shape[0], nb))])
+    if n_outer:
+        pen = np.hstack([pen, np.zeros((pen.shape[0], n_outer))])
     cov = lsq.sandwich_covariance(jac, e, pen, groups)
     sig = cov.sigma
-    return _assemble(model, runs, k_ocv, k_r, nb, beta, sig, taus, pred, cov, x)
+    fit = _assemble(model, runs, k_ocv, k_r, nb, beta, sig, taus, pred, cov, x)
+    used = [socs[0]] + [st + d for st, d in zip(starts, free[1:])] if free else socs
+    fit.soc0 = {r.name: float(s[0]) for r, s in zip(runs, used)}
+    fit.free_starts = bool(free)
+    if n_free:
+        n_lin = x.shape[1]
+        for k in range(n_free):
+            sd = float(math.sqrt(max(cov.cov[n_lin + nb + k, n_lin + nb + k], 0.0)))
+            v = float(starts[k])
+            fit.identified.estimates.append(Estimate(f"soc0[{runs[k + 1].name}]", v, "1", v - lsq.Z95 * sd,
+                                                     v + lsq.Z95 * sd, note="initial SOC of the run, free "
+                                                     f"(the first, {runs[0].name}, at the anchor)"))
+    return fit
 
 
 def _taus_of(theta) -> tuple:

@@ -45,6 +45,14 @@ def identify_files(kind: str, train: list, out, test: list = (), mapping=None, r
     dbc = list(dbc) if dbc else None
     runs = read_runs(train, mapping, rate, dbc)
     tests = read_runs(test, mapping, rate, dbc) if test else []
+    return identify_runs(kind, runs, out, tests, base=base, force=force, **options)
+
+
+def identify_runs(kind: str, runs: list, out, tests: list = (), base=None, force: bool = False, **options) -> Job:
+    """:func:`identify_files` on runs already read: ``runs`` and ``tests`` are (name, Run) pairs."""
+    from hevval.identify import writer
+
+    writer.check_output(Path(out), force, [base] if base else [])
     sections, files, ident = _identify(kind, runs, base, **options)
     writer.write_vehicle_dir(Path(out), sections, files, [ident], base=base, force=force,
                              name=f"{kind} identified from {', '.join(n for n, _ in runs)}")
