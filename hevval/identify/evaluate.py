@@ -6,8 +6,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-#: the validate check that scores each identifier's result
+#: the validate check that scores each identifier's result (a battery-electric road load without
+#: torque channels is scored from battery power instead: :func:`battery_power_row`)
 CHECK_OF = {"battery": "battery_voltage", "roadload": "vehicle_speed", "fuel_meter": "fuel_rate"}
+BATTERY_POWER = "battery_power"  # the score's name in the table: not a validate check (Table 2 has none)
 
 
 @dataclass(frozen=True)
@@ -53,7 +55,15 @@ def score(kind: str, vehicle_dir, runs: list[tuple[str, object, str]]) -> list[R
     from hevval.core.errors import HevvalInputError
 
     nan = math.nan
+    drive = None
+    if kind == "roadload":
+        from hevval.identify.roadload import electric_drive_of
+
+        drive = electric_drive_of(vehicle)
     for name, run, role in runs:
+        if drive is not None and "amt.output_torque" not in run:  # a BEV without torque: from battery power
+            rows.append(battery_power_row(name, run, role, drive))
+            continue
         try:
             given = given_initial(check, run, vehicle)
         except HevvalInputError as e:  # e.g. a first voltage outside the identified table
@@ -67,3 +77,23 @@ def score(kind: str, vehicle_dir, runs: list[tuple[str, object, str]]) -> list[R
                         nan if m is None else m.r2, nan if m is None else m.sdfe,
                         nan if m is None else m.rmse, res.unit, res.reason or ""))
     return rows
+
+
+def battery_power_row(name: str, run, role: str, drive: dict) -> Row:
+    """The road-load score of a battery-electric run without torque channels: the battery
+    power the identified road load and drive need for the measured speed against the measured
+    battery power (:func:`hevval.identify.roadload.battery_power_model`), Table-3 metrics [W]."""
+    import math
+
+    import numpy as np
+
+    from hevval.identify.roadload import battery_power_model
+    from hevval.metrics.fit import fit_metrics
+
+    missing = run.missing(("vehicle.speed", "battery.voltage", "battery.current"))
+    if missing:
+        return Row(name, role, BATTERY_POWER, "skipped", 0, *(math.nan,) * 5, "", "missing channel(s): "
+                   + ", ".join(missing))
+    measured, model, mask = battery_power_model(run, drive, drive["mass"])
+    m = fit_metrics(np.where(mask, measured, np.nan), np.where(mask, model, np.nan), dt=1.0 / run.rate)
+    return Row(name, role, BATTERY_POWER, "ok", m.n, m.slope, m.offset, m.r2, m.sdfe, m.rmse, "W", m.reason or "")

@@ -54,8 +54,11 @@ def identify_runs(kind: str, runs: list, out, tests: list = (), base=None, force
 
     writer.check_output(Path(out), force, [base] if base else [])
     sections, files, ident = _identify(kind, runs, base, **options)
+    from hevval.models.params import load_vehicle
+
+    # checked by the loader before it is put in place: a job never leaves a folder hevval refuses
     writer.write_vehicle_dir(Path(out), sections, files, [ident], base=base, force=force,
-                             name=f"{kind} identified from {', '.join(n for n, _ in runs)}")
+                             name=f"{kind} identified from {', '.join(n for n, _ in runs)}", verify=load_vehicle)
     rows = score(kind, out, [(n, r, "train") for n, r in runs] + [(n, r, "test") for n, r in tests])
     return Job(kind, Path(out), ident, rows)
 

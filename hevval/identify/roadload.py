@@ -18,6 +18,19 @@ with F_drive from, in order of preference:
 
 dV/dt is the zero-phase-filtered derivative of the measured speed
 (:func:`hevval.core.filters.derivative`, 1 Hz).  Units: N, N/(m/s), N/(m/s)^2.
+
+Signs: A, B, C >= 0 (a road load that pushes the car, or falls with speed, is
+not eq. (25)'s), and for the battery source 0 < k_d <= 1, k_r >= 1 and
+P_aux >= 0, by bounded least squares (``scipy.optimize.lsq_linear``); a bound
+that is reached is said in the notes.  Unconstrained, single real cycles gave
+A or B < 0, which the vehicle loader then refused after the folder was written.
+
+A battery-electric vehicle without torque channels is scored from battery
+power (:func:`battery_power_model`): the battery power the road load, the
+inertia and the fitted drive efficiencies need for the measured speed, against
+the measured battery power.  Its result is written as ``[electric_drive]``
+(mass, A, B, C, efficiencies, auxiliary power), and into ``[body]`` as well
+when the base vehicle has one.
 """
 
 from __future__ import annotations
@@ -120,22 +133,72 @@ def fit_roadload(runs: list[tuple[str, object]], mass: float, body=None) -> Iden
     if len(set(s == "battery" for s in sources)) > 1:
         raise HevvalInputError(runs[0][0], "runs mix battery-power and force sources: identify them apart")
     x, y, g = np.vstack(xs), np.concatenate(ys), np.concatenate(groups)
-    beta = lsq.solve(x, y)
+    names = [("A", "N"), ("B", "N/(m/s)"), ("C", "N/(m/s)^2")]
+    lo, hi = [0.0, 0.0, 0.0], [np.inf] * 3
+    if sources[0] == "battery":
+        names += [("drive_efficiency", "1"), ("regen_inverse_efficiency", "1"), ("aux_power", "W")]
+        lo += [1e-3, 1.0, 0.0]
+        hi += [1.0, np.inf, np.inf]
+    beta, active = _bounded(x, y, np.array(lo), np.array(hi))
     e = y - x @ beta
     cov = lsq.sandwich_covariance(x, e, groups=g)
     sig = cov.sigma
-    names = [("A", "N"), ("B", "N/(m/s)"), ("C", "N/(m/s)^2")]
-    if sources[0] == "battery":
-        names += [("drive_efficiency", "1"), ("regen_inverse_efficiency", "1"), ("aux_power", "W")]
-    est = [Estimate(n, float(b), u, float(b - lsq.Z95 * s), float(b + lsq.Z95 * s))
-           for (n, u), b, s in zip(names, beta, sig)]
+    est = [Estimate(n, float(b), u, float(b - lsq.Z95 * s), float(b + lsq.Z95 * s),
+                    note="at its bound" if a else "")
+           for (n, u), b, s, a in zip(names, beta, sig, active)]
     notes = [f"force from {', '.join(sorted(set(sources)))}; mass {mass:g} kg; "
              f"intervals from batches of {cov.batch} samples"]
-    return Identified("roadload", [n for n, _ in runs], est, notes)
+    held = [n for (n, _), a in zip(names, active) if a]
+    if held:
+        notes.append(f"held at a physical bound (A, B, C >= 0; 0 < drive efficiency <= 1; regeneration "
+                     f"inverse efficiency >= 1; auxiliaries >= 0): {', '.join(held)}; the unconstrained "
+                     "least-squares value lies beyond it (the runs do not separate the terms)")
+    return Identified("roadload", [n for n, _ in runs], est, notes, extra={"source": sources[0]})
+
+
+def _bounded(x: np.ndarray, y: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """argmin |x b - y| with lo <= b <= hi (``scipy.optimize.lsq_linear`` on unit-norm columns),
+    and which bounds are active."""
+    from scipy.optimize import lsq_linear
+
+    scale = np.linalg.norm(x, axis=0)
+    scale[scale == 0] = 1.0
+    sol = lsq_linear(x / scale, y, bounds=(lo * scale, hi * scale), method="bvls", tol=1e-12)
+    b = sol.x / scale
+    active = np.asarray(sol.active_mask) != 0 if getattr(sol, "active_mask", None) is not None else \
+        (np.isclose(b, lo) | np.isclose(b, hi))
+    return b, active
+
+
+def battery_power_model(run, params: dict, mass: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(measured, modelled battery power [W, + delivered], samples scored) of a BEV run.
+
+    The modelled power is what the measured speed needs through the identified road load
+    and drive: wheel power P_w = (m dV/dt + A + B V + C V^2) V, battery power
+    (P_w + P_aux) / k_d when positive, (P_w + P_aux) / k_r when not -- the inverse of the
+    fitted balance F V = k_d P+ + k_r P- - P_aux.  Scored above :data:`MIN_SPEED`, where the
+    balance was fitted.  ``params``: A [N], B [N/(m/s)], C [N/(m/s)^2], drive_efficiency,
+    regen_inverse_efficiency, aux_power [W]."""
+    from hevval.core.filters import derivative
+
+    v = run["vehicle.speed"]
+    a = derivative(v, run.rate, ACCEL_CUTOFF)
+    need = (mass * a + params["A"] + params["B"] * v + params["C"] * v * v) * v + params["aux_power"]
+    model = np.where(need > 0, need / params["drive_efficiency"], need / params["regen_inverse_efficiency"])
+    measured = -run["battery.voltage"] * run["battery.current"]
+    return measured, model, v > MIN_SPEED
+
+
+#: the [electric_drive] keys of a BEV road-load result, from the Estimate names
+ELECTRIC_DRIVE_KEYS = {"A": "road_load_A_N", "B": "road_load_B_N_per_mps", "C": "road_load_C_N_per_mps2",
+                       "drive_efficiency": "drive_efficiency", "regen_inverse_efficiency": None,
+                       "aux_power": "aux_power_W"}
 
 
 def identify_roadload(runs, base=None, mass_kg: float | None = None):
-    """(sections, files, Identified) for the writer: the base's [body] with A, B, C replaced."""
+    """(sections, files, Identified) for the writer: the base's [body] with A, B, C replaced;
+    for a battery-electric run without torque channels (battery source) an
+    ``[electric_drive]`` section too, and then a base without [body] will do given the mass."""
     from hevval.core.errors import read_toml
     from hevval.models.params import load_vehicle
 
@@ -143,14 +206,44 @@ def identify_roadload(runs, base=None, mass_kg: float | None = None):
         raise HevvalInputError(runs[0][0], "roadload needs --base: the [body] section it writes also holds the "
                                            "wheel radius and final drive the vehicle_speed check uses")
     veh = load_vehicle(base)
-    if veh.body is None:
-        raise HevvalInputError(base, "--base has no [body] section")
-    mass = mass_kg if mass_kg is not None else veh.body.mass
+    battery_only = bool(runs) and all(source_of(r) == "battery" for _, r in runs)
+    if veh.body is None and not battery_only:
+        raise HevvalInputError(base, "--base has no [body] section (a battery-electric run scored from battery "
+                                     "power needs none, only --mass-kg)")
+    mass = mass_kg if mass_kg is not None else (veh.body.mass if veh.body is not None else None)
+    if mass is None:
+        raise HevvalInputError(base, "--base has no [body] section: give the vehicle mass with --mass-kg")
     ident = fit_roadload(runs, mass, veh.body)
-    raw = dict(read_toml(Path(base) / "vehicle.toml", "vehicle file")["body"])
-    raw.update({"mass_kg": mass, "road_load_A_N": ident.get("A").value,
-                "road_load_B_N_per_mps": ident.get("B").value, "road_load_C_N_per_mps2": ident.get("C").value})
-    return {"body": raw}, {}, ident
+    sections = {}
+    if veh.body is not None:
+        raw = dict(read_toml(Path(base) / "vehicle.toml", "vehicle file")["body"])
+        raw.update({"mass_kg": mass, "road_load_A_N": ident.get("A").value,
+                    "road_load_B_N_per_mps": ident.get("B").value, "road_load_C_N_per_mps2": ident.get("C").value})
+        sections["body"] = raw
+    if ident.extra.get("source") == "battery":
+        sections["electric_drive"] = {"mass_kg": mass, **{
+            key: ident.get(name).value for name, key in ELECTRIC_DRIVE_KEYS.items() if key},
+            "regen_efficiency": 1.0 / ident.get("regen_inverse_efficiency").value}
+    return sections, {}, ident
 
 
+def electric_drive_of(vehicle) -> dict | None:
+    """The ``[electric_drive]`` section of a loaded vehicle as :func:`battery_power_model`'s
+    parameters (and ``mass``), or None; a value of the wrong type or sign is bad input."""
+    from hevval.core.schema import number
 
+    sec = (vehicle.raw or {}).get("electric_drive")
+    if not isinstance(sec, dict):
+        return None
+    where = vehicle.path
+
+    def val(key, lo=0.0, hi=None, lo_open=False):
+        if key not in sec:
+            raise HevvalInputError(where, f"[electric_drive] missing '{key}'")
+        return number(where, f"[electric_drive] {key}", sec[key], lo, hi, lo_open)
+
+    out = {name: val(key) for name, key in ELECTRIC_DRIVE_KEYS.items() if key and key != "drive_efficiency"}
+    out["drive_efficiency"] = val("drive_efficiency", 0.0, 1.0, lo_open=True)
+    out["regen_inverse_efficiency"] = 1.0 / val("regen_efficiency", 0.0, 1.0, lo_open=True)
+    out["mass"] = val("mass_kg", 0.0, None, lo_open=True)
+    return out

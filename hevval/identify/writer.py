@@ -92,10 +92,13 @@ def check_output(out: Path, force: bool, inputs: list[Path]) -> None:
 
 
 def write_vehicle_dir(out: Path, sections: dict[str, dict], files: dict[str, str], provenance: list[Identified],
-                      base: Path | None = None, force: bool = False, name: str | None = None) -> Path:
+                      base: Path | None = None, force: bool = False, name: str | None = None,
+                      verify=None) -> Path:
     """Write a vehicle directory: ``sections`` (TOML table name -> keys) and ``files``
     (file name -> text, e.g. CSV tables) replace those of ``base`` (or form a partial
-    directory).  Atomic: built in a temporary directory, then renamed onto ``out``."""
+    directory).  Atomic: built in a temporary directory, then renamed onto ``out``.
+    ``verify`` (e.g. :func:`hevval.models.params.load_vehicle`) is called on the
+    temporary directory first: a vehicle it refuses is never put in place."""
     out = Path(out)
     check_output(out, force, [base] if base else [])
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -115,6 +118,12 @@ def write_vehicle_dir(out: Path, sections: dict[str, dict], files: dict[str, str
         for fname, body in files.items():
             (tmp / fname).write_text(body, encoding="utf-8")
         (tmp / "vehicle.toml").write_text(text, encoding="utf-8")
+        if verify is not None:
+            try:
+                verify(tmp)
+            except HevvalInputError as e:  # named as the user knows it, not by the temporary folder
+                raise HevvalInputError(out, "the identified vehicle would not load, nothing written: "
+                                            + e.what.replace(str(tmp), str(out))) from None
         os.chmod(tmp, 0o755)
         if out.exists():
             old = out.with_name(f".{out.name}.old")

@@ -165,7 +165,8 @@ OPTIONAL_KEYS = {
     "hcu": ("soc_ref",),  # hevval.sim.simulate: the charge-sustaining target of (31)
     "fuel_meter": ("time_constant_s", "dead_time_s"),  # hevval identify fuel-meter, the fuel_rate check
     # hevval identify roadload from battery power (a BEV without torque channels)
-    "electric_drive": ("drive_efficiency", "regen_efficiency", "aux_power_W"),
+    "electric_drive": ("mass_kg", "road_load_A_N", "road_load_B_N_per_mps", "road_load_C_N_per_mps2",
+                       "drive_efficiency", "regen_efficiency", "aux_power_W"),
 }
 
 
