@@ -222,4 +222,7 @@ def test_the_notice_is_in_validate_v_and_in_the_html_report(tmp_path):
     assert res.exit_code in (0, 1), res.output
     text = res.stdout
     assert text.count("decoding: BMS_UDS_Response_7EC on can0: 24 payload(s) longer than the DBC's 61 bytes") == 1
-    assert "decoding notice" in out.read_text() and "the declared 61 bytes decoded" in out.read_text()
+    html = out.read_text()
+    assert "decoding notice" in html and "the declared 61 bytes decoded" in html
+    # the native rate of the polled channels, not the 20 Hz of the time base
+    assert "channels as logged" in html and "battery.soc: 24 samples, 0.184 Hz" in html

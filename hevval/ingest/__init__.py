@@ -126,6 +126,8 @@ def read(path, mapping=None, dbc=None, rate: float = DEFAULT_RATE) -> Run:
     uses: dict = {}
     signals = _mapping.apply(raw, mapping, path, uses)
     extra = {"format": raw.format, **raw.extra}
+    # each channel as logged, before the common time base: a polled 0.2 Hz signal must not pass for 20 Hz
+    extra["native_rates"] = {name: _native(sig) for name, sig in signals.items()}
     if uses:  # how each mapped channel's unit was decided; "taken as SI" is worth a look
         extra["unit_sources"] = {k: {"found": u.found, "from": u.used, "to": u.to, "by": u.by}
                                  for k, u in uses.items()}
@@ -140,6 +142,15 @@ def read(path, mapping=None, dbc=None, rate: float = DEFAULT_RATE) -> Run:
               "checks that need it are skipped", file=sys.stderr)
     warn(path, run.meta.extra)
     return run
+
+
+def _native(sig) -> dict:
+    """Samples and mean rate [Hz] of one signal as logged (distinct stamps)."""
+    import numpy as np
+
+    t = np.unique(np.asarray(sig.t, dtype=float))
+    span = float(t[-1] - t[0]) if t.size > 1 else 0.0
+    return {"samples": int(t.size), "rate_hz": (t.size - 1) / span if span > 0 else float("nan")}
 
 
 def warn(path, extra: dict) -> None:

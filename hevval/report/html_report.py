@@ -161,6 +161,10 @@ def _header(result: ValidationResult | None, title: str, provenance: list | None
         # what the reader said about the log: decoding notices and the problems it went on over
         extra = getattr(getattr(result, "run", None), "meta", None)
         extra = getattr(extra, "extra", None) or {}
+        native = extra.get("native_rates") or {}
+        if native:  # the channels as logged, before the common time base
+            rows.append(("channels as logged", "; ".join(
+                f"{k}: {v['samples']} samples, {v['rate_hz']:.3g} Hz" for k, v in sorted(native.items()))))
         rows += [("decoding notice", n) for n in extra.get("notices") or []]
         rows += [("reader warning", w) for w in extra.get("warnings") or []]
     rows += list(provenance or [])
