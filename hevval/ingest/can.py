@@ -212,8 +212,7 @@ def decode_log(path, frames: Frames, mapping: Mapping | None, dbc, info: dict | 
                strict: bool = True) -> tuple[DecodeResult, DbcSet, dict]:
     """Decode frames of the log ``path``; returns (result, DBC set, facts for ``RawLog.extra``).
 
-    Raises :class:`HevvalInputError` when no frame can be decoded (unless not ``strict``:
-    ``inspect`` shows what is there, whatever it is).  ``facts["warnings"]`` holds one line
+    Raises :class:`HevvalInputError` when no frame can be decoded (unless not ``strict``).  ``facts["warnings"]`` holds one line
     per ISO-TP pair with broken responses, stray or invalid frames, and ``facts["notices"]``
     one per message decoded with a remark (a payload longer than the DBC says), both only
     for the messages the mapping uses (all without one).

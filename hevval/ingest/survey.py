@@ -199,7 +199,7 @@ def inspect_log(path: str | os.PathLike, dbc=None, mapping=None) -> LogReport:
             return _frame_report(path, fmt, frames, info)
         # inspect everything in the log, not just what the mapping's channels need
         scan = None if mapping is None else _mapping.Mapping(path=mapping.path, sections=mapping.sections)
-        result, dbcs, facts = can.decode_log(path, frames, scan, dbc, info, strict=False)
+        result, dbcs, facts = can.decode_log(path, frames, scan, dbc, info)
         rep = LogReport(str(path), fmt, frames=facts["frames"], buses=facts["buses"],
                         unknown_ids=dict(sorted(result.unknown_ids.items(), key=lambda kv: -kv[1])))
         for k in ("j1939_transport", "filtered_source_address", "ignored_bus_frames",
