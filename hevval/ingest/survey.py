@@ -24,25 +24,33 @@ MDF_SUFFIXES = {".mf4", ".mdf"}
 class Timing:
     """Timing of one sample stream.
 
-    count: samples; rate: mean rate [Hz] = (count - 1) / span; max_gap:
+    count: samples; rate: mean rate [Hz] = (distinct stamps - 1) / span; max_gap:
     longest interval between samples [s]; jitter: standard deviation of the
-    intervals [s] (0 for a perfectly periodic stream).  NaN when undefined.
+    intervals [s] (0 for a perfectly periodic stream); repeated: samples whose
+    stamp equals the one before (rate, gap and jitter are those of the distinct
+    stamps: a repeat is not a sample at twice the rate).  NaN when undefined.
     """
 
     count: int
     rate: float
     max_gap: float
     jitter: float
+    repeated: int = 0
 
     @classmethod
     def of(cls, t: np.ndarray) -> "Timing":
         t = np.asarray(t, dtype=float)
+        n = int(t.size)
+        if n >= 2:
+            keep = np.r_[True, t[1:] != t[:-1]]
+            t = t[keep]
+        repeated = n - int(t.size)
         if t.size < 2:
-            return cls(int(t.size), float("nan"), float("nan"), float("nan"))
+            return cls(n, float("nan"), float("nan"), float("nan"), repeated)
         dt = np.diff(t)
         span = t[-1] - t[0]
         rate = (t.size - 1) / span if span > 0 else float("inf")
-        return cls(int(t.size), float(rate), float(dt.max()), float(dt.std()))
+        return cls(n, float(rate), float(dt.max()), float(dt.std()), repeated)
 
 
 @dataclass
@@ -59,6 +67,7 @@ class MessageReport:
     errors: dict[str, int]
     signals: dict[str, Timing] = field(default_factory=dict)
     units: dict[str, str] = field(default_factory=dict)
+    notices: dict[str, int] = field(default_factory=dict)  # decoded with a remark -> frames
 
 
 @dataclass
@@ -91,6 +100,9 @@ class LogReport:
     notes: dict = field(default_factory=dict)  # transport, filtered, skipped frame types
     mapped: list[MappedChannel] = field(default_factory=list)  # with --mapping
     isotp: list = field(default_factory=list)  # hevval.ingest.isotp.PairStats per pair and bus
+    #: counted problems decoding went on over (broken ISO-TP responses of a pair the mapping
+    #: uses), the same lines ``validate`` and ``ingest`` print as warnings
+    warnings: list[str] = field(default_factory=list)
 
     @property
     def decode_errors(self) -> dict[str, int]:
@@ -180,7 +192,7 @@ def inspect_log(path: str | os.PathLike, dbc=None, mapping=None) -> LogReport:
         got = _frames_of(path)
     if got is not None:
         frames, info = got
-        from hevval.ingest import can
+        from hevval.ingest import can, candecode
 
         opts = can.can_options(mapping)
         if dbc is None and not opts.dbc:
@@ -205,22 +217,39 @@ def inspect_log(path: str | os.PathLike, dbc=None, mapping=None) -> LogReport:
             m = dbcs.message(name)
             fid = (f"PGN 0x{j1939_pgn(m.frame_id):04X}" if dbcs.is_j1939(m)
                    else id_label(m.frame_id, m.is_extended_frame))
-            mr = MessageReport(bus, name, fid, Timing.of(r.t), decoded=r.decoded, errors=dict(r.errors))
+            mr = MessageReport(bus, name, fid, Timing.of(r.t), decoded=r.decoded, errors=dict(r.errors),
+                               notices=dict(r.notices))
             mr.timing = Timing(r.frames, mr.timing.rate, mr.timing.max_gap, mr.timing.jitter)
             for sname, s in r.signals.items():
                 mr.signals[sname] = Timing.of(s.t)
                 mr.units[sname] = s.unit
             rep.messages.append(mr)
         rep.isotp = list(result.isotp)
+        used = None
         if mapping is not None and mapping.channels:
-            can.check_mapping(mapping, dbcs)
+            used = {name for name, _ in can.check_mapping(mapping, dbcs)}
+        # warnings and notices as validate prints them: for the messages the mapping uses
+        rep.warnings = [f"ISO-TP {p.label}: {can._pair_summary(p)}" for p in result.isotp
+                        if (p.broken or p.counts["stray_cf"] or p.counts["invalid"])
+                        and (used is None or getattr(candecode._resolve(dbcs, p.response, p.ext), "name", None) in used)]
+        notes = [f"{m.name} on {m.bus}: {k} {why}" for m in rep.messages if used is None or m.name in used
+                 for why, k in m.notices.items()]
+        if notes:
+            rep.notes["decoding"] = "; ".join(notes)
+        if mapping is not None and mapping.channels:
             signals, units = can.signals_from_result(path, result, mapping, dbcs)
             rep.mapped = _mapped(mapping, signals, units, path)
         return rep
     from hevval.ingest import read_raw
 
-    raw, _ = read_raw(path, mapping, dbc)
+    raw, _ = read_raw(path, mapping, dbc, duplicates="keep")  # repeated stamps are counted, not refused
     rep = LogReport(str(path), raw.format or fmt, units=dict(raw.extra.get("units", {})))
+    reps = raw.extra.get("time_repeats")
+    if reps:
+        policy = mapping.time_duplicates if mapping is not None else "error"
+        rep.notes["repeated_stamps"] = (f"time column '{reps['column']}' repeats {reps['rows']} stamp(s); "
+                                        + ("reading it stops there: set [time] duplicates = \"first\", \"last\" "
+                                           "or \"mean\"" if policy == "error" else f"[time] duplicates = {policy!r}"))
     for name, s in sorted(raw.signals.items()):
         rep.channels[name] = Timing.of(s.t)
     if mapping is not None and mapping.channels:

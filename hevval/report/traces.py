@@ -1,14 +1,15 @@
 """The aligned series behind every check: ``t`` plus ``<check>.experiment``,
 ``<check>.simulation`` for each check that ran, in SI units.  Parquet or CSV
-by the file's extension.  The absolute time of ``t = 0``, when known, is the
-first line ``# start_time=<POSIX s> (<ISO>)`` of a CSV and the key-value
-metadata ``hevval.start_time`` of a Parquet file, as in hevval's run files.
+by the file's extension.  The absolute time of ``t = 0``, when known, is in
+the column ``time_utc`` of a CSV (each row's time, ISO 8601 UTC in ns, as in
+hevval's run files) and the key-value metadata ``hevval.start_time`` of a
+Parquet file.
 
 Each check runs on its own window (the span of its own channels), so when the
 checks' grids differ (a log whose channels start and end at different times)
 every check has its own time column ``<check>.t`` instead of the shared ``t``
-(times on the run's axis, t = 0 as above), and shorter columns end in empty
-cells."""
+(times on the run's axis, t = 0 as above; in a CSV ``<check>.time_utc`` beside
+it), and shorter columns end in empty cells."""
 
 from __future__ import annotations
 
@@ -20,9 +21,8 @@ from hevval.validation.result import OK, ValidationResult
 
 
 def to_frame(result: ValidationResult):
-    import pandas as pd
-
     import numpy as np
+    import pandas as pd
 
     ran = [c for c in result.checks if c.status == OK]
     times = [np.asarray(c.t if c.t is not None else result.t, dtype=float) for c in ran]
@@ -44,6 +44,8 @@ def check_path(path: str | os.PathLike) -> None:
 
 
 def write(result: ValidationResult, path: str | os.PathLike) -> None:
+    import numpy as np
+
     from hevval.core.atomic import atomic_path
 
     path = Path(path)
@@ -53,12 +55,18 @@ def write(result: ValidationResult, path: str | os.PathLike) -> None:
     start = result.start_time
     with atomic_path(path) as tmp:
         if suffix == ".csv":
-            from hevval.ingest.delimited import START_PREFIX
-            from hevval.core.run import iso_time
+            from hevval.ingest.raw import TIME_COLUMN, utc_column
 
+            if start is not None and "t" in df:  # every row's absolute time, ISO 8601 UTC (ns): no comment line
+                df.insert(1, TIME_COLUMN, utc_column(df["t"].to_numpy(), start))
+            elif start is not None:  # each check's own time axis
+                for col in [c for c in df.columns if c.endswith(".t")]:
+                    t = df[col].to_numpy()
+                    stamps = np.full(t.size, "", dtype=object)
+                    ok = np.isfinite(t)
+                    stamps[ok] = utc_column(t[ok], start)
+                    df.insert(df.columns.get_loc(col) + 1, col[:-2] + "." + TIME_COLUMN, stamps)
             with open(tmp, "w", newline="") as f:
-                if start is not None:
-                    f.write(f"{START_PREFIX}{float(start)!r} ({iso_time(start)})\n")
                 df.to_csv(f, index=False)
         else:
             import pyarrow as pa
