@@ -3,7 +3,13 @@
 by the file's extension.  The absolute time of ``t = 0``, when known, is in
 the column ``time_utc`` of a CSV (each row's time, ISO 8601 UTC in ns, as in
 hevval's run files) and the key-value metadata ``hevval.start_time`` of a
-Parquet file."""
+Parquet file.
+
+Each check runs on its own window (the span of its own channels), so when the
+checks' grids differ (a log whose channels start and end at different times)
+every check has its own time column ``<check>.t`` instead of the shared ``t``
+(times on the run's axis, t = 0 as above; in a CSV ``<check>.time_utc`` beside
+it), and shorter columns end in empty cells."""
 
 from __future__ import annotations
 
@@ -15,14 +21,21 @@ from hevval.validation.result import OK, ValidationResult
 
 
 def to_frame(result: ValidationResult):
+    import numpy as np
     import pandas as pd
 
-    cols = {"t": result.t}
-    for c in result.checks:
-        if c.status == OK:
-            cols[f"{c.name}.experiment"] = c.experiment
-            cols[f"{c.name}.simulation"] = c.simulation
-    return pd.DataFrame(cols)
+    ran = [c for c in result.checks if c.status == OK]
+    times = [np.asarray(c.t if c.t is not None else result.t, dtype=float) for c in ran]
+    shared = all(t.shape == times[0].shape and np.array_equal(t, times[0]) for t in times[1:]) if ran else True
+    cols = {"t": times[0] if ran else result.t} if shared else {}
+    for c, t in zip(ran, times):
+        if not shared:
+            cols[f"{c.name}.t"] = t
+        cols[f"{c.name}.experiment"] = c.experiment
+        cols[f"{c.name}.simulation"] = c.simulation
+    n = max((v.size for v in cols.values()), default=0)
+    return pd.DataFrame({k: np.concatenate([v, np.full(n - v.size, np.nan)]) if v.size < n else v
+                         for k, v in cols.items()})
 
 
 def check_path(path: str | os.PathLike) -> None:
@@ -31,6 +44,8 @@ def check_path(path: str | os.PathLike) -> None:
 
 
 def write(result: ValidationResult, path: str | os.PathLike) -> None:
+    import numpy as np
+
     from hevval.core.atomic import atomic_path
 
     path = Path(path)
@@ -42,8 +57,15 @@ def write(result: ValidationResult, path: str | os.PathLike) -> None:
         if suffix == ".csv":
             from hevval.ingest.raw import TIME_COLUMN, utc_column
 
-            if start is not None:  # every row's absolute time, ISO 8601 UTC (ns): no comment line
+            if start is not None and "t" in df:  # every row's absolute time, ISO 8601 UTC (ns): no comment line
                 df.insert(1, TIME_COLUMN, utc_column(df["t"].to_numpy(), start))
+            elif start is not None:  # each check's own time axis
+                for col in [c for c in df.columns if c.endswith(".t")]:
+                    t = df[col].to_numpy()
+                    stamps = np.full(t.size, "", dtype=object)
+                    ok = np.isfinite(t)
+                    stamps[ok] = utc_column(t[ok], start)
+                    df.insert(df.columns.get_loc(col) + 1, col[:-2] + "." + TIME_COLUMN, stamps)
             with open(tmp, "w", newline="") as f:
                 df.to_csv(f, index=False)
         else:
