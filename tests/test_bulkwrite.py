@@ -24,9 +24,11 @@ NASTY = np.array([0.0, -0.0, 1e-5, -3.2e-7, 9.99e-5, 1e-4, 5e-324, 2.22507385850
                   1.7976931348623157e308, 0.1, 1 / 3, 123456789012345.6, np.nan, np.inf, -np.inf])
 
 
-def _streams(n=3000, seed=0):
-    """Streams as the emulator makes them: two on ``/engine`` at different rates, NaN and the nasty
-    values in the data, a field name JSON must escape, a topic with no field at all."""
+def _streams(n=3000, seed=0, encoding="json"):
+    """Streams as the emulator makes them: two on ``/engine`` at different rates (JSON; in CDR, whose
+    records have one layout per topic, the second is ``/engine/fuel``), NaN and the nasty values in
+    the data, a field name JSON must escape (and ROS 2 does not allow: that topic stays JSON in a
+    CDR file), a topic with no field at all."""
     rng = np.random.default_rng(seed)
     t = np.arange(n) / 100.0
     speed = rng.normal(0, 100, n)
@@ -37,23 +39,25 @@ def _streams(n=3000, seed=0):
     return [
         ("/engine", t, {"speed": speed, "torque": torque}),
         ("/battery", t + 0.004, {"current": rng.normal(0, 50, n), 'we"ird\\name': odd, "ctl\x01\x02µ": -odd}),
-        ("/engine", np.arange(n // 5) / 20.0 + 0.001, {"fuel_rate": rng.random(n // 5)}),
+        ("/engine" if encoding == "json" else "/engine/fuel", np.arange(n // 5) / 20.0 + 0.001,
+         {"fuel_rate": rng.random(n // 5)}),
         ("/marker", t[::50], {}),
     ]
 
 
-def _both(streams, **opts):
-    topics, fields = channel_plan(streams)
+def _both(streams, encoding="json", **opts):
+    plan = channel_plan(streams, encoding, prefixes={"/engine/fuel": "engine"})
     base = 1_700_000_000_123_456_789
     md = {"hevval": {"source": "x.mcap", "n": 3}}
     ref, bulk = io.BytesIO(), io.BytesIO()
-    _mcap_loop.write_mcap(ref, streams, topics, fields, base, metadata=md, **opts)
-    _bulkwrite.write_mcap(bulk, streams, topics, fields, base, metadata=md, **opts)
+    _mcap_loop.write_mcap(ref, streams, *plan, base, metadata=md, **opts)
+    _bulkwrite.write_mcap(bulk, streams, *plan, base, metadata=md, **opts)
     return ref.getvalue(), bulk.getvalue()
 
 
-OPTIONS = [dict(compression=c, chunked=ch, summary=s, message_index=m)
-           for c, ch, s, m in itertools.product(["zstd", "lz4", None], [True, False], [True, False], [True, False])]
+OPTIONS = [dict(encoding=e, compression=c, chunked=ch, summary=s, message_index=m)
+           for e, c, ch, s, m in itertools.product(["cdr", "json"], ["zstd", "lz4", None], [True, False],
+                                                   [True, False], [True, False])]
 
 
 @pytest.mark.parametrize("opts", OPTIONS, ids=lambda o: "-".join(f"{k}={v}" for k, v in o.items()))
@@ -62,7 +66,7 @@ def test_mcap_bytes_equal_the_mcap_librarys_writer_for_every_option(opts, monkey
     # at different places: chunks of 8 KiB (~90 chunks), windows of 700 messages, blocks of 37 rows
     monkeypatch.setattr(_bulkwrite, "WINDOW", 700)
     monkeypatch.setattr(_bulkwrite, "BLOCK", 37)
-    ref, bulk = _both(_streams(), chunk_size=8192, **opts)
+    ref, bulk = _both(_streams(encoding=opts["encoding"]), chunk_size=8192, **opts)
     assert bulk == ref
 
 
@@ -98,6 +102,53 @@ def test_streams_on_one_time_base_take_the_in_place_path_and_stay_identical(monk
     assert bulk == ref and not called
 
 
+def test_cdr_streams_on_one_time_base_take_the_uniform_path_and_stay_identical(monkeypatch):
+    # every stream its own CDR channel at the same stamps: records built row by row, no sort
+    rng = np.random.default_rng(5)
+    t = np.arange(7000) * 0.01
+    streams = [(f"/t{k}", t, {f"f{j}": rng.normal(size=t.size) for j in range(k + 1)}) for k in range(4)]
+    streams[2][2]["f1"][::7] = np.nan
+    monkeypatch.setattr(_bulkwrite, "WINDOW", 1000)
+    orders = []
+    real = _bulkwrite._Order
+    monkeypatch.setattr(_bulkwrite, "_Order", lambda *a: orders.append(1) or real(*a))
+    for chunked, summary in itertools.product([True, False], [True, False]):
+        ref, bulk = _both(streams, "cdr", chunk_size=20_000, chunked=chunked, summary=summary)
+        assert bulk == ref
+    assert not orders  # the sorted order was never built
+    # unsorted stamps, or one stream on other stamps, take the general path and stay identical
+    shuffled = [(tp, t[::-1].copy(), cols) for tp, _t, cols in streams]
+    other = streams[:3] + [("/t3", t + 0.003, streams[3][2])]
+    for case in (shuffled, other):
+        ref, bulk = _both(case, "cdr", chunk_size=20_000)
+        assert bulk == ref
+    assert len(orders) == 2
+
+
+def test_cdr_payloads_decode_with_mcap_ros2_through_the_mcap_librarys_reader():
+    # the `mcap` Python reader with the ROS 2 decoder (what rosbag2 users have) reads every value back
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    streams = _streams(n=3000, seed=8, encoding="cdr")
+    plan, chans = channel_plan(streams, "cdr", prefixes={"/engine/fuel": "engine"})
+    buf = io.BytesIO()
+    _bulkwrite.write_mcap(buf, streams, plan, chans, 7_000_000_000, chunk_size=16_384)
+    reader = make_reader(io.BytesIO(buf.getvalue()), decoder_factories=[DecoderFactory()], validate_crcs=True)
+    encodings = {c.topic: c.message_encoding for c in reader.get_summary().channels.values()}
+    got: dict = {}
+    for _schema, channel, _msg, decoded in reader.iter_decoded_messages(topics=["/engine", "/engine/fuel"],
+                                                                       log_time_order=False):
+        got.setdefault(channel.topic, []).append(decoded)
+    assert encodings == {"/engine": "cdr", "/engine/fuel": "cdr", "/battery": "json", "/marker": "json"}
+    for topic, _stamps, cols in streams:
+        if encodings[topic] != "cdr":
+            continue
+        for f, v in cols.items():
+            back = np.array([getattr(m, f) for m in got[topic]])
+            assert back.view(np.uint64).tolist() == np.asarray(v, float).view(np.uint64).tolist(), (topic, f)
+
+
 def _decoded(data: bytes):
     from mcap.reader import make_reader
 
@@ -111,9 +162,10 @@ def _decoded(data: bytes):
 @pytest.mark.parametrize("compression", ["zstd", "lz4", None])
 def test_values_round_trip_bit_for_bit_through_the_mcap_librarys_reader(compression):
     streams = _streams(n=4000, seed=2)
-    topics, fields = channel_plan(streams)
+    plan, chans = channel_plan(streams, "json")
+    topics = [c.topic for c in plan]
     buf = io.BytesIO()
-    _bulkwrite.write_mcap(buf, streams, topics, fields, 5_000_000_000, compression=compression,
+    _bulkwrite.write_mcap(buf, streams, plan, chans, 5_000_000_000, compression=compression,
                           chunk_size=16_384)
     got = _decoded(buf.getvalue())
     for topic in topics:
@@ -140,23 +192,31 @@ def test_a_run_written_as_mcap_reads_back_unchanged(tmp_path):
     run = Run.from_arrays(t, {"battery.current": rng.normal(0, 80, n), "battery.voltage": 600 + rng.normal(0, 5, n),
                               "engine.speed": np.abs(rng.normal(150, 40, n)),
                               "vehicle.brake_torque": rng.normal(0, 1e-6, n)})
-    for comp in ("zstd", "lz4", None):
-        ingest.mcap.write(run, tmp_path / "r.mcap", compression=comp)
+    for comp, enc in itertools.product(("zstd", "lz4", None), ("cdr", "json")):
+        ingest.mcap.write(run, tmp_path / "r.mcap", compression=comp, encoding=enc)
         back = ingest.read(tmp_path / "r.mcap", rate=100.0)
         assert back.names == run.names and len(back) == n
         for name in run.names:
-            assert np.array_equal(back[name], run[name]), (comp, name)
+            assert np.array_equal(back[name], run[name]), (comp, enc, name)
 
 
-def test_no_messages_gives_the_librarys_file():
-    ref, bulk = _both([("/engine", np.empty(0), {"speed": np.empty(0)})])
+@pytest.mark.parametrize("encoding", ["cdr", "json"])
+def test_no_messages_gives_the_librarys_file(encoding):
+    ref, bulk = _both([("/engine", np.empty(0), {"speed": np.empty(0)})], encoding)
     assert bulk == ref
 
 
-def test_negative_log_times_are_refused():
+@pytest.mark.parametrize("encoding", ["cdr", "json"])
+def test_negative_log_times_are_refused(encoding):
     streams = [("/engine", np.array([-1.0, 0.0]), {"speed": np.array([1.0, 2.0])})]
     with pytest.raises(ValueError, match=">= 0"):
-        _bulkwrite.write_mcap(io.BytesIO(), streams, *channel_plan(streams), 0)
+        _bulkwrite.write_mcap(io.BytesIO(), streams, *channel_plan(streams, encoding), 0)
+
+
+def test_cdr_streams_sharing_a_topic_must_share_its_fields():
+    streams = [("/engine", np.arange(3.0), {"speed": np.ones(3)}), ("/engine", np.arange(2.0), {"torque": np.ones(2)})]
+    with pytest.raises(ValueError, match="own topics"):
+        channel_plan(streams, "cdr")
 
 
 # -- atomic output ---------------------------------------------------------------------
@@ -177,7 +237,7 @@ def test_a_writer_failing_midway_leaves_no_output_and_no_temporary(tmp_path, mon
     out = tmp_path / "r.mcap"
     out.write_bytes(b"old contents")
     with pytest.raises(OSError, match="disk on fire"):
-        mcap.write_streams(out, _streams(n=40_000), compression="zstd")
+        mcap.write_streams(out, _streams(n=40_000, encoding="cdr"), compression="zstd")
     assert len(calls) >= 3
     assert out.read_bytes() == b"old contents"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r.mcap"]

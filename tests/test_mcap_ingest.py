@@ -78,13 +78,13 @@ def test_round_trip_equals_csv(tmp_path, kw):
     assert a.meta.extra["format"] == "mcap"
 
 
-def test_written_file_layout(tmp_path):
-    """Native layout as the mcap library sees it: JSON Schemas, topics, metadata, times."""
+def test_written_file_layout_json(tmp_path):
+    """JSON layout as the mcap library sees it: JSON Schemas with units, topics, metadata, times."""
     from mcap.reader import make_reader
 
     run = sample_run(n=50)
     path = tmp_path / "r.mcap"
-    mcap_io.write(run, path)
+    mcap_io.write(run, path, encoding="json")
     with open(path, "rb") as f:
         reader = make_reader(f)
         summary = reader.get_summary()
@@ -93,7 +93,12 @@ def test_written_file_layout(tmp_path):
         batt = topics["/battery"]
         schema = summary.schemas[batt.schema_id]
         assert schema.encoding == "jsonschema" and batt.message_encoding == "json"
-        assert json.loads(schema.data)["properties"] == {k: {"type": "number"} for k in ("current", "soc", "voltage")}
+        props = json.loads(schema.data)["properties"]
+        assert props["current"] == {"type": "number", "unit": "A",
+                                    "description": "pack current, positive = charging (eq. 11)"}
+        assert {k: v["unit"] for k, v in props.items()} == {"current": "A", "soc": "1", "voltage": "V"}
+        assert json.loads(summary.schemas[topics["/rig"].schema_id].data)["properties"] == {
+            "coolant_temp": {"type": "number"}}  # a custom channel of unknown unit: none claimed
         msgs = [(c.topic, m) for _, c, m in reader.iter_messages(topics=["/battery"])]
         meta = {r.name: r.metadata for r in reader.iter_metadata()}
     assert len(msgs) == 50
@@ -104,6 +109,49 @@ def test_written_file_layout(tmp_path):
     assert first == {"current": run["battery.current"][0], "soc": run["battery.soc"][0],
                      "voltage": run["battery.voltage"][0]}
     assert meta["hevval"]["start_time_known"] == "true"
+
+
+def test_written_file_layout_cdr(tmp_path):
+    """CDR layout as the mcap library and mcap-ros2-support see it: one /run record a sample, a
+    nested message per subsystem, units in the ros2msg definition, indexes for every chunk."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    run = sample_run(n=50)
+    path = tmp_path / "r.mcap"
+    mcap_io.write(run, path)
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        (chan,) = summary.channels.values()
+        schema = summary.schemas[chan.schema_id]
+        assert (chan.topic, chan.message_encoding, chan.metadata) == ("/run", "cdr", {"hevval.prefix": ""})
+        assert (schema.name, schema.encoding) == ("hevval_msgs/msg/Run", "ros2msg")
+        text = schema.data.decode()
+        assert "float64 current  # [A] pack current, positive = charging (eq. 11)" in text
+        assert "MSG: hevval_msgs/Battery" in text and "hevval_msgs/Battery battery" in text
+        assert all(len(ix.message_index_offsets) == 1 for ix in summary.chunk_indexes)
+        msgs = [(m, d) for _, _c, m, d in reader.iter_decoded_messages()]
+    ns0 = round(START * 1e9)
+    assert [m.log_time for m, _ in msgs[:3]] == [ns0, ns0 + 50_000_000, ns0 + 100_000_000]
+    assert [m.sequence for m, _ in msgs] == list(range(50))
+    for i in (0, 17, 49):
+        d = msgs[i][1]
+        assert d.battery.current == run["battery.current"][i] and d.rig.coolant_temp == run["rig.coolant_temp"][i]
+        assert d.engine.mode == run["engine.mode"][i] and d.amt.gear == run["amt.gear"][i]
+    raw = ingest.read_raw(path)[0]
+    assert sorted(raw.signals) == run.names
+    assert raw.extra["units"] == {n: u for n, u in mcap_io.run_units(run).items()}
+
+
+def test_a_subsystem_ros2_cannot_name_keeps_its_own_json_topic(tmp_path):
+    run = sample_run(n=30)
+    odd = Run.from_arrays(run.t, {**run.data, "Rig2.Coolant-T": np.arange(30.0)}, meta=run.meta)
+    mcap_io.write(odd, tmp_path / "o.mcap")
+    sc = scan(tmp_path / "o.mcap")
+    assert sorted((c.topic, c.message_encoding) for c in sc.channels.values()) == [("/Rig2", "json"), ("/run", "cdr")]
+    back = ingest.read(tmp_path / "o.mcap")
+    assert back.names == odd.names and np.array_equal(back["Rig2.Coolant-T"], np.arange(30.0))
 
 
 def test_metadata_and_unknown_start(tmp_path):
@@ -124,19 +172,24 @@ def test_writer_rejects_bad_arguments(tmp_path):
     assert not (tmp_path / "r.mcap").exists()  # atomic: nothing left behind
 
 
-def test_indexed_and_linear_paths_agree(tmp_path):
+@pytest.mark.parametrize("encoding,per_sample", [("json", 6), ("cdr", 1)])
+def test_indexed_and_linear_paths_agree(tmp_path, encoding, per_sample):
     """Messages taken from the message indexes equal those of the record-by-record scan."""
-    run = sample_run(n=3000)
-    mcap_io.write(run, tmp_path / "r.mcap")
+    run = sample_run(n=3000 if encoding == "json" else 20_000)
+    mcap_io.write(run, tmp_path / "r.mcap", encoding=encoding)
     fast = scan(tmp_path / "r.mcap")
     slow = scan(tmp_path / "r.mcap", use_index=False)
     assert fast.indexed_chunks > 1 and slow.indexed_chunks == 0
-    assert fast.message_count == slow.message_count == 3000 * 6
+    assert fast.message_count == slow.message_count == len(run) * per_sample
     assert fast.min_log_time == slow.min_log_time == round(START * 1e9)
     for cid, m in fast.messages.items():
         s = slow.messages[cid]
         assert np.array_equal(m.log_times(), s.log_times())
-        assert m.json_array() == s.json_array()
+        assert np.array_equal(m.payload_lengths(), s.payload_lengths())
+        if encoding == "json":
+            assert m.json_array() == s.json_array()
+        else:
+            assert m.concatenated() == s.concatenated() and m.payloads() == s.payloads()
     # without message indexes the linear scan reads the chunks
     mcap_io.write(run, tmp_path / "n.mcap", summary=False)
     assert scan(tmp_path / "n.mcap").indexed_chunks == 0
@@ -239,15 +292,15 @@ def test_unsupported_encoding_only_when_needed(tmp_path):
     buf = io.BytesIO()
     w = raw_writer(buf)
     bat = json_channel(w, "/battery")
-    sid = w.register_schema("sensor_msgs/Image", "ros2msg", b"uint8[] data")
-    cam = w.register_channel("/camera", "cdr", sid)
+    sid = w.register_schema("sensor_msgs/Image", "ros1msg", b"uint8[] data")
+    cam = w.register_channel("/camera", "ros1", sid)
     for i in range(20):
         w.add_message(bat, i * 50_000_000, json.dumps({"soc": 0.5 + i / 1000}).encode(), 0)
-        w.add_message(cam, i * 50_000_000, b"\x00\x01\x00\x00", 0)
+        w.add_message(cam, i * 50_000_000, b"\x00\x00\x00\x00", 0)
     w.finish()
     path = tmp_path / "c.mcap"
     path.write_bytes(buf.getvalue())
-    with pytest.raises(HevvalInputError, match=r"topic /camera: message encoding 'cdr' not supported") as e:
+    with pytest.raises(HevvalInputError, match=r"topic /camera: message encoding 'ros1' not supported") as e:
         ingest.read(path)
     assert str(path) in str(e.value)
     m = mapping_mod.from_dict({"mcap": {"topics": ["/battery"]}})
@@ -299,12 +352,15 @@ def test_truncated_file_is_an_error(tmp_path, kw):
     assert_input_error(p, "truncated")
 
 
-def test_corrupt_chunk(tmp_path):
+@pytest.mark.parametrize("encoding", ["json", "cdr"])
+def test_corrupt_chunk(tmp_path, encoding):
     p = tmp_path / "c.mcap"
-    mcap_io.write(sample_run(), p, compression=None)
+    run = sample_run()
+    mcap_io.write(run, p, compression=None, encoding=encoding)
     data = bytearray(p.read_bytes())
-    i = data.index(b'{"mode"')
-    data[i + 3] ^= 0x20  # inside a chunk: caught by its CRC
+    # inside a chunk (a JSON payload, or the float64 bytes of a CDR record): caught by its CRC
+    i = data.index(b'{"mode"') + 3 if encoding == "json" else data.index(np.float64(run["battery.voltage"][7]).tobytes())
+    data[i] ^= 0x20
     p.write_bytes(bytes(data))
     assert_input_error(p, "CRC mismatch")
 

@@ -3,24 +3,26 @@
 import io
 
 import numpy as np
+import pytest
 from typer.testing import CliRunner
 
 from hevval import ingest
 from hevval.cli import app
 from hevval.ingest import _bulkwrite, _mcap_loop
-from hevval.ingest.mcap import _topics_of, channel_plan
+from hevval.ingest.mcap import channel_plan, run_streams, run_units
 
 runner = CliRunner()
 
 
-def _reference_mcap(run) -> bytes:
-    """``ingest.mcap.write(run)`` as the mcap library's add_message loop writes it."""
-    streams = [(topic, run.t, {fld: run.data[name] for fld, name in fields}) for topic, fields in _topics_of(run).items()]
+def _reference_mcap(run, encoding="cdr") -> bytes:
+    """``ingest.mcap.write(run)`` as the mcap library's add_message loop writes it (CDR payloads by
+    mcap-ros2-support's serializer)."""
+    streams, prefixes = run_streams(run, encoding)
     buf = io.BytesIO()
     md = {"hevval": {"source": run.meta.source or "", "sha256": run.meta.sha256 or "",
                      "start_time_known": "false" if run.meta.start_time is None else "true"}}
     base = 0 if run.meta.start_time is None else int(round(run.meta.start_time * 1e9))
-    _mcap_loop.write_mcap(buf, streams, *channel_plan(streams), base, metadata=md)
+    _mcap_loop.write_mcap(buf, streams, *channel_plan(streams, encoding, run_units(run), prefixes), base, metadata=md)
     return buf.getvalue()
 
 
@@ -65,20 +67,31 @@ def test_simulate_mcap_equals_the_mcap_librarys_loop_and_csv_reads_back(tmp_path
         assert np.array_equal(back[name], run[name]), name
 
 
-def test_emulate_writes_the_bytes_of_the_librarys_loop(tmp_path, monkeypatch):
+@pytest.mark.parametrize("encoding", ["cdr", "json"])
+def test_emulate_writes_the_bytes_of_the_librarys_loop(tmp_path, monkeypatch, encoding):
+    from hevval.core.channels import unit_of
     from hevval.emulate.bench import emulate
-    from hevval.emulate.writers import write
+    from hevval.emulate.writers import stream_topics, write
 
     log = emulate("ece15", seed=3)
     calls = _count_bulk_calls(monkeypatch)
-    write(log, tmp_path / "b.mcap")
+    write(log, tmp_path / "b.mcap", mcap_encoding=encoding)
     assert calls == [1]
-    streams = [(ms.stream.topic, ms.stamps, {ch.partition(".")[2]: v for ch, v in ms.values.items()})
-               for ms in log.streams]
+    topics, prefixes = stream_topics(log, encoding)
+    streams = [(topic, ms.stamps, {ch.partition(".")[2]: v for ch, v in ms.values.items()})
+               for topic, ms in zip(topics, log.streams)]
+    units = {ch: unit_of(ch) for ms in log.streams for ch in ms.values if unit_of(ch)}
     buf = io.BytesIO()
-    _mcap_loop.write_mcap(buf, streams, *channel_plan(streams), int(round(log.start_time * 1e9)),
-                          metadata={"hevval.emulate": log.metadata()}, message_index=False)
+    _mcap_loop.write_mcap(buf, streams, *channel_plan(streams, encoding, units, prefixes),
+                          int(round(log.start_time * 1e9)), metadata={"hevval.emulate": log.metadata()})
     assert (tmp_path / "b.mcap").read_bytes() == buf.getvalue()
+    # the emulated log reads back the same in either encoding: every stream's samples, at its stamps
+    raw = ingest.read_raw(tmp_path / "b.mcap")[0]
+    for ms in log.streams:
+        for ch, v in ms.values.items():
+            want = v if encoding == "cdr" else v[np.isfinite(v)]  # JSON null: no sample
+            assert np.array_equal(raw.signals[ch].v, want, equal_nan=True), ch
+    assert raw.extra["units"]["engine.speed"] == "rad/s"
 
 
 def test_ingest_output_uses_the_same_writers(tmp_path, monkeypatch):

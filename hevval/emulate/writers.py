@@ -86,14 +86,14 @@ def check_path(path) -> None:
         require_extra("asammdf", "mdf", "writing MDF4", path)
 
 
-def write(log: BenchLog, path) -> list[Path]:
+def write(log: BenchLog, path, mcap_encoding: str = "cdr") -> list[Path]:
     """Write ``log`` by the suffix of ``path``; returns every file written (a candump log brings its DBC
-    and mapping)."""
+    and mapping).  ``mcap_encoding``: ``"cdr"`` or ``"json"`` messages in an MCAP file."""
     path = Path(path)
     check_path(path)
     kind = _kind(path)
     if kind == ".mcap":
-        write_mcap(log, path)
+        write_mcap(log, path, encoding=mcap_encoding)
         return [path]
     if kind in (".csv", ".parquet"):
         from hevval import ingest
@@ -107,13 +107,40 @@ def write(log: BenchLog, path) -> list[Path]:
 
 # -- MCAP -------------------------------------------------------------------------------
 
-def write_mcap(log: BenchLog, path) -> None:
+def stream_topics(log: BenchLog, encoding: str = "cdr") -> tuple[list[str], dict[str, str]]:
+    """The MCAP topic of each stream of ``log`` and the subsystem of each topic not named after one.
+
+    A subsystem logged by one device is its topic (``/motor``).  In CDR, where a topic's records
+    share one layout, the devices of a subsystem logged by several get a topic each, as a bench
+    logger writes them (``/engine/eec`` at 50 Hz, ``/engine/fuel`` at 10 Hz), named back to
+    their subsystem by the channel metadata ``hevval.prefix``.  In JSON they share the
+    subsystem's topic, as hevval always wrote them."""
+    from collections import Counter
+
+    shared = Counter(ms.stream.topic for ms in log.streams)
+    topics, prefixes = [], {}
+    for ms in log.streams:
+        topic = ms.stream.topic
+        if encoding == "cdr" and shared[topic] > 1:
+            sub = topic.lstrip("/")
+            topic = f"{ms.stream.topic}/{ms.stream.name.lower()}"
+            prefixes[topic] = sub
+        topics.append(topic)
+    return topics, prefixes
+
+
+def write_mcap(log: BenchLog, path, encoding: str = "cdr") -> None:
+    """The streams of ``log`` at their own stamps, every file with message indexes (Foxglove needs
+    them), SI units in the schemas."""
+    from hevval.core.channels import unit_of
     from hevval.ingest.mcap import write_streams
 
-    streams = [(ms.stream.topic, ms.stamps, {ch.partition(".")[2]: v for ch, v in ms.values.items()})
-               for ms in log.streams]
+    topics, prefixes = stream_topics(log, encoding)
+    streams = [(topic, ms.stamps, {ch.partition(".")[2]: v for ch, v in ms.values.items()})
+               for topic, ms in zip(topics, log.streams)]
+    units = {ch: unit_of(ch) for ms in log.streams for ch in ms.values if unit_of(ch)}
     write_streams(path, streams, start_time=log.start_time, metadata={"hevval.emulate": log.metadata()},
-                  message_index=False)
+                  encoding=encoding, units=units, prefixes=prefixes)
 
 
 # -- candump + DBC ----------------------------------------------------------------------

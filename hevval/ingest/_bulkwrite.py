@@ -38,6 +38,7 @@ import struct
 import zlib
 from collections import deque
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -54,6 +55,21 @@ BLOCK = 1024           # rows per orjson call
 PIECES = 3             # byte pieces per message record (see _place)
 MARKERS = 31           # fields a stream can have before _inner splits its numbers one by one
 IN_FLIGHT = 3          # chunks compressed ahead of the file
+
+
+@dataclass(frozen=True)
+class ChannelSpec:
+    """One MCAP channel and its schema, as both writers register them (built by
+    :func:`hevval.ingest.mcap.channel_plan`): messages ``"json"`` with a ``"jsonschema"``, or
+    ``"cdr"`` with a ``"ros2msg"`` definition whose float64 fields are the streams' fields, in order."""
+
+    topic: str
+    message_encoding: str
+    schema_name: str
+    schema_encoding: str
+    schema: bytes
+    fields: tuple = ()
+    metadata: dict = field(default_factory=dict)
 
 
 def _record(op: int, body: bytes) -> bytes:
@@ -156,6 +172,38 @@ def _place(target: list, st: int, step: int, vals: np.ndarray, keys: list[bytes]
     return lengths
 
 
+_EMPTY = b""
+
+
+def _place_cdr(target: list, st: int, step: int, vals: np.ndarray, channel: int, seq: np.ndarray,
+               ns: np.ndarray) -> np.ndarray:
+    """:func:`_place` for a CDR channel: record ``i`` is one piece -- head, the encapsulation header
+    ``00 01 00 00`` and the row's float64 values, little-endian, from one numpy structured array
+    (:mod:`hevval.ingest._ros2msg`: no padding between 8-byte fields) -- and two empty ones.
+    Returns the records' lengths [bytes]."""
+    from hevval.ingest._ros2msg import CDR_LE
+
+    n, k = vals.shape
+    rec = np.empty(n, np.dtype(MESSAGE_HEAD.descr + [("cdr", "S4"), ("values", "<f8", (k,))]))
+    size = rec.dtype.itemsize
+    rec["op"] = MESSAGE
+    rec["length"] = size - 9
+    rec["channel"] = channel
+    rec["sequence"] = seq
+    rec["log_time"] = ns
+    rec["publish_time"] = ns
+    rec["cdr"] = CDR_LE
+    rec["values"] = vals
+    for a in range(0, n, WINDOW):
+        b = min(n, a + WINDOW)
+        buf = rec[a:b].tobytes()
+        at, end = st + a * step, st + b * step
+        target[at:end:step] = [buf[i:i + size] for i in range(0, (b - a) * size, size)]
+        target[at + 1:end:step] = [_EMPTY] * (b - a)
+        target[at + 2:end:step] = [_EMPTY] * (b - a)
+    return np.full(n, size, np.int64)
+
+
 class _Order:
     """Every message in file order: by log time, ties by stream then row (the reference loop's order)."""
 
@@ -185,11 +233,11 @@ class _Order:
         return self.ns.size
 
 
-def _windows(streams, order: _Order):
+def _windows(streams, order: _Order, cdr: list[bool]):
     """Yield ``(pieces, first, lengths)`` for successive windows of messages in file order: the
     records' byte pieces, the index of each record's first piece (one more at the end) and the
-    records' lengths."""
-    keys = [[_json_key(f) for f in cols] for _t, _s, cols in streams]
+    records' lengths.  ``cdr[s]``: stream ``s`` is written as CDR (else JSON)."""
+    keys = [[] if c else [_json_key(f) for f in cols] for (_t, _s, cols), c in zip(streams, cdr)]
     arrays = [[np.asarray(cols[f], dtype=float) for f in cols] for _t, _s, cols in streams]
     for a in range(0, len(order), WINDOW):
         b = min(len(order), a + WINDOW)
@@ -207,13 +255,16 @@ def _windows(streams, order: _Order):
             for j, col in enumerate(arrays[s]):
                 vals[:, j] = col[rows]
             starts = first[at - a]
-            args = (vals, keys[s], int(order.channel[at[0]]), order.seq[at], order.ns[at])
+            if cdr[s]:
+                place, args = _place_cdr, (vals, int(order.channel[at[0]]), order.seq[at], order.ns[at])
+            else:
+                place, args = _place, (vals, keys[s], int(order.channel[at[0]]), order.seq[at], order.ns[at])
             step = int(starts[1] - starts[0]) if starts.size > 1 else 1
             if np.all(np.diff(starts) == step):  # evenly spaced (streams on one time base): in place
-                lens[at - a] = _place(merged, int(starts[0]), step, *args)
+                lens[at - a] = place(merged, int(starts[0]), step, *args)
             else:
                 records: list = [b"}"] * (rows.size * PIECES)
-                lens[at - a] = _place(records, 0, PIECES, *args)
+                lens[at - a] = place(records, 0, PIECES, *args)
                 scattered.append(((starts[:, None] + np.arange(PIECES)).ravel(), records))
         if scattered:  # streams at different rates: place their records through an object array
             merged = _objects(merged)
@@ -221,6 +272,86 @@ def _windows(streams, order: _Order):
                 merged[slots] = _objects(records)
             merged = merged.tolist()
         yield merged, first, lens
+
+
+class _Uniform:
+    """File order when every stream is its own CDR channel at the same non-decreasing stamps
+    (a run: ``simulate``, ``ingest``): row by row, the streams in order within a row -- what
+    :class:`_Order` finds by sorting, here without a sort."""
+
+    def __init__(self, ns_rows: np.ndarray, channels: list[int]):
+        s = len(channels)
+        self.rows, self.width, self.channels = ns_rows, s, list(channels)
+        self.ns = np.repeat(ns_rows, s)
+        self.channel = np.tile(np.asarray(channels, np.int64), ns_rows.size)
+
+    def __len__(self):
+        return self.ns.size
+
+
+def _uniform(streams, base_ns: int, channels: list[int]) -> _Uniform | None:
+    """A :class:`_Uniform` order for ``streams`` if they qualify, else None."""
+    if not streams or len(set(channels)) != len(channels):
+        return None
+    stamps = np.asarray(streams[0][1], dtype=float)
+    if any(np.asarray(st, dtype=float).shape != stamps.shape or not np.array_equal(st, stamps)
+           for _t, st, _c in streams[1:]):
+        return None
+    ns = base_ns + np.round(stamps * 1e9).astype(np.int64)
+    if ns.size and ns.min() < 0:
+        raise ValueError("MCAP log times must be >= 0 ns (start time plus stamps)")
+    if ns.size > 1 and np.any(np.diff(ns) < 0):
+        return None
+    return _Uniform(ns, channels)
+
+
+class _Contiguous:
+    """A window's records as one buffer; sliced by message index like a list of pieces (one
+    piece a message), it gives the one memoryview over those messages."""
+
+    def __init__(self, buf, lens: np.ndarray):
+        self.mv = memoryview(buf).cast("B")
+        self.offsets = np.concatenate([[0], np.cumsum(lens)]).tolist()
+
+    def __getitem__(self, sl: slice) -> list:
+        return [self.mv[self.offsets[sl.start]:self.offsets[sl.stop]]]
+
+
+def _uniform_windows(streams, order: _Uniform):
+    """:func:`_windows` for a :class:`_Uniform` order: the records of a window of rows built in one
+    byte matrix (a row: each stream's record, head + ``00 01 00 00`` + values), yielded as one
+    buffer.  The constant bytes of a row come from one template; the sequence, the times and the
+    values go in column by column through typed views of the matrix."""
+    from hevval.ingest._ros2msg import CDR_LE
+
+    sizes = [MESSAGE_HEAD.itemsize + 4 + 8 * len(cols) for _t, _s, cols in streams]
+    template = np.zeros(sum(sizes), np.uint8)
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(int).tolist()
+    head = np.zeros(1, MESSAGE_HEAD)
+    for s, (o, size) in enumerate(zip(starts, sizes)):
+        head["op"], head["length"], head["channel"] = MESSAGE, size - 9, order.channels[s]
+        template[o:o + MESSAGE_HEAD.itemsize] = head.view(np.uint8)
+        template[o + MESSAGE_HEAD.itemsize:o + MESSAGE_HEAD.itemsize + 4] = np.frombuffer(CDR_LE, np.uint8)
+    at = {name: MESSAGE_HEAD.fields[name][1] for name in ("sequence", "log_time", "publish_time")}
+    arrays = [[np.asarray(c, dtype=float) for c in cols.values()] for _t, _s, cols in streams]
+    per_window = max(1, WINDOW // order.width)
+    n = order.rows.size
+    for a in range(0, n, per_window):
+        b = min(n, a + per_window)
+        out = np.empty((b - a, template.size), np.uint8)
+        out[:] = template
+        seq = np.arange(a, b, dtype="<u4")
+        ns = order.rows[a:b].astype("<u8")
+        for o, cols in zip(starts, arrays):
+            out[:, o + at["sequence"]:o + at["sequence"] + 4].view("<u4")[:, 0] = seq
+            out[:, o + at["log_time"]:o + at["log_time"] + 8].view("<u8")[:, 0] = ns
+            out[:, o + at["publish_time"]:o + at["publish_time"] + 8].view("<u8")[:, 0] = ns
+            if cols:
+                v = out[:, o + MESSAGE_HEAD.itemsize + 4:o + MESSAGE_HEAD.itemsize + 4 + 8 * len(cols)].view("<f8")
+                for j, col in enumerate(cols):
+                    v[:, j] = col[a:b]
+        lens = np.tile(np.asarray(sizes, np.int64), b - a)
+        yield _Contiguous(out, lens), np.arange(lens.size + 1), lens
 
 
 def _objects(items: list) -> np.ndarray:
@@ -320,42 +451,49 @@ class _Chunks:
                                     + struct.pack("<QQ", len(packed), usize)))
 
 
-def write_mcap(f, streams, topics, fields_of, base_ns: int, *, metadata=None, compression="zstd",
-               chunked: bool = True, summary: bool = True, message_index: bool = True,
+def write_mcap(f, streams, plan: list[ChannelSpec], stream_channel: list[int], base_ns: int, *, metadata=None,
+               compression="zstd", chunked: bool = True, summary: bool = True, message_index: bool = True,
                chunk_size: int = 1024 * 1024) -> None:
     """Write ``streams`` -- ``[(topic, stamps [s], {field: values})]`` -- as MCAP to the binary file ``f``.
 
-    ``topics`` lists every topic in channel order and ``fields_of[topic]`` its
-    fields (for the JSON schema); log and publish times are ``base_ns +
-    round(stamp * 1e9)`` [ns].  The options are those of
-    :func:`hevval.ingest.mcap.write_streams`; ``chunk_size`` [bytes] as the
-    library's ``Writer``.
+    ``plan`` lists the channels in registration order (each with its own schema) and
+    ``stream_channel[s]`` the index in ``plan`` of stream ``s``'s channel; a CDR channel's streams
+    carry exactly its fields, in order.  Log and publish times are ``base_ns + round(stamp * 1e9)``
+    [ns].  The options are those of :func:`hevval.ingest.mcap.write_streams`; ``chunk_size``
+    [bytes] as the library's ``Writer``.
     """
-    import orjson
-
+    for (_topic, _stamps, cols), c in zip(streams, stream_channel):
+        spec = plan[c]
+        if spec.message_encoding == "cdr" and tuple(cols) != tuple(spec.fields):
+            raise ValueError(f"stream on {spec.topic}: fields {list(cols)} are not its CDR schema's {list(spec.fields)}")
     sink = _Sink(f)
     sink.write(MAGIC)
     sink.write(_record(HEADER, _str("") + _str("hevval")))
     schemas, channels, meta_index = [], [], []
-    cid = {}
-    for i, topic in enumerate(topics, start=1):
-        schema = {"type": "object", "title": topic, "properties": {fld: {"type": "number"} for fld in fields_of[topic]}}
-        data = orjson.dumps(schema)
-        schemas.append(_record(SCHEMA, struct.pack("<H", i) + _str(topic.lstrip("/") or topic) + _str("jsonschema")
-                               + struct.pack("<I", len(data)) + data))
-        channels.append(_record(CHANNEL, struct.pack("<HH", i, i) + _str(topic) + _str("json") + _string_map({})))
-        cid[topic] = i
+    for i, spec in enumerate(plan, start=1):
+        schemas.append(_record(SCHEMA, struct.pack("<H", i) + _str(spec.schema_name) + _str(spec.schema_encoding)
+                               + struct.pack("<I", len(spec.schema)) + spec.schema))
+        channels.append(_record(CHANNEL, struct.pack("<HH", i, i) + _str(spec.topic) + _str(spec.message_encoding)
+                                + _string_map(spec.metadata)))
     registered = b"".join(s + c for s, c in zip(schemas, channels))
+    cdr = [plan[c].message_encoding == "cdr" for c in stream_channel]
 
-    order = _Order(streams, base_ns, [cid[topic] for topic, _s, _c in streams])
+    order = _uniform(streams, base_ns, [c + 1 for c in stream_channel]) if all(cdr) else None
+    windows = _windows
+    if order is None:
+        order = _Order(streams, base_ns, [c + 1 for c in stream_channel])
+    else:
+        windows = lambda st, o, _cdr: _uniform_windows(st, o)  # noqa: E731
     chunks = _Chunks(sink, compression, message_index and summary, chunk_size, registered) if chunked else None
     if not chunked:
         sink.write(registered)
     try:
         at = 0
-        for pieces, first, lens in _windows(streams, order):
+        for pieces, first, lens in windows(streams, order, cdr):
             if chunks is not None:
                 chunks.add(pieces, first, lens, at, order)
+            elif isinstance(pieces, _Contiguous):
+                sink.write(pieces.mv)
             else:
                 sink.write(b"".join(pieces))
             at += lens.size

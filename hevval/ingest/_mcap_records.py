@@ -77,19 +77,24 @@ class ChannelMessages:
     """The messages of one channel, in file order: log times [ns] and payloads.
 
     Filled in blocks (one per chunk, or per run of loose messages).  For JSON
-    channels (``joined``) each block's payloads are kept as one comma-joined
-    byte string, which is what the bulk JSON parse wants; other encodings keep
-    one payload per message.
+    channels (``sep = b","``) each block's payloads are kept as one comma-joined
+    byte string, which is what the bulk JSON parse wants; CDR channels
+    (``sep = b""``) keep them concatenated, with their lengths, for a numpy view;
+    other encodings (``sep = None``) keep one payload per message.
     """
 
-    def __init__(self, joined: bool):
-        self.joined = joined
+    def __init__(self, sep: bytes | None):
+        self.sep = sep
         self._times: list = []  # np.uint64 arrays, one per block
         self._lens: list = []  # payload byte lengths, one array per block (for joined channels)
-        self._parts: list = []  # joined: b"," + payloads joined by b","; else lists of payloads
+        self._parts: list = []  # joined: sep + payloads joined by sep; else lists of payloads
         self.t: list = []  # pending block of the linear scan: log times
         self.p: list = []  # ... and payloads
         self._count = 0
+
+    @property
+    def joined(self) -> bool:
+        return self.sep is not None
 
     @property
     def count(self) -> int:
@@ -99,7 +104,7 @@ class ChannelMessages:
     def flush(self) -> None:
         if self.t:
             self.add_block(np.array(self.t, dtype=np.uint64),
-                           b"," + b",".join(self.p) if self.joined else self.p,
+                           self.sep + self.sep.join(self.p) if self.joined else self.p,
                            np.fromiter(map(len, self.p), np.int64, len(self.p)) if self.joined else None)
             self.t, self.p = [], []
 
@@ -121,17 +126,31 @@ class ChannelMessages:
         return np.concatenate(self._times) if self._times else np.zeros(0, np.uint64)
 
     def json_array(self) -> bytes:
-        """All payloads as the text of one JSON array (joined channels only)."""
+        """All payloads as the text of one JSON array (JSON channels only)."""
         self.flush()
         body = b"".join(self._parts)
         return b"[" + body[1:] + b"]"
 
+    def concatenated(self) -> bytes:
+        """All payloads one after another (CDR channels only; :meth:`payload_lengths` splits them)."""
+        self.flush()
+        if self.sep != b"":
+            raise TypeError("payloads of this channel are not kept concatenated")
+        return b"".join(self._parts)
+
     def payloads(self) -> list:
         """All payloads, one bytes object per message."""
         self.flush()
+        if self.sep == b"":
+            data, ends = self.concatenated(), np.cumsum(self.payload_lengths()).tolist()
+            return [data[a:b] for a, b in zip([0, *ends[:-1]], ends)]
         if self.joined:
             raise TypeError("payloads of a JSON channel are kept joined")
         return [p for part in self._parts for p in part]
+
+
+#: how the payloads of a channel are kept, by message encoding (see :class:`ChannelMessages`)
+SEPARATORS = {"json": b",", "cdr": b""}
 
 
 @dataclass
@@ -242,7 +261,7 @@ class _Scanner:
         self.scan.channels.setdefault(ch.id, ch)
         if ch.id not in self._kept:
             want = self.keep is None or self.keep(ch)
-            sink = (self.scan.messages.setdefault(ch.id, ChannelMessages(ch.message_encoding == "json"))
+            sink = (self.scan.messages.setdefault(ch.id, ChannelMessages(SEPARATORS.get(ch.message_encoding)))
                     if want else None)
             self._kept[ch.id] = sink
 
@@ -419,7 +438,7 @@ class _Scanner:
             o, e = offs[sel], ends[sel]
             spans = zip((o + _MSG_HEAD).tolist(), e.tolist())
             if sink.joined:
-                sink.add_block(lts[sel], b"," + b",".join([data[a:b] for a, b in spans]), e - o - _MSG_HEAD)
+                sink.add_block(lts[sel], sink.sep + sink.sep.join([data[a:b] for a, b in spans]), e - o - _MSG_HEAD)
             else:
                 sink.add_block(lts[sel], [data[a:b] for a, b in spans])
         return True
