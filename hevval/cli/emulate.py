@@ -30,6 +30,8 @@ def emulate(
     soc0: float = typer.Option(0.6, "--soc0", help="Initial SOC."),
     without: Optional[list[str]] = typer.Option(None, "--without", help=f"Switch an effect off: {', '.join(EFFECTS)}."),
     perfect: bool = typer.Option(False, "--perfect", help="Switch every effect off (the nominal plant, exactly)."),
+    mcap_encoding: str = typer.Option("cdr", "--mcap-encoding", help="Messages of an .mcap output: cdr (ROS 2 "
+                                      "ros2msg + CDR, binary, what Foxglove decodes) or json."),
 ) -> None:
     """Emulate a bench run: a true plant unlike the nominal model, measured through realistic chains."""
     from hevval.emulate.bench import emulate as run_emulation
@@ -40,11 +42,14 @@ def emulate(
     bad = [w for w in (without or []) if w not in EFFECTS]
     if bad:
         raise HevvalInputError(None, f"--without {bad[0]}: unknown effect (known: {', '.join(EFFECTS)})")
+    from hevval.ingest.mcap import check_encoding
+
+    check_encoding(mcap_encoding)
     for p in output:
         check_path(p)
     imp = Imperfections.none() if perfect else Imperfections().without(*(without or []))
     announce_simulator_build()
     log = run_emulation(cycle, seed=seed, imperfections=imp, vehicle=vehicle, soc0=soc0)
     for p in output:
-        for written in write(log, p):
+        for written in write(log, p, mcap_encoding=mcap_encoding):
             typer.echo(f"wrote {written}")

@@ -30,9 +30,14 @@ def register(app: typer.Typer) -> None:
         raw: bool = typer.Option(False, "--raw", help="Every mapped channel at its logged samples, no resampling: "
                                                       "a long table t, channel, value (.csv or .parquet); t [s] "
                                                       "since the log's start, the absolute start in the file."),
+        mcap_encoding: str = typer.Option("cdr", "--mcap-encoding", help="Messages of an .mcap output: cdr (ROS 2 "
+                                      "ros2msg + CDR, binary, what Foxglove decodes) or json."),
     ) -> None:
         """Read LOG into the canonical run (SI units, uniform time base) and write it to OUT."""
         from hevval import ingest
+        from hevval.ingest.mcap import check_encoding
+
+        check_encoding(mcap_encoding)
         # check the output type before the (possibly long) read
         if raw:
             from hevval.core.errors import HevvalInputError
@@ -52,6 +57,6 @@ def register(app: typer.Typer) -> None:
         ingest._module(ingest.WRITERS, output, "write")
         run = ingest.read(log, mapping=mapping, dbc=list(dbc) if dbc else None, rate=rate)
         _warn(run.meta.extra)
-        ingest.write(run, output)
+        ingest.write(run, output, mcap_encoding=mcap_encoding)
         typer.echo(f"{output}: {len(run.names)} channels, {len(run)} samples at {run.rate:.6g} Hz, "
                    f"{run.duration:.6g} s")

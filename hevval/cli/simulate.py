@@ -25,6 +25,8 @@ def register(app: typer.Typer) -> None:
         ems: Optional[str] = typer.Option(None, "--ems", help="Energy management: t-ecms, wl-ecms or rule "
                                                               "(default: the vehicle's [ems] strategy)."),
         mu_pi: bool = typer.Option(True, "--mu-pi/--no-mu-pi", help="Online PI adaptation (31) of mu* on/off."),
+        mcap_encoding: str = typer.Option("cdr", "--mcap-encoding", help="Messages of an .mcap output: cdr (ROS 2 "
+                                          "ros2msg + CDR, binary, what Foxglove decodes) or json."),
     ) -> None:
         """Simulate the vehicle over a cycle and write every canonical channel."""
         from pathlib import Path
@@ -33,6 +35,9 @@ def register(app: typer.Typer) -> None:
         from hevval.ingest import WRITERS, write
         from hevval.sim.simulate import simulate
 
+        from hevval.ingest.mcap import check_encoding
+
+        check_encoding(mcap_encoding)
         if output is None and not summary:
             raise HevvalInputError(None, "nothing to do: give -o OUT to write the run, --summary to print it, or both")
         out = None if output is None else Path(output)
@@ -46,7 +51,7 @@ def register(app: typer.Typer) -> None:
         announce_simulator_build()
         res = simulate(cycle, vehicle=vehicle, soc0=soc0, mu=mu, dt=dt, rate=rate, strategy=ems, adapt=mu_pi)
         if out is not None:
-            write(res.run, out)
+            write(res.run, out, mcap_encoding=mcap_encoding)
         if summary:
             for line in res.summary.lines():
                 typer.echo(line)

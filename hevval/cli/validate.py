@@ -27,7 +27,10 @@ def validate(
     soc0: Optional[str] = typer.Option(None, "--soc0", help="Initial SOC when the log has none: a value in "
                                        "[0, 1], or 'ocv' to invert the OCV table at the first voltage (eq. 8)."),
     json_out: Optional[Path] = output_option("--json", help="Write all metrics and verdicts as JSON."),
-    traces: Optional[Path] = output_option("--traces", help="Write aligned series (.csv or .parquet)."),
+    traces: Optional[Path] = output_option("--traces", help="Write aligned series (.csv, .parquet or .mcap), "
+                                           "with units."),
+    foxglove_layout: Optional[Path] = output_option("--foxglove-layout", help="Write a Foxglove layout (.json): "
+                                                    "measured vs simulated of each check, for --traces X.mcap."),
     html: Optional[Path] = output_option("--html", help="Write a self-contained HTML report (opens offline)."),
     rrd: Optional[Path] = output_option("--rrd", help="Write a Rerun recording (.rrd; open with `rerun FILE`)."),
     junit: Optional[Path] = output_option("--junit", help="Write JUnit XML: one test case per check and gate."),
@@ -41,7 +44,7 @@ def validate(
                            checks=checks, soc0=soc0)
     from hevval.report import write_outputs
 
-    write_outputs(result, json=json_out, traces=traces, html=html, rerun=rrd, junit=junit)
+    write_outputs(result, json=json_out, traces=traces, html=html, rerun=rrd, junit=junit, foxglove=foxglove_layout)
     if not quiet:
         from hevval.report import terminal
 

@@ -136,13 +136,15 @@ def read(path, mapping=None, dbc=None, rate: float = DEFAULT_RATE) -> Run:
     return run
 
 
-def write(run: Run, path) -> None:
+def write(run: Run, path, mcap_encoding: str = "cdr") -> None:
     """Write ``run`` in the native layout chosen by the suffix of ``path`` (atomically);
-    ``.gz`` after the suffix compresses the file."""
+    ``.gz`` after the suffix compresses the file.  ``mcap_encoding`` (``"cdr"`` or ``"json"``)
+    chooses the messages of an MCAP file (:func:`hevval.ingest.mcap.write`)."""
     path = Path(path)
     module = _module(WRITERS, path, "write")
+    opts = {"encoding": mcap_encoding} if module.__name__.endswith(".mcap") else {}
     if path.suffix.lower() != ".gz":
-        module.write(run, path)
+        module.write(run, path, **opts)
         return
     import gzip
     import shutil
@@ -152,7 +154,7 @@ def write(run: Run, path) -> None:
 
     with tempfile.TemporaryDirectory(prefix="hevval-") as d:
         inner = Path(d) / path.with_suffix("").name
-        module.write(run, inner)
+        module.write(run, inner, **opts)
         # no file name and no time stamp in the gzip header: same run, same bytes
         with atomic_path(path) as tmp, open(inner, "rb") as src, open(tmp, "wb") as raw, \
                 gzip.GzipFile(filename="", fileobj=raw, mode="wb", mtime=0) as dst:

@@ -443,6 +443,13 @@ PREFIX_KEY = "hevval.prefix"
 RUN_TOPIC = "/run"
 
 
+def check_encoding(encoding: str) -> None:
+    """Refuse an MCAP message encoding hevval does not write (exit 2, before any work)."""
+    if encoding not in WRITE_ENCODINGS:
+        raise HevvalInputError(None, f"--mcap-encoding {encoding}: not an encoding hevval writes "
+                                     f"({' or '.join(WRITE_ENCODINGS)})")
+
+
 def _topics_of(run: Run) -> dict[str, list[tuple[str, str]]]:
     """topic -> [(field, channel name)] in the run's (sorted) channel order."""
     out: dict[str, list[tuple[str, str]]] = {}

@@ -96,14 +96,23 @@ def _column(values) -> "pyarrow.Array":
 
 
 def write(run: Run, path: str | os.PathLike) -> None:
-    """Write ``run`` in the native layout (float64 column ``t`` [s] plus canonical names), atomically."""
+    """Write ``run`` in the native layout (float64 column ``t`` [s] plus canonical names), atomically.
+
+    Each field carries its SI unit in the Arrow field metadata (``unit``: ``s`` for ``t``, the
+    canonical table's for a canonical channel, the mapped unit for a custom one), which pandas,
+    DuckDB and polars keep and :func:`read_raw` (like other tools' files) reads back."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     from hevval.core.atomic import atomic_path
+    from hevval.ingest.mcap import run_units
 
     names = ["t", *run.names]
-    table = pa.Table.from_arrays([_column(run.t), *(_column(run.data[n]) for n in run.names)], names=names)
+    units = {"t": "s", **run_units(run)}
+    fields = [pa.field(n, pa.float64(), metadata={b"unit": units[n].encode()} if n in units else None)
+              for n in names]
+    table = pa.Table.from_arrays([_column(run.t), *(_column(run.data[n]) for n in run.names)],
+                                 schema=pa.schema(fields))
     if run.meta.start_time is not None:  # absolute time of t = 0, read back by read_raw
         table = table.replace_schema_metadata({START_KEY: repr(float(run.meta.start_time)).encode()})
     with atomic_path(path) as tmp:

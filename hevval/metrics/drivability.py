@@ -95,9 +95,11 @@ class Drivability:
         d = {
             "method": self.method, "rate_hz": self.rate, "cutoff_hz": self.cutoff, "order": self.order,
             "duration_s": float(self.t[-1] - self.t[0]) if self.t.size else 0.0,
-            "acceleration": self.acceleration_stats.as_dict(),
-            "jerk": self.jerk_stats.as_dict(),
+            "acceleration": {**self.acceleration_stats.as_dict(), "unit": "m/s^2"},
+            "jerk": {**self.jerk_stats.as_dict(), "unit": "m/s^3"},
             "events": [e.as_dict() for e in self.events],
+            # events: start, end, t_peak in s; peak and limit in the unit of their kind
+            "units": {"start": "s", "end": "s", "t_peak": "s", "acceleration": "m/s^2", "jerk": "m/s^3"},
         }
         if arrays:
             d["signals"] = {"t": self.t.tolist(), "speed": self.speed.tolist(),

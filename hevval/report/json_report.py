@@ -20,8 +20,15 @@ def _clean(x):
     return x
 
 
+def metric_units(unit: str) -> dict[str, str]:
+    """The unit of each fit metric of a check whose compared channel is in ``unit`` (SI)."""
+    return {"n": "1", "slope": "1", "offset": unit, "r2": "1", "sdfe": unit, "rmse": unit, "fit_percent": "%",
+            "max_abs_error": unit, "lag_s": "s", "coverage": "1"}
+
+
 def to_dict(result: ValidationResult) -> dict:
-    """The result as plain JSON-able data (NaN becomes null)."""
+    """The result as plain JSON-able data (NaN becomes null); every metric and gate bound with its unit."""
+    units = {c.name: c.unit for c in result.checks}
     return _clean({
         "hevval_version": result.hevval_version,
         # start_time: POSIX time [s] of t = 0 (after trimming to the span every channel covers)
@@ -40,8 +47,10 @@ def to_dict(result: ValidationResult) -> dict:
             "inputs": list(c.inputs), "initial": list(c.initial), "output": c.output, "unit": c.unit,
             "equations": c.equations,
             "metrics": None if c.metrics is None else c.metrics.as_dict(),
+            "metric_units": metric_units(c.unit),
         } for c in result.checks],
         "gates": [{"check": g.check, "metric": g.metric, "min": g.min, "max": g.max, "value": g.value,
+                   "unit": metric_units(units.get(g.check, "1")).get(g.metric),
                    "status": g.status, "message": g.message} for g in result.gates],
         "extras": {k: (v.as_dict() if hasattr(v, "as_dict") else v) for k, v in result.extras.items()},
     })
