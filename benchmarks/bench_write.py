@@ -1,12 +1,15 @@
 """Write speed of hevval's MCAP and CSV writers against the libraries' own ways of writing.
 
 The data is the issue's case: the HWFET simulation at 100 Hz (76 501 samples x
-40 channels, 688 509 MCAP messages).  Side by side, on the same run:
+40 channels: 76 501 CDR messages on /run, or 688 509 JSON messages on one topic
+per subsystem).  Side by side, on the same run:
 
-* MCAP: the mcap library's own ``Writer.add_message`` loop, one orjson payload
-  per message (:mod:`hevval.ingest._mcap_loop`, how hevval wrote before) against
-  the bulk writer (:mod:`hevval.ingest._bulkwrite`); the files must be
-  byte-identical, the script checks;
+* MCAP (CDR, the default) and MCAP (JSON): the mcap library's own
+  ``Writer.add_message`` loop, one payload per message from an independent
+  encoder (mcap-ros2-support's CDR serializer, orjson;
+  :mod:`hevval.ingest._mcap_loop`, how hevval wrote before) against the bulk
+  writer (:mod:`hevval.ingest._bulkwrite`); the files must be byte-identical,
+  the script checks;
 * CSV: pandas ``DataFrame.to_csv`` against :mod:`hevval.ingest._csvwrite`
   (byte-identical too).
 
@@ -53,23 +56,24 @@ print(time.perf_counter() - w0, time.process_time() - c0, rss0, peak())
 """
 
 
-def mcap_loop(run, path) -> None:
-    """``ingest.mcap.write(run, path)`` done by the mcap library's add_message loop."""
+def mcap_loop(run, path, encoding="cdr") -> None:
+    """``ingest.mcap.write(run, path, encoding=...)`` done by the mcap library's add_message loop."""
     from hevval.ingest import _mcap_loop
-    from hevval.ingest.mcap import _topics_of, channel_plan
+    from hevval.ingest.mcap import channel_plan, run_streams, run_units
 
-    streams = [(topic, run.t, {fld: run.data[name] for fld, name in fields}) for topic, fields in _topics_of(run).items()]
+    streams, prefixes = run_streams(run, encoding)
     base = 0 if run.meta.start_time is None else int(round(run.meta.start_time * 1e9))
     with open(path, "wb") as f:
-        _mcap_loop.write_mcap(f, streams, *channel_plan(streams), base, metadata={"hevval": {
-            "source": run.meta.source or "", "sha256": run.meta.sha256 or "",
-            "start_time_known": "false" if run.meta.start_time is None else "true"}})
+        _mcap_loop.write_mcap(f, streams, *channel_plan(streams, encoding, run_units(run), prefixes), base,
+                              metadata={"hevval": {
+                                  "source": run.meta.source or "", "sha256": run.meta.sha256 or "",
+                                  "start_time_known": "false" if run.meta.start_time is None else "true"}})
 
 
-def mcap_bulk(run, path) -> None:
+def mcap_bulk(run, path, encoding="cdr") -> None:
     from hevval.ingest import mcap
 
-    mcap.write(run, path)
+    mcap.write(run, path, encoding=encoding)
 
 
 def csv_pandas(run, path) -> None:
@@ -82,7 +86,9 @@ def csv_bulk(run, path) -> None:
     csv.write(run, path)
 
 
-WRITERS = {"mcap-loop": mcap_loop, "mcap-bulk": mcap_bulk, "csv-pandas": csv_pandas, "csv-bulk": csv_bulk}
+WRITERS = {"mcap-loop": mcap_loop, "mcap-bulk": mcap_bulk, "csv-pandas": csv_pandas, "csv-bulk": csv_bulk,
+           "json-loop": lambda run, path: mcap_loop(run, path, "json"),
+           "json-bulk": lambda run, path: mcap_bulk(run, path, "json")}
 
 
 def warm(name, run, path, repeat):
@@ -141,8 +147,10 @@ def main() -> None:
         d = Path(d)
         pkl = d / "run.pkl"
         pkl.write_bytes(pickle.dumps(run))
-        for fmt, ref, new in (("mcap", "mcap-loop", "mcap-bulk"), ("csv", "csv-pandas", "csv-bulk")):
-            paths = {ref: d / f"ref.{fmt}", new: d / f"new.{fmt}"}
+        for fmt, ref, new in (("mcap", "mcap-loop", "mcap-bulk"), ("mcap (json)", "json-loop", "json-bulk"),
+                              ("csv", "csv-pandas", "csv-bulk")):
+            suffix = fmt.split()[0]
+            paths = {ref: d / f"ref-{ref}.{suffix}", new: d / f"new-{new}.{suffix}"}
             res = {name: warm(name, run, paths[name], opts.repeat) for name in (ref, new)}
             same = paths[ref].read_bytes() == paths[new].read_bytes()
             print(f"\n{fmt.upper()} ({paths[new].stat().st_size / 1e6:.1f} MB, byte-identical: {same})")
@@ -154,16 +162,18 @@ def main() -> None:
                       f"{rss1:6.0f} MB (run loaded: {rss0:.0f} MB)")
             r = [a / b for a, b in zip(res[ref], res[new])]
             print(f"  ratio {ref}/{new}: warm wall {r[0]:.1f}x, warm CPU {r[1]:.1f}x, cold wall {r[2]:.1f}x, "
-                  f"cold CPU {r[3]:.1f}x" + ("  (goal >= 5x)" if fmt == "mcap" else ""))
+                  f"cold CPU {r[3]:.1f}x")
             if not same:
                 raise SystemExit(f"{fmt}: the two writers' files differ")
         if opts.command:
             print("\nhevval simulate --cycle hwfet --rate 100 (child process; write = difference to --summary alone)")
             base = command(["--summary"], opts.repeat)
             print(f"  --summary           wall {base[0]:6.2f}s  CPU {base[1]:6.2f}s  peak {base[2]:5.0f} MB")
-            for suffix in (".mcap", ".csv"):
-                w, c, p = command(["--summary", "-o", str(d / f"cmd{suffix}")], opts.repeat)
-                print(f"  --summary -o {suffix:5}  wall {w:6.2f}s  CPU {c:6.2f}s  peak {p:5.0f} MB  "
+            for label, extra in ((".mcap", ["-o", str(d / "cmd.mcap")]),
+                                 (".mcap json", ["-o", str(d / "cmdj.mcap"), "--mcap-encoding", "json"]),
+                                 (".csv", ["-o", str(d / "cmd.csv")])):
+                w, c, p = command(["--summary", *extra], opts.repeat)
+                print(f"  --summary -o {label:10}  wall {w:6.2f}s  CPU {c:6.2f}s  peak {p:5.0f} MB  "
                       f"(write: +{w - base[0]:.2f}s wall, +{c - base[1]:.2f}s CPU)")
     print(f"\nload average at the end: {' '.join(f'{x:.1f}' for x in os.getloadavg())}")
 
