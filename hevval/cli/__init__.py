@@ -25,7 +25,7 @@ app = typer.Typer(
     help="Validate hybrid-electric powertrain models against bench measurements.\n\n"
          "Exit codes: 0 passed, 1 a gate failed, 2 bad input or usage, 3 internal error (a bug).",
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,  # --install-completion / --show-completion for bash, zsh, fish, PowerShell
     pretty_exceptions_enable=False,
     cls=_command_class(TyperGroup),
 )

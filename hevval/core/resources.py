@@ -1,4 +1,5 @@
-"""Where the shipped data live: the default gates, the reference bus and the drive cycles.
+"""Where the shipped data live: the default gates, the reference bus, the drive cycles and the
+bench sample of ``hevval example``.
 
 An installed wheel carries them inside the package (``hevval/data/``, copied there by
 the build hook in ``setup.py``) and they are found through :mod:`importlib.resources`;
@@ -17,7 +18,12 @@ SHIPPED = {
     "gates": "datasets/gates",
     "vehicles/reference_bus": "datasets/vehicles/reference_bus",
     "cycles": "datasets/cycles",
+    "bench": "datasets/bench",
 }
+#: of each shipped folder only these files, where not all (the bench sample: what ``hevval example`` writes)
+ONLY = {"bench": ("ctcbc_bench.mcap", "ctcbc_bench.log.gz", "ctcbc_bench.dbc", "ctcbc_bench.toml")}
+#: single files shipped as ``hevval/data/<name>``: the data's provenance and licence notes
+NOTES = {"README.md": "datasets/README.md"}
 _CHECKOUT = Path(__file__).resolve().parents[2]
 
 
@@ -41,3 +47,29 @@ def reference_vehicle_dir() -> Path:
 def cycles_dir() -> Path:
     """The shipped drive cycles (``datasets/cycles``)."""
     return _shipped("cycles")
+
+
+def bench_sample_dir() -> Path:
+    """The bench sample ``hevval example`` copies (:data:`ONLY` ``["bench"]`` of ``datasets/bench``)."""
+    return _shipped("bench")
+
+
+def provenance_notes() -> Path:
+    """Where the shipped data come from and under which terms (``datasets/README.md``)."""
+    packaged = files("hevval").joinpath("data", "README.md")
+    return Path(str(packaged)) if packaged.is_file() else _CHECKOUT / NOTES["README.md"]
+
+
+def inside_installed_package(path) -> bool:
+    """Whether ``path`` lies inside an installed (non-editable) hevval package, where nothing
+    may be written: the data there belong to the installation, not to the user."""
+    import hevval
+
+    pkg = Path(hevval.__file__).resolve().parent
+    if not (pkg / "data").is_dir():  # a checkout or an editable install: the data are in datasets/
+        return False
+    try:
+        Path(path).resolve().relative_to(pkg)
+    except ValueError:
+        return False
+    return True
