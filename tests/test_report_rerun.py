@@ -168,3 +168,50 @@ def test_compare_result_as_sections(tmp_path):
     tables = ents["/sections/energy/tables"]["static"]["TextDocument:text"]
     assert all(e.description in tables for e in r.energy)
     assert r.sha256_b in ents["/report/summary"]["static"]["TextDocument:text"]
+
+
+def _tables(markdown_text: str):
+    """The tables of a markdown text as a GFM renderer builds them: [(header cells, [row cells])]."""
+    from markdown_it import MarkdownIt
+
+    tokens = MarkdownIt("commonmark").enable("table").parse(markdown_text)
+    tables, cur, row, cell = [], None, None, None
+    for tok in tokens:
+        if tok.type == "table_open":
+            cur = {"head": None, "rows": []}
+        elif tok.type == "tr_open":
+            row = []
+        elif tok.type in ("th_open", "td_open"):
+            cell = ""
+        elif tok.type == "inline" and cell is not None:
+            cell = tok.content
+        elif tok.type in ("th_close", "td_close"):
+            row.append(cell)
+            cell = None
+        elif tok.type == "tr_close":
+            if cur["head"] is None:
+                cur["head"] = row
+            else:
+                cur["rows"].append(row)
+        elif tok.type == "table_close":
+            tables.append((cur["head"], cur["rows"]))
+    return tables
+
+
+def test_every_markdown_table_renders_as_a_table_with_its_columns(recording):
+    # the header "max |e|" once broke the Table-3 table into raw text: every table a GFM renderer
+    # (Rerun's markdown view is one) reads has all its rows, each with the header's columns
+    result, *_ = recording
+    texts = [rrep.summary_markdown(result)] + [rrep.check_markdown(result, c) for c in result.checks]
+    for text in texts:
+        pipe_rows = [ln for ln in text.splitlines() if ln.startswith("|")]
+        if not pipe_rows:  # a skipped check: its reason, no table
+            continue
+        tables = _tables(text)
+        assert tables, text
+        assert sum(1 + len(rows) for _h, rows in tables) + len(tables) == len(pipe_rows)  # + the --- lines
+        for head, rows in tables:
+            assert rows and all(len(r) == len(head) for r in rows), (head, rows)
+    head, rows = _tables(rrep.summary_markdown(result))[0]
+    assert "max |e|" in [h.replace("\\|", "|") for h in head]
+    assert [r[0] for r in rows] == [c.name for c in result.checks]

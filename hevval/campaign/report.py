@@ -71,10 +71,50 @@ def _gated(df):
     return list(dict.fromkeys(zip(g["check"], g["metric"])))
 
 
+def _metric_label(check: str, metric: str) -> str:
+    """``metric [unit]``: the unit of the check's compared channel where the metric has it (SDFE in V)."""
+    from hevval.core.channels import unit_of
+    from hevval.report.json_report import metric_units
+    from hevval.validation.checks import CHECKS
+
+    out = next((c.output for c in CHECKS if c.name == check), None)
+    unit = metric_units(unit_of(out) or "1").get(metric) if out else None
+    return f"{metric} [{unit}]" if unit else metric
+
+
+def _histogram(vals: list[float], bounds: list[float]):
+    """Bars of a metric's distribution, and the x range to show with its gate lines.
+
+    numpy's bin edges (Freedman-Diaconis / Sturges) over the values; a metric with one value for
+    every run (coverage 1) is one thin bar at that value -- plotly's own binning would draw it one
+    unit wide, straddling a gate line it is on one side of -- and the range always holds the
+    gate lines."""
+    import numpy as np
+
+    v = np.asarray(vals, dtype=float)
+    if v.size == 0:
+        return [], None
+    lo, hi = float(v.min()), float(v.max())
+    pts = [lo, hi, *bounds]
+    span = (max(pts) - min(pts)) or max(abs(lo), 1.0)
+    if hi - lo <= 1e-12 * max(abs(lo), 1.0):
+        width = span / 50
+        trace = {"type": "bar", "x": [lo], "y": [int(v.size)], "width": [width],
+                 "hovertemplate": f"all {v.size} runs: %{{x:.6g}}<extra></extra>"}
+    else:
+        edges = np.histogram_bin_edges(v, bins="auto")
+        counts, edges = np.histogram(v, bins=edges)
+        trace = {"type": "bar", "x": ((edges[:-1] + edges[1:]) / 2).tolist(), "y": counts.tolist(),
+                 "width": np.diff(edges).tolist(), "hovertemplate": "%{x:.6g}: %{y} runs<extra></extra>"}
+    pad = 0.08 * span
+    return [trace], [min(pts) - pad, max(pts) + pad]
+
+
 def render_html(df, title: str = "hevval campaign", reports: dict[str, str] | None = None,
-                group_by: list[str] | None = None, since: str | None = None) -> str:
+                group_by: list[str] | None = None, since: str | None = None, plotly: str | None = None) -> str:
     """The campaign report as one self-contained HTML string.  ``reports`` maps a run to the
-    link of its own HTML report; ``group_by`` colours the trends by those columns."""
+    link of its own HTML report; ``group_by`` colours the trends by those columns; ``plotly`` the
+    name of a shared plotly.js beside the page (:func:`hevval.report.html_report.shared_plotly`)."""
     from hevval import __version__
     from hevval.report import html_report as H
 
@@ -106,7 +146,9 @@ def render_html(df, title: str = "hevval campaign", reports: dict[str, str] | No
         body.append("<p>" + " ".join(f'<span style="color:{_STATE_COLOUR[s]}">&#9632;</span> {s}'
                                      for s in _STATE_CODE) + "</p>")
     worst = worst_runs(df)
-    if worst:
+    if not worst:  # the navigation links here: the section is always there
+        body.append("<h2 id=\"worst\">Worst runs</h2><p>No run failed a gate or could not be read.</p>")
+    else:
         cells = []
         for run, nfail, what in worst:
             link = (reports or {}).get(run)
@@ -119,13 +161,18 @@ def render_html(df, title: str = "hevval campaign", reports: dict[str, str] | No
     for check, metric in _gated(ok):
         g = ok[(ok["check"] == check) & (ok["metric"] == metric)]
         vals = [float(v) for v in g["value"] if math.isfinite(v)]
-        lay = H._layout(f"{check}: {metric}", metric, "runs", height=280)
+        label = _metric_label(check, metric)
+        lay = H._layout(f"{check}: {label}", label, "runs", height=280)
+        bounds = [float(b) for b in (g["gate_min"].iloc[0], g["gate_max"].iloc[0]) if math.isfinite(b)]
         shapes = [{"type": "line", "xref": "x", "yref": "paper", "x0": b, "x1": b, "y0": 0, "y1": 1,
-                   "line": {"color": H.COLOURS["limit"], "dash": "dash"}}
-                  for b in (g["gate_min"].iloc[0], g["gate_max"].iloc[0]) if math.isfinite(b)]
+                   "line": {"color": H.COLOURS["limit"], "dash": "dash"}} for b in bounds]
         lay["shapes"] = shapes
-        body.append(page.figure(f"fig-dist-{H.slug(check)}-{metric}", [{
-            "type": "histogram", "x": vals, "name": metric, "marker": {"color": H.COLOURS["experiment"]}}], lay))
+        traces, xrange = _histogram(vals, bounds)
+        for tr in traces:
+            tr.update(name=metric, marker={"color": H.COLOURS["experiment"]})
+        if xrange is not None:
+            lay["xaxis"]["range"] = xrange
+        body.append(page.figure(f"fig-dist-{H.slug(check)}-{metric}", traces, lay))
     body.append("<h2 id=\"trends\">Trends over start time</h2>")
     has_time = ok["start_time"].notna().any() if not ok.empty else False
     if not has_time:
@@ -141,7 +188,8 @@ def render_html(df, title: str = "hevval campaign", reports: dict[str, str] | No
                            "x": [_dt.datetime.fromtimestamp(t, _dt.timezone.utc).isoformat() for t in sub["start_time"]],
                            "y": [float(v) for v in sub["value"]], "text": [Path(r).name for r in sub["run"]],
                            "marker": {"color": H._CYCLE[i % len(H._CYCLE)], "size": 6}})
-        lay = H._layout(f"{check}: {metric} over start time", "start time (UTC)", metric, height=300)
+        lay = H._layout(f"{check}: {_metric_label(check, metric)} over start time", "start time (UTC)",
+                        _metric_label(check, metric), height=300)
         lay["xaxis"]["type"] = "date"
         lay["shapes"] = [{"type": "line", "xref": "paper", "yref": "y", "x0": 0, "x1": 1, "y0": b, "y1": b,
                           "line": {"color": H.COLOURS["limit"], "dash": "dash"}}
@@ -151,7 +199,7 @@ def render_html(df, title: str = "hevval campaign", reports: dict[str, str] | No
                                                                     ("distributions", "distributions"),
                                                                     ("trends", "trends"))) + "</nav>"
     body.insert(1, nav)
-    return H.document(title, body, page, __version__)
+    return H.document(title, body, page, __version__, plotly=plotly)
 
 
 def _colour_steps():

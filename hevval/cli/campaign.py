@@ -90,7 +90,7 @@ def validate_cmd(
     links = None
     if reports is not None:
         links = _write_run_reports(df, settings, reports, html)
-    if html is not None:
+    if html is not None:  # one page: self-contained
         report.write_html(df, html, title=f"hevval campaign: {output}", reports=links)
     if junit is not None:
         report.write_junit(df, junit)
@@ -120,13 +120,14 @@ def _write_run_reports(df, settings, folder: Path, html: Path) -> dict[str, str]
     s = settings.resolved()
     vehicle, gates, checks, soc0 = _loaded(s)
     folder.mkdir(exist_ok=True)
+    shared = H.shared_plotly(folder)  # one plotly.js for every report in the folder
     links = {}
     for i, (run, nfail, _) in enumerate(worst_runs(latest(df))):
         if nfail < 0:
             continue  # unreadable: there is no report to write
         r = ingest.read(run, mapping=s.mapping, dbc=list(s.dbc) or None, rate=s.rate)
         out = folder / f"{i:03d}-{Path(run).stem}.html"
-        H.write(validate(r, vehicle, gates, checks=checks, soc0=soc0), out)
+        H.write(validate(r, vehicle, gates, checks=checks, soc0=soc0), out, plotly=shared)
         links[run] = os.path.relpath(out, Path(html).resolve().parent if Path(html).is_absolute() else Path(html).parent)
     return links
 

@@ -49,6 +49,9 @@ _UNIT_TEXT = {"m/s^2": "m/s²", "m/s^3": "m/s³", "1": "-", "": "-"}
 CSP = ("default-src 'none'; script-src 'unsafe-inline' 'unsafe-eval'; style-src 'unsafe-inline'; "
        "img-src data: blob:; font-src data:; worker-src blob:; connect-src 'none'; form-action 'none'; "
        "base-uri 'none'")
+#: the policy of a page whose plotly.js is a file beside it (:func:`shared_plotly`): scripts also from
+#: the page's own origin or folder ('self', and file: for a page opened from disk), nothing else
+CSP_SHARED = CSP.replace("script-src 'unsafe-inline'", "script-src 'self' file: 'unsafe-inline'")
 
 
 def display_unit(unit: str) -> str:
@@ -503,8 +506,34 @@ def _plotly_js() -> str:
     return get_plotlyjs().replace("</script", "<\\/script")
 
 
+def plotly_file_name() -> str:
+    """The name of the shared plotly.js file: its version in it, so reports of another hevval (or
+    plotly) in the same folder keep the one they were written with."""
+    from plotly.offline import get_plotlyjs_version
+
+    return f"plotly-{get_plotlyjs_version()}.min.js"
+
+
+def shared_plotly(folder: str | os.PathLike) -> str:
+    """Write plotly.js once into ``folder`` (if it is not there with these bytes already) for the
+    reports written into that folder; returns the name they load it by (:func:`write` ``plotly=``).
+
+    A folder of N reports then holds one copy of plotly.js (about 4.6 MB) instead of N."""
+    from plotly.offline import get_plotlyjs
+
+    from hevval.core.atomic import write_text
+
+    name = plotly_file_name()
+    target = Path(folder) / name
+    text = get_plotlyjs()
+    if not (target.is_file() and target.read_text(encoding="utf-8", errors="replace") == text):
+        write_text(target, text)
+    return name
+
+
 def render(result: ValidationResult | None, sections: tuple[Section, ...] | list = (), *,
-           title: str | None = None, provenance: list[tuple[str, str]] | None = None) -> str:
+           title: str | None = None, provenance: list[tuple[str, str]] | None = None,
+           plotly: str | None = None) -> str:
     """The report as one HTML string.
 
     ``sections`` are further parts (tables and time-series plots, e.g. the
@@ -512,7 +541,9 @@ def render(result: ValidationResult | None, sections: tuple[Section, ...] | list
     after the checks and the drivability figure; ``provenance`` adds
     ``(label, value)`` rows to the header.  ``result`` may be None for a
     report made of sections only, or a comparison (``hevval compare``), whose
-    energy table and control-signal overlays become sections.
+    energy table and control-signal overlays become sections.  ``plotly``: None
+    to inline plotly.js (one self-contained file), or the name of the shared
+    file beside the page (:func:`shared_plotly`).
     """
     if is_compare_result(result):
         c_title, c_prov, c_sections = compare_sections(result)
@@ -544,23 +575,29 @@ def render(result: ValidationResult | None, sections: tuple[Section, ...] | list
     nav_html = "<nav>" + "".join(f'<a href="#{_e(i)}">{_e(t)}</a>' for i, t in nav) + "</nav>"
     version = result.hevval_version if result is not None else hevval_version
     body.insert(1, nav_html)
-    return document(title, body, page, version)
+    return document(title, body, page, version, plotly=plotly)
 
 
-def document(title: str, body: list[str], page: "_Page", version: str) -> str:
-    """The page around ``body`` (HTML parts): styles, the figures of ``page`` and plotly.js inline."""
+def document(title: str, body: list[str], page: "_Page", version: str, plotly: str | None = None) -> str:
+    """The page around ``body`` (HTML parts): styles, the figures of ``page`` and plotly.js, inline
+    or (``plotly``: a file name, see :func:`shared_plotly`) loaded from the file beside the page."""
+    if plotly is None:
+        script, csp, note = f"<script>{_plotly_js()}</script>", CSP, "self-contained, works offline"
+    else:
+        script = f'<script src="{_e(plotly)}"></script>'
+        csp, note = CSP_SHARED, f"works offline with {_e(plotly)} beside it"
     return "".join([
         "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">",
-        f'<meta http-equiv="Content-Security-Policy" content="{CSP}">',
+        f'<meta http-equiv="Content-Security-Policy" content="{csp}">',
         '<meta name="viewport" content="width=device-width, initial-scale=1">',
         f"<title>{_e(title)}</title><style>{_STYLE}</style></head><body>",
         "<noscript><p>The figures need JavaScript (inline, nothing is fetched); the tables are readable without."
         "</p></noscript>",
         *body,
-        f"<footer>made by hevval {_e(version)}; self-contained, works offline.</footer>",
+        f"<footer>made by hevval {_e(version)}; {note}.</footer>",
         _json_script("hevval-data", page.data),
         _json_script("hevval-figures", page.figures),
-        f"<script>{_plotly_js()}</script>",
+        script,
         f"<script>{_SCRIPT}</script>",
         "</body></html>\n",
     ])

@@ -54,6 +54,11 @@ def _md_cell(x) -> str:
     return str(x).replace("|", "\\|").replace("\n", " ")
 
 
+def _row(*cells) -> str:
+    """One markdown table row, every cell escaped (a label such as ``max |e|`` holds pipes)."""
+    return "| " + " | ".join(_md_cell(c) for c in cells) + " |"
+
+
 def _bound(g) -> str:
     if g.min is not None and g.max is not None:
         return f"{_f(g.min)} … {_f(g.max)}"
@@ -77,7 +82,7 @@ def summary_markdown(result: ValidationResult) -> str:
     else:
         lines.append(f"**PASS: all {len(result.gates)} gates passed**")
     lines += ["", "## Fit of each subsystem model (as Table 3)", "",
-              "| check | unit | " + " | ".join(lbl for _, lbl in _METRICS) + " | gates |",
+              _row("check", "unit", *(lbl for _, lbl in _METRICS), "gates"),
               "|---|---|" + "---:|" * len(_METRICS) + "---|"]
     for c in result.checks:
         gates = [g for g in result.gates if g.check == c.name]
@@ -85,10 +90,10 @@ def summary_markdown(result: ValidationResult) -> str:
         verdict = ("FAIL " + ", ".join(fails)) if fails else ("pass" if gates and all(g.status == PASS for g in gates)
                                                              else "–")
         if c.status != OK:
-            cells = ["skipped: " + _md_cell(c.reason)] + [""] * (len(_METRICS) - 1)
+            cells = ["skipped: " + str(c.reason)] + [""] * (len(_METRICS) - 1)
         else:
             cells = [_f(getattr(c.metrics, k)) for k, _ in _METRICS]
-        lines.append(f"| {c.name} | {c.unit or '-'} | " + " | ".join(cells) + f" | {verdict} |")
+        lines.append(_row(c.name, c.unit or "-", *cells, verdict))
     return "\n".join(lines) + "\n"
 
 
@@ -102,8 +107,8 @@ def check_markdown(result: ValidationResult, c) -> str:
     lines += ["| metric | value | gate | status |", "|---|---:|---:|---|"]
     for k, lbl in _METRICS:
         g = gates.get(k)
-        lines.append(f"| {lbl} | {_f(getattr(c.metrics, k), 6)} | {'' if g is None else _bound(g)} | "
-                     f"{'' if g is None else g.status} |")
+        lines.append(_row(lbl, _f(getattr(c.metrics, k), 6), "" if g is None else _bound(g),
+                          "" if g is None else g.status))
     if c.metrics.reason:
         lines += ["", f"note: {c.metrics.reason}"]
     return "\n".join(lines) + "\n"
