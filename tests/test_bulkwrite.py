@@ -322,7 +322,11 @@ def test_parquet_equals_pyarrows_table_and_does_not_import_pandas(tmp_path):
     data["engine.speed"][::9] = np.nan
     run = Run.from_arrays(np.arange(n) / 20.0, data)
     parquet.write(run, tmp_path / "a.parquet")
-    pq.write_table(pa.table({"t": run.t, **{k: run[k] for k in run.names}}), tmp_path / "b.parquet")
+    # pyarrow's own table with each field's unit in its metadata, as hevval writes it
+    ref = pa.table({"t": run.t, **{k: run[k] for k in run.names}})
+    units = {"t": "s", "battery.current": "A", "engine.speed": "rad/s"}
+    ref = ref.cast(pa.schema([f.with_metadata({b"unit": units[f.name].encode()}) for f in ref.schema]))
+    pq.write_table(ref, tmp_path / "b.parquet")
     assert (tmp_path / "a.parquet").read_bytes() == (tmp_path / "b.parquet").read_bytes()
 
     code = textwrap.dedent(f"""

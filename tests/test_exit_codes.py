@@ -53,6 +53,8 @@ def _invocations(tmp: Path) -> dict[str, tuple[list[str], tuple[str, ...]]]:
         "emulate": (["emulate", "--cycle", "ece15", "-o", tmp / "e.csv"], ("model", "simulator", "reader", "writer")),
         "ingest": (["ingest", BENCH / "ece15_bench.mcap", "-o", tmp / "i.csv"], ("reader", "writer")),
         "inspect": (["inspect", BENCH / "ece15_bench.mcap"], ("reader",)),
+        "example": (["example", tmp / "ex"], ("writer",)),
+        "init": (["init", BENCH / "ece15_bench.mcap", "-o", tmp / "m.toml"], ("reader", "writer")),
         "simulate": (["simulate", "--cycle", "ece15", "-o", tmp / "s.csv"], ("model", "simulator", "reader", "writer")),
         # campaign tasks run in worker processes, where a bug is the run's row (tests/test_campaign.py);
         # these are the layers the campaign itself runs in-process

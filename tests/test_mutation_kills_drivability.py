@@ -142,9 +142,10 @@ def test_as_dict_field_names():
     t = 5.0 + np.arange(400) / 20  # a record that does not start at 0 s
     d = drivability(t, np.where(t < 15, 0.0, 3.0)).as_dict(arrays=True)
     assert set(d) == {"method", "rate_hz", "cutoff_hz", "order", "duration_s", "acceleration", "jerk", "events",
-                      "signals"}
+                      "units", "signals"}
     assert d["duration_s"] == pytest.approx(19.95) and d["rate_hz"] == 20.0
     assert set(d["signals"]) == {"t", "speed", "acceleration", "jerk"} and len(d["signals"]["t"]) == 400
-    assert set(d["acceleration"]) == set(d["jerk"]) == {"min", "max", "percentiles", "limit", "share_beyond"}
+    assert set(d["acceleration"]) == set(d["jerk"]) == {"min", "max", "percentiles", "limit", "share_beyond", "unit"}
+    assert (d["acceleration"]["unit"], d["jerk"]["unit"]) == ("m/s^2", "m/s^3")
     assert set(d["jerk"]["percentiles"]) == {"p1", "p5", "p50", "p95", "p99"}
     assert set(d["events"][0]) == {"kind", "start", "end", "peak", "t_peak", "limit", "shift", "clutch"}

@@ -135,7 +135,7 @@ def test_bad_gate_file(cli, tmp_path):
 
 def test_bad_traces_suffix_writes_nothing(cli, tmp_path):
     code, _, err = cli("validate", SAMPLE_CSV, "--json", tmp_path / "o.json", "--traces", tmp_path / "t.xlsx")
-    assert code == 2 and ".csv or .parquet" in err
+    assert code == 2 and ".csv, .parquet or .mcap" in err
     assert list(tmp_path.iterdir()) == []
 
 

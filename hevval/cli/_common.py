@@ -241,6 +241,8 @@ def _tidy_callback(fn):
 def _plain_params(command, ctx):
     """No ``<bool>`` after ``--help`` and no ``<path>`` or braces around an argument."""
     for param in command.params:
+        if getattr(param, "is_flag", False) and getattr(param, "metavar", "") is None:
+            param.metavar = ""  # typer's own --install-completion / --show-completion: no <bool>
         if type(param).__name__ == "TyperArgument":
             param.display_type_rich = lambda ctx: None
             if hasattr(param, "_usage_display_name"):
