@@ -26,8 +26,9 @@ ALLOWED = {
     "emulate": {"core", "ingest", "models", "sim"},
     "bench": {"core", "ingest", "sim"},
     "campaign": {"core", "ingest", "metrics", "models", "sim", "validation", "report", "identify"},
+    "scaffold": {"core", "ingest", "validation"},
     "cli": {"core", "ingest", "metrics", "models", "sim", "ems", "validation", "report", "identify", "emulate",
-            "bench", "campaign"},
+            "bench", "campaign", "scaffold"},
 }
 
 
