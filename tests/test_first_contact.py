@@ -104,12 +104,16 @@ def test_readme_documents_what_a_new_user_needs():
 
 
 def test_readme_ingest_example_produces_a_run_that_validates(tmp_path):
-    lines = [ln.split("  #")[0].strip() for ln in README.splitlines() if ln.startswith("hevval ingest datasets/")]
+    # the README's examples run in the folder `hevval example` writes (all of them: tests/test_readme.py)
+    lines = [ln.split("  #")[0].strip() for ln in README.splitlines() if ln.startswith("hevval ingest ")]
     assert len(lines) == 1, lines
     ingest = shlex.split(lines[0])
     out = ingest[ingest.index("-o") + 1]
     assert f"hevval validate {out}" in README
-    (tmp_path / "datasets").symlink_to(ROOT / "datasets")
+    from hevval.scaffold.example import FILES
+
+    for name in FILES:
+        (tmp_path / name).symlink_to(BENCH / name)
     for cmd in (ingest, ["hevval", "validate", out, "-q"]):
         res = subprocess.run([sys.executable, "-m", *cmd], cwd=tmp_path, capture_output=True, text=True)
         assert res.returncode == 0, (cmd, res.stderr)

@@ -66,7 +66,8 @@ def written(tmp_path_factory):
         "emulate_json.mcap": ["emulate", "--cycle", "ece15", "--seed", "3", "--mcap-encoding", "json",
                               "-o", d / "emulate_json.mcap"],
         "ingest.mcap": ["ingest", d / "emulate_json.mcap", "-o", d / "ingest.mcap"],
-        "traces.mcap": ["validate", d / "emulate.mcap", "-q", "--traces", d / "traces.mcap"],
+        "traces.mcap": ["validate", d / "emulate.mcap", "-q", "--traces", d / "traces.mcap",
+                        "--foxglove-layout", d / "layout.json"],
     }
     for name, args in commands.items():
         res = runner.invoke(app, [str(a) for a in args])
@@ -167,3 +168,23 @@ def test_the_mcap_python_reader_with_the_ros2_decoder_reads_every_file(written):
             assert np.array_equal(np.array(vals), raw.signals[name].v, equal_nan=True), (path.name, name)
         if cdr:
             assert values, path.name
+
+
+def test_the_foxglove_layout_plots_what_the_traces_hold(written, seen):
+    # every path of every plot is a topic and field Foxglove's reader decoded from the traces file,
+    # two per check that ran (measured, simulated), titled with the check's unit
+    traces = next(p for p in written if p.name == "traces.mcap")
+    layout = json.loads((traces.parent / "layout.json").read_text())
+    fields = {f"{topic}.{leaf}" for topic, t in seen[str(traces)]["topics"].items() for leaf in t["fields"]}
+    plots = {k: v for k, v in layout["configById"].items() if k.startswith("Plot!")}
+    assert plots
+    paths = [p["value"] for v in plots.values() for p in v["paths"]]
+    assert set(paths) == fields  # every series plotted, nothing plotted that is not there
+    for v in plots.values():
+        assert [p["label"] for p in v["paths"]] == ["measured", "simulated"] and v["title"].endswith(
+            ": measured vs simulated") and "[" in v["title"]
+
+    def ids(node):
+        return [node] if isinstance(node, str) else ids(node["first"]) + ids(node["second"])
+
+    assert sorted(ids(layout["layout"])) == sorted(layout["configById"])  # the mosaic shows every panel once
