@@ -4,7 +4,8 @@ This is how hevval wrote MCAP before :mod:`hevval.ingest._bulkwrite`: one
 Python dict per message, turned into its payload by an independent encoder --
 orjson for JSON channels, the ``mcap-ros2-support`` package's own CDR
 serializer (what ROS 2 tools write with) for CDR channels -- and handed to
-``mcap.writer.Writer``.  It is kept, unused by the commands, as the
+``mcap.writer.Writer`` (whose zstd call is given hevval's level,
+:data:`hevval.ingest._bulkwrite.ZSTD_LEVEL`, for the loop).  It is kept, unused by the commands, as the
 independent reference the bulk writer must match byte for byte
 (``tests/test_bulkwrite.py``) and as the baseline of
 ``benchmarks/bench_write.py``.  Arguments as :func:`hevval.ingest._bulkwrite.write_mcap`.
@@ -39,8 +40,37 @@ def _encoder(spec):
     return nested
 
 
+class _ZstdAtLevel:
+    """The ``zstandard`` module as the library's writer sees it during the loop: ``compress`` at
+    hevval's level (the library calls ``zstandard.compress(data)``, level 3)."""
+
+    def __init__(self, module, level: int):
+        self._module, self._level = module, level
+
+    def compress(self, data):
+        return self._module.compress(data, self._level)
+
+    def __getattr__(self, name):
+        return getattr(self._module, name)
+
+
 def write_mcap(f, streams, plan, stream_channel, base_ns, *, metadata=None, compression="zstd", chunked=True,
                summary=True, message_index=True, chunk_size=1024 * 1024) -> None:
+    import mcap.writer as library
+
+    from hevval.ingest._bulkwrite import ZSTD_LEVEL
+
+    real = library.zstandard
+    library.zstandard = _ZstdAtLevel(real, ZSTD_LEVEL)
+    try:
+        _write(f, streams, plan, stream_channel, base_ns, metadata, compression, chunked, summary, message_index,
+               chunk_size)
+    finally:
+        library.zstandard = real
+
+
+def _write(f, streams, plan, stream_channel, base_ns, metadata, compression, chunked, summary, message_index,
+           chunk_size) -> None:
     from mcap.writer import CompressionType, IndexType, Writer
 
     comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, None: CompressionType.NONE}
