@@ -567,8 +567,6 @@ def channel_plan(streams, encoding: str = "cdr", units: dict[str, str] | None = 
     streams must carry the same fields (a record has one layout); a topic without fields or with a
     field name ROS 2 does not allow (:func:`hevval.ingest._ros2msg.field_ok`) is written as JSON.
     """
-    import orjson
-
     from hevval.core.channels import CHANNELS
     from hevval.ingest import _ros2msg
     from hevval.ingest._bulkwrite import ChannelSpec
@@ -604,6 +602,8 @@ def channel_plan(streams, encoding: str = "cdr", units: dict[str, str] | None = 
             plan.append(ChannelSpec(topic, "cdr", _ros2msg.type_name(topic, taken), "ros2msg", text.encode(),
                                     tuple(fields), meta))
         else:
+            import orjson
+
             props = {}
             for f in fields:
                 unit, description = about(f)
