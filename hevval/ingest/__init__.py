@@ -49,8 +49,11 @@ def _module(table: dict, path: Path, what: str):
     return importlib.import_module(table[suffix])
 
 
-def read_raw(path, mapping=None, dbc=None):
-    """The raw log of ``path`` (source names, no mapping applied) and the mapping used."""
+def read_raw(path, mapping=None, dbc=None, duplicates: str | None = None):
+    """The raw log of ``path`` (source names, no mapping applied) and the mapping used.
+
+    ``duplicates`` overrides the mapping's ``[time] duplicates`` for the time column of a
+    CSV or Parquet file ("keep" leaves repeated stamps in place, for ``inspect``)."""
     path = Path(path)
     if isinstance(mapping, (str, os.PathLike)):
         mapping = _mapping.load(mapping)
@@ -62,6 +65,8 @@ def read_raw(path, mapping=None, dbc=None):
     if path.stat().st_size == 0:
         raise HevvalInputError(path, "empty file")
     opts = {} if dbc is None else {"dbc": dbc}
+    if duplicates is not None:
+        opts["duplicates"] = duplicates
     if path.suffix.lower() != ".gz":
         return reader.read_raw(path, mapping=mapping, **opts), mapping
     return _read_gzipped(reader, path, mapping, opts), mapping
@@ -121,6 +126,8 @@ def read(path, mapping=None, dbc=None, rate: float = DEFAULT_RATE) -> Run:
     uses: dict = {}
     signals = _mapping.apply(raw, mapping, path, uses)
     extra = {"format": raw.format, **raw.extra}
+    # each channel as logged, before the common time base: a polled 0.2 Hz signal must not pass for 20 Hz
+    extra["native_rates"] = {name: _native(sig) for name, sig in signals.items()}
     if uses:  # how each mapped channel's unit was decided; "taken as SI" is worth a look
         extra["unit_sources"] = {k: {"found": u.found, "from": u.used, "to": u.to, "by": u.by}
                                  for k, u in uses.items()}
@@ -133,7 +140,28 @@ def read(path, mapping=None, dbc=None, rate: float = DEFAULT_RATE) -> Run:
 
         print(f"warning: {escape(str(path))}: channel '{escape(name)}' left out ({why}); "
               "checks that need it are skipped", file=sys.stderr)
+    warn(path, run.meta.extra)
     return run
+
+
+def _native(sig) -> dict:
+    """Samples and mean rate [Hz] of one signal as logged (distinct stamps)."""
+    import numpy as np
+
+    t = np.unique(np.asarray(sig.t, dtype=float))
+    span = float(t[-1] - t[0]) if t.size > 1 else 0.0
+    return {"samples": int(t.size), "rate_hz": (t.size - 1) / span if span > 0 else float("nan")}
+
+
+def warn(path, extra: dict) -> None:
+    """One line on stderr per counted problem a reader kept going over (``extra["warnings"]``:
+    broken ISO-TP responses of a pair the mapping uses ...), for every command that reads a log."""
+    import sys
+
+    from hevval.core.errors import escape
+
+    for w in extra.get("warnings", []):
+        print(f"warning: {escape(str(path))}: {escape(w)}", file=sys.stderr)
 
 
 def write(run: Run, path, mcap_encoding: str = "cdr") -> None:
