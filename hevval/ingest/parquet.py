@@ -114,8 +114,8 @@ def write(run: Run, path: str | os.PathLike) -> None:
     """Write ``run`` in the native layout (float64 column ``t`` [s] plus canonical names), atomically.
 
     Each field carries its SI unit in the Arrow field metadata (``unit``: ``s`` for ``t``, the
-    canonical table's for a canonical channel, the mapped unit for a custom one), which pandas,
-    DuckDB and polars keep and :func:`read_raw` (like other tools' files) reads back."""
+    canonical table's for a canonical channel, the mapped unit for a custom one), as Arrow tools
+    show it (``pyarrow.parquet.read_schema``) and :func:`read_raw` reads back (like other tools' files)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
