@@ -66,3 +66,19 @@ def test_every_line_runs_as_written(tmp_path):
             if path != "-":
                 assert (cwd / path).exists(), (line, path)
     assert (cwd / "results").is_dir() and (cwd / "my_pack" / "vehicle.toml").is_file()
+
+
+@pytest.mark.parametrize("words,cword,expect", [("hevval ex", 1, "example"), ("hevval validate --jun", 2, "--junit"),
+                                                ("hevval campaign va", 2, "validate")])
+def test_shell_completion_completes_commands_and_options(words, cword, expect):
+    # what bash's completion function asks (the script `hevval --show-completion` prints)
+    env = dict(os.environ, COMP_WORDS=words, COMP_CWORD=str(cword), _HEVVAL_COMPLETE="complete_bash")
+    res = subprocess.run([sys.executable, "-m", "hevval"], env=env, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0 and expect in res.stdout.split(), (res.stdout, res.stderr)
+
+
+def test_show_completion_prints_the_bash_script():
+    env = dict(os.environ, SHELL="/bin/bash")
+    res = subprocess.run([sys.executable, "-m", "hevval", "--show-completion"], env=env, capture_output=True,
+                         text=True, timeout=120)
+    assert res.returncode == 0 and "_hevval_completion" in res.stdout and "complete " in res.stdout
