@@ -20,8 +20,21 @@ def _clean(x):
     return x
 
 
+def metric_units(unit: str) -> dict[str, str]:
+    """The unit of each fit metric of a check whose compared channel is in ``unit`` (SI); a cycle
+    total's error (``total_*``, Table 5) is in %."""
+    return {"n": "1", "slope": "1", "offset": unit, "bias": unit, "r2": "1", "sdfe": unit, "rmse": unit,
+            "fit_percent": "%", "max_abs_error": unit, "lag_s": "s", "coverage": "1"}
+
+
+def gate_unit(metric: str, unit: str) -> str | None:
+    """The unit of a gate's bound on ``metric`` of a check in ``unit``."""
+    return "%" if metric.startswith("total_") else metric_units(unit).get(metric)
+
+
 def to_dict(result: ValidationResult) -> dict:
-    """The result as plain JSON-able data (NaN becomes null)."""
+    """The result as plain JSON-able data (NaN becomes null); every metric and gate bound with its unit."""
+    units = {c.name: c.unit for c in result.checks}
     return _clean({
         "hevval_version": result.hevval_version,
         # start_time: POSIX time [s] of t = 0 (after trimming to the span every channel covers)
@@ -41,6 +54,7 @@ def to_dict(result: ValidationResult) -> dict:
             "inputs": list(c.inputs), "initial": list(c.initial), "output": c.output, "unit": c.unit,
             "equations": c.equations,
             "metrics": None if c.metrics is None else c.metrics.as_dict(),
+            "metric_units": metric_units(c.unit),
             # the check's own window on the run's time axis [s] (the span of its own channels)
             "window_s": None if c.t is None or not c.t.size else [float(c.t[0]), float(c.t[-1])],
             "sampling": None if c.sampling is None else c.sampling.as_dict(),
@@ -52,6 +66,7 @@ def to_dict(result: ValidationResult) -> dict:
             "verdict": (result.verdict.checks[c.name].state if c.name in result.verdict.checks else None),
         } for c in result.checks],
         "gates": [{"check": g.check, "metric": g.metric, "min": g.min, "max": g.max, "value": g.value,
+                   "unit": gate_unit(g.metric, units.get(g.check, "1")),
                    "status": g.status, "message": g.message} for g in result.gates],
         "extras": {k: (v.as_dict() if hasattr(v, "as_dict") else v) for k, v in result.extras.items()},
     })

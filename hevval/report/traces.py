@@ -1,6 +1,6 @@
 """The aligned series behind every check: ``t`` plus ``<check>.experiment``,
-``<check>.simulation`` for each check that ran, in SI units.  Parquet or CSV
-by the file's extension.  The absolute time of ``t = 0``, when known, is in
+``<check>.simulation`` for each check that ran, in SI units.  Parquet, CSV or
+MCAP by the file's extension.  The absolute time of ``t = 0``, when known, is in
 the column ``time_utc`` of a CSV (each row's time, ISO 8601 UTC in ns, as in
 hevval's run files) and the key-value metadata ``hevval.start_time`` of a
 Parquet file.
@@ -9,7 +9,13 @@ Each check runs on its own window (the span of its own channels), so when the
 checks' grids differ (a log whose channels start and end at different times)
 every check has its own time column ``<check>.t`` instead of the shared ``t``
 (times on the run's axis, t = 0 as above; in a CSV ``<check>.time_utc`` beside
-it), and shorter columns end in empty cells."""
+it), and shorter columns end in empty cells.
+
+Units: each Parquet field carries its unit in the field metadata (``unit``).  An MCAP
+file (for Foxglove: :mod:`hevval.report.foxglove` writes the layout that overlays the two
+series of each check) has one topic per check, ``/checks/<check>``, a record a sample on
+the check's own time axis with ``experiment`` and ``simulation`` in the check's unit (named
+in the ros2msg definition); log times are the start time (0 when unknown) plus ``t``."""
 
 from __future__ import annotations
 
@@ -38,9 +44,40 @@ def to_frame(result: ValidationResult):
                          for k, v in cols.items()})
 
 
+#: the topic of a check's traces in an MCAP file is ``TOPIC/<check>``
+TOPIC = "/checks"
+
+
+def units(result: ValidationResult) -> dict[str, str]:
+    """The unit of every column :func:`to_frame` can hold (times in s)."""
+    out = {"t": "s"}
+    for c in result.checks:
+        if c.status == OK:
+            out[f"{c.name}.t"] = "s"
+            out[f"{c.name}.experiment"] = out[f"{c.name}.simulation"] = c.unit
+    return out
+
+
 def check_path(path: str | os.PathLike) -> None:
-    if Path(path).suffix.lower() not in (".csv", ".parquet"):
-        raise HevvalInputError(path, "traces must be written as .csv or .parquet")
+    if Path(path).suffix.lower() not in (".csv", ".parquet", ".mcap"):
+        raise HevvalInputError(path, "traces must be written as .csv, .parquet or .mcap")
+
+
+def _write_mcap(result: ValidationResult, path) -> None:
+    import numpy as np
+
+    from hevval.ingest.mcap import write_streams
+
+    streams, prefixes, unit = [], {}, units(result)
+    for c in result.checks:
+        if c.status != OK:
+            continue
+        topic = f"{TOPIC}/{c.name}"
+        t = np.asarray(c.t if c.t is not None else result.t, dtype=float)
+        streams.append((topic, t, {"experiment": c.experiment, "simulation": c.simulation}))
+        prefixes[topic] = c.name
+    write_streams(path, streams, start_time=result.start_time, units=unit, prefixes=prefixes,
+                  metadata={"hevval.traces": {"source": result.source or "", "sha256": result.sha256 or ""}})
 
 
 def write(result: ValidationResult, path: str | os.PathLike) -> None:
@@ -51,6 +88,9 @@ def write(result: ValidationResult, path: str | os.PathLike) -> None:
     path = Path(path)
     check_path(path)
     suffix = path.suffix.lower()
+    if suffix == ".mcap":
+        _write_mcap(result, path)
+        return
     df = to_frame(result)
     start = result.start_time
     with atomic_path(path) as tmp:
@@ -75,6 +115,9 @@ def write(result: ValidationResult, path: str | os.PathLike) -> None:
             from hevval.ingest.parquet import START_KEY
 
             table = pa.Table.from_pandas(df, preserve_index=False)
+            unit = units(result)
+            table = table.cast(pa.schema([f.with_metadata({b"unit": unit[f.name].encode()}) if f.name in unit else f
+                                          for f in table.schema], metadata=table.schema.metadata))
             if start is not None:
                 table = table.replace_schema_metadata({**(table.schema.metadata or {}), START_KEY: repr(float(start)).encode()})
             pq.write_table(table, tmp)
